@@ -1,0 +1,5 @@
+import sys
+
+from partialmatch.cli import main
+
+sys.exit(main())

@@ -1,0 +1,99 @@
+import numpy as np
+import pytest
+
+from partialmatch.errors import MeshError
+from partialmatch.geometry import compute_operators, get_operators, generalized_eigenpairs, laplacian
+from partialmatch.synthetic import grid, icosphere, merge
+
+
+@pytest.fixture(scope="module")
+def sphere_ops():
+    return compute_operators(icosphere(5), k=16)
+
+
+def test_sphere_eigenvalues_are_l_l_plus_1_with_multiplicities(sphere_ops):
+    # unit sphere: eigenvalue l(l+1) with multiplicity 2l+1 -> 0, 2 (x3), 6 (x5), 12 (x7)
+    expected = np.concatenate([np.full(2 * l + 1, l * (l + 1.0)) for l in range(4)])
+    ev = sphere_ops.evals
+    assert abs(ev[0]) < 1e-8
+    np.testing.assert_allclose(ev[1:], expected[1:], rtol=0.01)
+
+
+def test_eigenvectors_are_mass_orthonormal(sphere_ops):
+    G = sphere_ops.evecs.T @ (sphere_ops.mass[:, None] * sphere_ops.evecs)
+    np.testing.assert_allclose(G, np.eye(sphere_ops.k), atol=1e-8)
+
+
+def test_eigenpairs_satisfy_generalized_problem(sphere_ops):
+    ops = sphere_ops
+    R = ops.L @ ops.evecs - (ops.mass[:, None] * ops.evecs) * ops.evals
+    assert np.abs(R).max() < 1e-6 * max(1.0, np.abs(ops.L.diagonal()).max())
+
+
+def test_unit_square_dirichlet_eigenvalues():
+    ops = compute_operators(grid(60), k=6, boundary="dirichlet")
+    expected = np.sort([np.pi ** 2 * (m * m + n * n) for m in range(1, 5) for n in range(1, 5)])[:6]
+    np.testing.assert_allclose(ops.evals, expected, rtol=0.02)
+    # boundary values are zero
+    from partialmatch.mesh import boundary_vertices
+    assert np.abs(ops.evecs[boundary_vertices(grid(60))]).max() == 0.0
+
+
+def test_unit_square_neumann_eigenvalues():
+    ops = compute_operators(grid(60), k=5, boundary="neumann")
+    expected = [0.0, np.pi ** 2, np.pi ** 2, 2 * np.pi ** 2, 4 * np.pi ** 2]
+    np.testing.assert_allclose(ops.evals[1:], expected[1:], rtol=0.02)
+    assert abs(ops.evals[0]) < 1e-8
+
+
+def test_two_components_have_two_zero_eigenvalues():
+    a = icosphere(3)
+    b = icosphere(3, radius=0.5).with_vertices(icosphere(3, radius=0.5).vertices + [3.0, 0, 0])
+    ops = compute_operators(merge(a, b), k=6)
+    assert np.sum(np.abs(ops.evals) < 1e-6) == 2
+    assert ops.evals[2] > 0.5
+
+
+def test_signs_are_deterministic():
+    m = icosphere(3)
+    e1 = compute_operators(m, k=8).evecs
+    e2 = compute_operators(m, k=8).evecs
+    np.testing.assert_array_equal(e1, e2)
+    i = np.argmax(np.abs(e1), axis=0)
+    assert np.all(e1[i, np.arange(8)] > 0)
+
+
+def test_too_few_vertices_is_a_mesh_error():
+    with pytest.raises(MeshError, match="fewer than"):
+        compute_operators(icosphere(0), k=20)
+
+
+def test_robust_laplacian_agrees_on_a_good_mesh():
+    m = icosphere(3)
+    a = compute_operators(m, k=4, laplacian_kind="cotan").evals
+    b = compute_operators(m, k=4, laplacian_kind="robust").evals
+    np.testing.assert_allclose(a[1:], b[1:], rtol=0.02)
+
+
+def test_small_mesh_dense_fallback():
+    L, mass = laplacian(icosphere(1))
+    ev, vec = generalized_eigenpairs(L, mass, 10)
+    assert vec.shape == (42, 10) and ev[0] < 1e-8 and np.all(np.diff(ev) >= -1e-9)
+
+
+def test_cache_round_trip_and_corruption(tmp_path):
+    from partialmatch.cache import Cache
+    cache = Cache(tmp_path / "c")
+    m = icosphere(3)
+    a = get_operators(m, k=8, cache=cache)
+    files = list((tmp_path / "c").glob("*.npz"))
+    assert len(files) == 1
+    b = get_operators(m, k=8, cache=cache)
+    np.testing.assert_array_equal(a.evecs, b.evecs)
+    assert (a.L != b.L).nnz == 0
+    files[0].write_bytes(b"garbage")
+    c = get_operators(m, k=8, cache=cache)
+    np.testing.assert_allclose(np.abs(c.evecs), np.abs(a.evecs), atol=1e-10)
+    # different parameters -> different entry
+    get_operators(m, k=8, boundary="dirichlet", cache=cache)
+    assert len(list((tmp_path / "c").glob("*.npz"))) == 2
