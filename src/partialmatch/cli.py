@@ -51,6 +51,32 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from partialmatch.layers import DiffusionNetConfig
+    from partialmatch.training import TrainConfig, train
+
+    fold = args.fold if args.fold == "all" else int(args.fold)
+    net_cfg = DiffusionNetConfig(in_kind=args.input, width=args.width, n_blocks=args.blocks,
+                                 out_channels=args.out_channels, k_eig=args.k_eig)
+    state = train(dataset=args.dataset, data_dir=args.data_dir, fold=fold, seed=args.seed, out=args.out,
+                  max_epochs=args.max_epochs, resume=args.resume, device=args.device, threads=args.workers,
+                  limit_shapes=args.limit_shapes, split_path=args.split, net_cfg=net_cfg,
+                  train_cfg=TrainConfig(full_verts=args.full_verts), max_minutes=args.max_minutes,
+                  progress=not args.quiet)
+    last = state["losses"][-1] if state.get("losses") else {}
+    print(json.dumps({"checkpoint": str(args.out), "epoch": state["epoch"], "train_loss": last.get("train_loss"),
+                      "val_loss": last.get("val_loss"), "wall_s": state.get("wall_s")}))
+    return 0
+
+
+def _cmd_represent(args: argparse.Namespace) -> int:
+    from partialmatch.fields import run_represent
+
+    return run_represent(dataset=args.dataset, data_dir=args.data_dir, embeddings=args.embedding, k=args.k,
+                         anchor_fraction=args.anchor_fraction, limit=args.limit, seed=args.seed,
+                         boundary=args.boundary, device=args.device, json_out=args.json, progress=not args.quiet)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from partialmatch import __version__
 
@@ -61,6 +87,43 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("mesh", help="a .off, .ply or .obj file")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=_cmd_info)
+    s = sub.add_parser("train", help="train the DiffusionNet feature extractor with the functional-map loss")
+    s.add_argument("--dataset", default="shrec16-cuts", help="training data set (default shrec16-cuts)")
+    s.add_argument("--data-dir", default=None, help="data folder (default: $PARTIAL_DATA_DIR or ../shared/data)")
+    s.add_argument("--fold", default="0", choices=["0", "1", "2", "all"],
+                   help="held-out fold: train on the other two (default 0); 'all' trains on everything")
+    s.add_argument("--seed", type=int, default=0, help="seed of initialisation, order and augmentation")
+    s.add_argument("--out", required=True, help="checkpoint path (.pt); a .log.jsonl and .split.txt go beside it")
+    s.add_argument("--split", default=None, help="split file ('name fold' lines); default: the shipped seed-0 split")
+    s.add_argument("--max-epochs", type=int, default=100)
+    s.add_argument("--max-minutes", type=float, default=None, help="stop after the epoch that passes this wall time")
+    s.add_argument("--resume", action="store_true", help="continue from --out if it exists")
+    s.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    s.add_argument("--workers", type=int, default=1, help="CPU threads for torch (default 1)")
+    s.add_argument("--limit-shapes", type=int, default=None, help="use only the first N shapes (smoke tests)")
+    s.add_argument("--input", default="xyz", choices=["xyz", "hks", "wks"], help="network input features")
+    s.add_argument("--width", type=int, default=128)
+    s.add_argument("--blocks", type=int, default=4)
+    s.add_argument("--out-channels", type=int, default=128)
+    s.add_argument("--k-eig", type=int, default=64)
+    s.add_argument("--full-verts", type=int, default=3000, help="decimate full shapes to about this many vertices")
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.set_defaults(func=_cmd_train)
+    s = sub.add_parser("represent", help="fit neural fields (lbo/rff/xyz) to GT regions of a benchmark (paper Table 3, Fig. 10)")
+    s.add_argument("--dataset", required=True, choices=["shrec16-cuts", "shrec16-holes", "pfarm"])
+    s.add_argument("--data-dir", default=None, help="data folder (default: $PARTIAL_DATA_DIR or ../shared/data)")
+    s.add_argument("--embedding", default="lbo", help="comma list of lbo, rff, xyz (default lbo)")
+    s.add_argument("--k", type=int, default=15, help="LBO eigenvectors (default 15, paper sec. 4.5)")
+    s.add_argument("--boundary", default="neumann", choices=["neumann", "dirichlet"])
+    s.add_argument("--anchor-fraction", type=float, default=None,
+                   help="fit to this random fraction of GT vertices with the partial area as target (Fig. 10); "
+                        "default: every vertex labelled (Table 3)")
+    s.add_argument("--limit", type=int, default=None, help="only the first N pairs in the fixed order")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    s.add_argument("--json", default=None, help="write per-pair results and means to this JSON file")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_represent)
     return p
 
 

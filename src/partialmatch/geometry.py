@@ -209,3 +209,127 @@ def get_operators(mesh: Mesh, k: int = 128, boundary: Boundary = "neumann",
     cache.save(key, mass=ops.mass, evals=ops.evals, evecs=ops.evecs,
                L_data=ops.L.data, L_indices=ops.L.indices, L_indptr=ops.L.indptr)
     return ops
+
+
+# ----------------------------------------------------------------------------- spatial gradients
+# (appended for DiffusionNet, partialmatch.layers; Sharp et al., ACM ToG 2022, sec. 3.3)
+
+GRADIENT_VERSION = "1"
+
+
+@dataclass(frozen=True, eq=False)
+class GradientOperators:
+    """Per-vertex tangent frames and the sparse gradient in those frames.
+
+    Attributes:
+        frames: ``(n_verts, 3, 3)``; ``frames[i] = (x_i, y_i, n_i)`` rows: two tangent
+            axes and the unit normal of vertex ``i``.
+        grad_x, grad_y: ``(n_verts, n_verts)`` sparse; for a scalar function ``f``
+            ``(n_verts,)``, ``grad_x @ f + 1j * grad_y @ f`` is its gradient at each
+            vertex as a complex number in the frame ``(x_i, y_i)``.
+    """
+
+    frames: np.ndarray
+    grad_x: sp.csr_matrix
+    grad_y: sp.csr_matrix
+
+
+def vertex_normals(mesh: Mesh) -> np.ndarray:
+    """Area-weighted unit vertex normals ``(n_verts, 3)`` (isolated vertices: +z)."""
+    v, f = mesh.vertices, mesh.faces
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 area
+    n = np.zeros_like(v)
+    for c in range(3):
+        np.add.at(n, f[:, c], fn)
+    norm = np.linalg.norm(n, axis=1)
+    bad = norm < 1e-12 * max(float(norm.max()), 1e-300)
+    n[bad] = (0.0, 0.0, 1.0)
+    norm[bad] = 1.0
+    return n / norm[:, None]
+
+
+def tangent_frames(mesh: Mesh) -> np.ndarray:
+    """Orthonormal per-vertex frames ``(n_verts, 3, 3)``: rows ``x, y, normal``.
+
+    ``x`` is the projection of the first edge leaving the vertex onto the tangent
+    plane (any choice works: DiffusionNet's gradient features are invariant to the
+    frame's rotation); ``y = n × x``.
+    """
+    n = vertex_normals(mesh)
+    v, f = mesh.vertices, mesh.faces
+    ref = np.zeros_like(v)
+    # first incident edge per vertex: vertex f[:,c] -> f[:,(c+1)%3]
+    for c in (2, 1, 0):  # later writes win: the lowest corner index of the first face
+        ref[f[::-1, c]] = v[f[::-1, (c + 1) % 3]] - v[f[::-1, c]]
+    x = ref - (ref * n).sum(1, keepdims=True) * n
+    bad = np.linalg.norm(x, axis=1) < 1e-12
+    if bad.any():  # fall back to a coordinate axis not parallel to n
+        alt = np.where(np.abs(n[bad, 0:1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        x[bad] = alt - (alt * n[bad]).sum(1, keepdims=True) * n[bad]
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(n, x)
+    return np.stack([x, y, n], axis=1)
+
+
+def gradient_operators(mesh: Mesh, reg: float = 1e-5) -> GradientOperators:
+    """Gradient of vertex functions by local least squares over the one-ring.
+
+    For vertex ``i`` with neighbours ``j`` the edge vectors ``e_ij = x_j - x_i`` are
+    written in ``i``'s tangent frame (2D) and the gradient ``g_i`` solves
+    ``min Σ_j (e_ijᵀ g_i - (f_j - f_i))²`` (+ ``reg`` · mean |e|² · |g_i|² for
+    stability), as DiffusionNet does (Sharp et al. 2022, sec. 3.3 and its appendix).
+    Exact for linear functions on the tangent plane.
+    """
+    from partialmatch.mesh import edges as mesh_edges
+
+    n_v = mesh.n_verts
+    frames = tangent_frames(mesh)
+    e = mesh_edges(mesh.faces)
+    src = np.concatenate([e[:, 0], e[:, 1]])
+    dst = np.concatenate([e[:, 1], e[:, 0]])
+    d = mesh.vertices[dst] - mesh.vertices[src]
+    u = np.einsum("ek,ek->e", d, frames[src, 0])
+    w = np.einsum("ek,ek->e", d, frames[src, 1])
+    # normal equations per vertex: [[Σuu, Σuw], [Σuw, Σww]]
+    suu = np.bincount(src, u * u, n_v)
+    suw = np.bincount(src, u * w, n_v)
+    sww = np.bincount(src, w * w, n_v)
+    scale = np.bincount(src, u * u + w * w, n_v) / np.maximum(np.bincount(src, minlength=n_v), 1)
+    r = reg * np.maximum(scale, 1e-300)
+    a, b, c = suu + r, suw, sww + r
+    det = a * c - b * b
+    det[det == 0] = 1.0
+    # inverse [[c, -b], [-b, a]] / det applied to (u, w)
+    cu = (c[src] * u - b[src] * w) / det[src]
+    cw = (-b[src] * u + a[src] * w) / det[src]
+    rows = np.concatenate([src, np.arange(n_v)])
+
+    def assemble(coef: np.ndarray) -> sp.csr_matrix:
+        diag = -np.bincount(src, coef, n_v)
+        return sp.csr_matrix((np.concatenate([coef, diag]), (rows, np.concatenate([dst, np.arange(n_v)]))),
+                             shape=(n_v, n_v))
+
+    return GradientOperators(frames=frames, grad_x=assemble(cu), grad_y=assemble(cw))
+
+
+def get_gradient_operators(mesh: Mesh, cache: Cache | None | bool = True) -> GradientOperators:
+    """:func:`gradient_operators` through the disk cache (same conventions as :func:`get_operators`)."""
+    if cache is True:
+        cache = default_cache()
+    if not cache:
+        return gradient_operators(mesh)
+    key = cache.key("gradients", GRADIENT_VERSION, mesh.vertices, mesh.faces)
+    entry = cache.load(key)
+    n = mesh.n_verts
+    if entry is not None:
+        try:
+            gx = sp.csr_matrix((entry["gx_data"], entry["gx_indices"], entry["gx_indptr"]), shape=(n, n))
+            gy = sp.csr_matrix((entry["gy_data"], entry["gy_indices"], entry["gy_indptr"]), shape=(n, n))
+            if entry["frames"].shape == (n, 3, 3):
+                return GradientOperators(entry["frames"], gx, gy)
+        except (KeyError, ValueError):
+            pass
+    g = gradient_operators(mesh)
+    cache.save(key, frames=g.frames, gx_data=g.grad_x.data, gx_indices=g.grad_x.indices, gx_indptr=g.grad_x.indptr,
+               gy_data=g.grad_y.data, gy_indices=g.grad_y.indices, gy_indptr=g.grad_y.indptr)
+    return g

@@ -78,3 +78,64 @@ def random_rotation(seed: int) -> np.ndarray:
     if np.linalg.det(q) < 0:
         q[:, 0] = -q[:, 0]
     return q
+
+
+# ----------------------------------------------------------------------------- articulated shapes (demo)
+
+#: limb directions, lengths and widths of :func:`articulated`: all different, so no
+#: two limbs are intrinsically alike (a symmetric shape would make partial matching
+#: ambiguous for any intrinsic method)
+_LIMBS = (
+    ((1.0, 0.0, 0.0), 0.9, 0.05),
+    ((-1.0, 0.1, 0.0), 1.5, 0.07),
+    ((0.0, 1.0, 0.1), 2.2, 0.06),
+    ((0.1, -1.0, 0.0), 1.2, 0.09),
+    ((0.0, 0.0, 1.0), 1.8, 0.05),
+    ((0.6, 0.6, -0.5), 2.6, 0.08),
+)
+
+
+def articulated(subdivisions: int = 5) -> tuple[Mesh, np.ndarray]:
+    """A star-shaped body with six limbs of different lengths and widths.
+
+    Returns the mesh (an icosphere pushed out along the limb directions) and the
+    skinning weights ``(n_verts, 6)`` of each vertex to each limb (used by
+    :func:`repose`).
+    """
+    m = icosphere(subdivisions)
+    x = m.vertices
+    dirs = np.array([d for d, _, _ in _LIMBS], dtype=float)
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    length = np.array([a for _, a, _ in _LIMBS])
+    width = np.array([w for _, _, w in _LIMBS])
+    w = np.exp(-(1.0 - x @ dirs.T) / width)
+    r = 1.0 + (length * w).sum(1)
+    return Mesh(x * r[:, None], m.faces, name="articulated"), w
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    axis = axis / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def repose(mesh: Mesh, weights: np.ndarray, seed: int, max_angle: float = 0.6) -> Mesh:
+    """A new pose of an :func:`articulated` shape: each limb swung about the body's
+    centre by a random angle up to ``max_angle`` radians, blended by the skinning
+    weights (near-isometric away from the limb roots). Same vertices and faces."""
+    rng = np.random.default_rng(seed)
+    V = mesh.vertices
+    out = V.copy()
+    for l in range(weights.shape[1]):
+        d = V[np.argmax(weights[:, l])]
+        axis = np.cross(d, rng.standard_normal(3))
+        R = _rotation(axis, rng.uniform(0.3, 1.0) * max_angle)
+        s = np.clip(3.0 * weights[:, l], 0.0, 1.0)[:, None]
+        out = out + s * (V @ R.T - V)
+    return mesh.with_vertices(out)
+
+
+def plane_cut(mesh: Mesh, normal, offset: float) -> np.ndarray:
+    """Mask ``(n_verts,)`` of vertices with ``normal · x < offset``."""
+    n = np.asarray(normal, float)
+    return mesh.vertices @ (n / np.linalg.norm(n)) < offset

@@ -1,0 +1,175 @@
+"""Sparse, confident anchors on the full shape from feature similarity (paper sec. 4.2).
+
+The paper's rule: ``P = softmax(F_f F_pᵀ)`` with the softmax over the full shape's
+vertices (one distribution per partial vertex), and vertex ``i`` of the full shape
+is an anchor when ``(P 1)_i ≥ c`` (``c = 0.02``, paper sec. 4.5).
+
+Everything is computed in chunks of partial vertices, so memory stays bounded
+(``chunk_bytes``, 256 MiB by default) and the dense ``n_f × n_p`` matrix never
+exists. Rules:
+
+* ``"softmax"``: the paper's rule, with optional L2-normalised features and a
+  temperature ``tau`` (``logits = F_f F_pᵀ / tau``). ``normalize=False, tau=1,
+  c=0.02`` is the paper's literal reading (preset :meth:`AnchorConfig.paper`).
+* ``"mnn"``: mutual nearest neighbours in cosine similarity: full vertex ``i`` is
+  an anchor when some partial vertex ``j`` has ``i`` as its nearest full vertex and
+  ``j`` is ``i``'s nearest partial vertex.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+import torch
+
+AnchorRule = Literal["softmax", "mnn"]
+
+
+@dataclass(frozen=True)
+class AnchorConfig:
+    """How anchors are chosen.
+
+    Attributes:
+        rule: ``"softmax"`` (paper) or ``"mnn"`` (mutual nearest neighbours).
+        c: threshold on ``(P 1)_i`` for the softmax rule (paper sec. 4.5: 0.02).
+        normalize: L2-normalise each vertex's feature vector first.
+        tau: softmax temperature (1 = the paper's).
+        min_anchors: if fewer anchors than this are found, ``c`` is lowered
+            (halved repeatedly) until enough are, and the result says so.
+        chunk_bytes: memory bound for one chunk of the similarity matrix.
+    """
+
+    rule: AnchorRule = "mnn"
+    c: float = 0.02
+    normalize: bool = True
+    tau: float = 1.0
+    min_anchors: int = 10
+    chunk_bytes: int = 256 * 2 ** 20
+
+    @classmethod
+    def paper(cls) -> "AnchorConfig":
+        """The literal reading of paper sec. 4.2/4.5: raw features, softmax, c = 0.02."""
+        return cls(rule="softmax", c=0.02, normalize=False, tau=1.0)
+
+    def with_(self, **kw) -> "AnchorConfig":
+        return replace(self, **kw)
+
+
+@dataclass(frozen=True)
+class Anchors:
+    """Anchors on the full shape.
+
+    Attributes:
+        mask: ``(n_full,)`` bool, the anchors.
+        score: ``(n_full,)`` the rule's confidence (softmax: ``(P 1)_i``; mnn: the
+            cosine similarity of the mutual pair, 0 elsewhere).
+        nearest_full: ``(n_part,)`` each partial vertex's most similar full vertex.
+        nearest_similarity: ``(n_part,)`` its similarity.
+        c_used: the threshold actually used (after any adaptive lowering).
+        notes: what happened that a user should know (e.g. the fallback).
+    """
+
+    mask: np.ndarray
+    score: np.ndarray
+    nearest_full: np.ndarray
+    nearest_similarity: np.ndarray
+    c_used: float | None
+    notes: tuple[str, ...] = ()
+
+
+def _prepare(F: np.ndarray | torch.Tensor, normalize: bool) -> torch.Tensor:
+    t = torch.as_tensor(np.asarray(F) if not isinstance(F, torch.Tensor) else F).to(torch.float32)
+    if t.ndim != 2:
+        raise ValueError(f"features must be (n_verts, d), got shape {tuple(t.shape)}")
+    if normalize:
+        t = torch.nn.functional.normalize(t, dim=1, eps=1e-12)
+    return t
+
+
+def _chunks(n_full: int, n_part: int, chunk_bytes: int):
+    # ~3 float32 temporaries of (n_full, chunk) live at once
+    size = max(1, int(chunk_bytes // (12 * max(n_full, 1))))
+    for s in range(0, n_part, size):
+        yield s, min(n_part, s + size)
+
+
+def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
+                     chunk_bytes: int = 256 * 2 ** 20) -> dict[str, np.ndarray]:
+    """One chunked pass over ``S = F_f F_pᵀ / tau`` ``(n_full, n_part)``.
+
+    Returns:
+        ``mass`` ``(n_full,)``: ``(P 1)_i`` with ``P`` the column-wise softmax of S;
+        ``nn_full`` ``(n_part,)``: argmax over full vertices per partial vertex, and
+        ``nn_full_sim`` its similarity (of ``F_f F_pᵀ``, without ``tau``);
+        ``nn_part`` ``(n_full,)``: argmax over partial vertices per full vertex, and
+        ``nn_part_sim``.
+    """
+    Ff, Fp = _prepare(F_full, normalize), _prepare(F_part, normalize)
+    if Ff.shape[1] != Fp.shape[1]:
+        raise ValueError(f"feature sizes differ: full {Ff.shape[1]}, part {Fp.shape[1]}")
+    nf, npart = Ff.shape[0], Fp.shape[0]
+    mass = torch.zeros(nf, dtype=torch.float64)
+    nn_full = torch.empty(npart, dtype=torch.int64)
+    nn_full_sim = torch.empty(npart, dtype=torch.float32)
+    best_part_sim = torch.full((nf,), -torch.inf)
+    best_part = torch.zeros(nf, dtype=torch.int64)
+    with torch.no_grad():
+        for s, e in _chunks(nf, npart, chunk_bytes):
+            S = Ff @ Fp[s:e].T  # (nf, chunk)
+            v, i = S.max(dim=0)
+            nn_full[s:e], nn_full_sim[s:e] = i, v
+            v2, i2 = S.max(dim=1)
+            better = v2 > best_part_sim
+            best_part_sim = torch.where(better, v2, best_part_sim)
+            best_part = torch.where(better, i2 + s, best_part)
+            if tau != 1.0:
+                S = S / tau
+            S = torch.softmax(S, dim=0)
+            mass += S.sum(dim=1, dtype=torch.float64)
+    return {"mass": mass.numpy(), "nn_full": nn_full.numpy(), "nn_full_sim": nn_full_sim.numpy(),
+            "nn_part": best_part.numpy(), "nn_part_sim": best_part_sim.numpy()}
+
+
+def find_anchors(F_full, F_part, config: AnchorConfig = AnchorConfig()) -> Anchors:
+    """Anchors on the full shape from per-vertex features.
+
+    Args:
+        F_full: ``(n_full, d)`` features of the full shape.
+        F_part: ``(n_part, d)`` features of the partial shape.
+        config: the rule and its parameters.
+
+    A pair with fewer than ``config.min_anchors`` anchors is not an error: the
+    softmax threshold is halved until enough are found (mnn falls back to the
+    top-scoring full vertices of the softmax mass), and ``Anchors.notes`` says so.
+    """
+    st = similarity_stats(F_full, F_part, config.normalize, config.tau, config.chunk_bytes)
+    nf = len(st["mass"])
+    notes: list[str] = []
+    want = min(config.min_anchors, nf)
+    if config.rule == "softmax":
+        c = config.c
+        mask = st["mass"] >= c
+        while mask.sum() < want and c > 1e-12:
+            c /= 2
+            mask = st["mass"] >= c
+        if c != config.c:
+            notes.append(f"only {int((st['mass'] >= config.c).sum())} anchors at c={config.c:g}; lowered c to {c:.3g}")
+        score = st["mass"]
+    elif config.rule == "mnn":
+        j = np.arange(len(st["nn_full"]))
+        mutual = st["nn_part"][st["nn_full"]] == j
+        mask = np.zeros(nf, dtype=bool)
+        mask[st["nn_full"][mutual]] = True
+        score = np.zeros(nf)
+        score[st["nn_full"][mutual]] = st["nn_full_sim"][mutual]
+        c = None
+        if mask.sum() < want:
+            top = np.argsort(-st["mass"])[:want]
+            notes.append(f"only {int(mask.sum())} mutual nearest neighbours; added the {want} full vertices of highest softmax mass")
+            mask[top] = True
+    else:
+        raise ValueError(f"unknown anchor rule {config.rule!r} (use 'softmax' or 'mnn')")
+    return Anchors(mask=mask, score=score, nearest_full=st["nn_full"], nearest_similarity=st["nn_full_sim"],
+                   c_used=c, notes=tuple(notes))

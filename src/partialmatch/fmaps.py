@@ -1,0 +1,147 @@
+"""Functional maps between a full shape and a partial shape: the differentiable
+regularised functional-map layer used to train the feature extractor (paper sec. 4.2,
+eq. 3; regularisation of Donati, Sharma & Ovsjanikov 2020), the ground-truth map
+from a point correspondence, and the spectral loss.
+
+Convention (paper eq. 3): ``C`` is ``(k_full, k_partial)`` and maps a function's
+coefficients in the partial basis ``Ψ`` to coefficients in the full basis ``Φ``:
+``C Ψᵀ M_p F_p ≈ Φᵀ M_f F_f``.
+
+Ground truth (the mass-weighted projection, chosen here and used throughout): a
+function ``g`` on the partial, extended by zero to the full through the
+correspondence ``π`` (partial vertex -> full point), has full-basis coefficients
+``Φᵀ M_f ĝ ≈ Σ_i m_p[i] Φ(π(i)) g(i)``; with ``g = Ψ c`` this gives
+
+    C_gt = Φ(π)ᵀ diag(m_p ⊙ matched) Ψ          (k_full, k_partial)
+
+where ``Φ(π)`` ``(n_p, k_full)`` interpolates the full eigenvectors at the matched
+points (barycentric) and unmatched partial vertices get weight 0. For a mesh and
+itself ``C_gt = Φᵀ M Φ = I``. Because the partial covers only part of the full
+shape, ``Φᵀ M_f F_f`` of the *whole* full shape is not ``C Ψᵀ M_p F_p``; training
+therefore (optionally) restricts the full side to the ground-truth overlap
+(``full_weights``), as DPFM does with its overlap masks (Attaiki et al. 2021, sec. 4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+
+@dataclass
+class FMapConfig:
+    """Settings of :class:`FMapLayer`.
+
+    ``lam``: weight of the Laplacian-commutativity term (Donati et al. 2020 use 1e-3);
+    ``gamma``: resolvent exponent (Donati et al. 2020: 0.5); ``k_full``/``k_partial``:
+    basis sizes (DPFM on SHREC'16 CUTS: 50 and 50, Attaiki et al. 2021).
+    """
+
+    k_full: int = 50
+    k_partial: int = 50
+    lam: float = 1e-3
+    gamma: float = 0.5
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def resolvent_mask(evals_full: torch.Tensor, evals_partial: torch.Tensor, gamma: float = 0.5) -> torch.Tensor:
+    """Resolvent commutativity weights ``(k_full, k_partial)`` (Donati et al. 2020, eq. 6).
+
+    With eigenvalues scaled by their common maximum and ``μ = λ^γ``:
+    ``W_ij = (μ_f,i/(μ_f,i²+1) - μ_p,j/(μ_p,j²+1))² + (1/(μ_f,i²+1) - 1/(μ_p,j²+1))²``;
+    zero where the eigenvalues agree, so the penalty ``Σ W_ij C_ij²`` favours maps that
+    commute with the (resolvent of the) Laplacian.
+    """
+    scale = torch.maximum(evals_full.max(), evals_partial.max()).clamp(min=1e-12)
+    mf = (evals_full.clamp(min=0) / scale) ** gamma
+    mp = (evals_partial.clamp(min=0) / scale) ** gamma
+    re = mf[:, None] / (mf[:, None] ** 2 + 1) - mp[None, :] / (mp[None, :] ** 2 + 1)
+    im = 1 / (mf[:, None] ** 2 + 1) - 1 / (mp[None, :] ** 2 + 1)
+    return re ** 2 + im ** 2
+
+
+def spectral_coefficients(evecs: torch.Tensor, mass: torch.Tensor, F: torch.Tensor) -> torch.Tensor:
+    """``Φᵀ M F``: ``(k, d)`` coefficients of features ``F (n, d)``."""
+    return evecs.T @ (mass[:, None] * F)
+
+
+def solve_fmap(A: torch.Tensor, B: torch.Tensor, evals_full: torch.Tensor, evals_partial: torch.Tensor,
+               lam: float = 1e-3, gamma: float = 0.5) -> torch.Tensor:
+    """``C = argmin ||A - C B||_F² + lam Σ_ij W_ij C_ij²`` ``(k_full, k_partial)``.
+
+    ``A (k_full, d)`` full coefficients, ``B (k_partial, d)`` partial coefficients,
+    ``W`` the :func:`resolvent_mask`. Row ``i`` has the closed form
+    ``c_i = (B Bᵀ + lam diag(W_i))⁻¹ B a_i`` (Donati et al. 2020), solved for all rows
+    at once; differentiable in ``A`` and ``B``. A ridge of 1e-8 × mean(diag(B Bᵀ)) is
+    added to every system so that rank-deficient features do not make it singular.
+    """
+    W = resolvent_mask(evals_full, evals_partial, gamma)  # (kf, kp)
+    BBt = B @ B.T  # (kp, kp)
+    rhs = A @ B.T  # (kf, kp) : row i = (B a_i)ᵀ
+    systems = BBt[None, :, :] + lam * torch.diag_embed(W)  # (kf, kp, kp)
+    # a tiny ridge (1e-8 of the mean feature energy) keeps rank-deficient systems solvable
+    ridge = 1e-8 * BBt.diagonal().mean().detach().clamp(min=1e-30)
+    systems = systems + ridge * torch.eye(B.shape[0], dtype=B.dtype, device=B.device)
+    return torch.linalg.solve(systems, rhs[:, :, None])[:, :, 0]
+
+
+class FMapLayer(nn.Module):
+    """Features of a full and a partial shape -> functional map ``C`` ``(k_full, k_partial)`` (paper eq. 3)."""
+
+    def __init__(self, cfg: FMapConfig | None = None):
+        super().__init__()
+        self.cfg = cfg or FMapConfig()
+
+    def forward(self, feat_full: torch.Tensor, feat_partial: torch.Tensor, evecs_full: torch.Tensor,
+                mass_full: torch.Tensor, evals_full: torch.Tensor, evecs_partial: torch.Tensor,
+                mass_partial: torch.Tensor, evals_partial: torch.Tensor,
+                full_weights: torch.Tensor | None = None) -> torch.Tensor:
+        """``full_weights (n_f,)``: optional weights (e.g. the ground-truth overlap indicator)
+        multiplying the full shape's mass in ``Φᵀ M_f F_f``."""
+        kf, kp = self.cfg.k_full, self.cfg.k_partial
+        mf = mass_full if full_weights is None else mass_full * full_weights
+        A = spectral_coefficients(evecs_full[:, :kf], mf, feat_full)
+        B = spectral_coefficients(evecs_partial[:, :kp], mass_partial, feat_partial)
+        return solve_fmap(A, B, evals_full[:kf], evals_partial[:kp], self.cfg.lam, self.cfg.gamma)
+
+
+def interpolate_rows(values: np.ndarray, corr_vertices: np.ndarray, corr_weights: np.ndarray | None) -> np.ndarray:
+    """Values at correspondence points: ``Σ_c w[:, c] values[v[:, c]]`` ``(n_p, ...)``.
+
+    ``corr_vertices`` ``(n_p,)`` (vertex correspondence) or ``(n_p, 3)`` with
+    barycentric ``corr_weights`` ``(n_p, 3)``.
+    """
+    v = np.asarray(corr_vertices)
+    if v.ndim == 1:
+        return values[v]
+    w = np.asarray(corr_weights, dtype=np.float64)
+    return np.einsum("pc,pc...->p...", w, values[v])
+
+
+def gt_fmap(evecs_full: np.ndarray, evecs_partial: np.ndarray, mass_partial: np.ndarray,
+            corr_vertices: np.ndarray, corr_weights: np.ndarray | None = None,
+            matched: np.ndarray | None = None) -> np.ndarray:
+    """Ground-truth ``C_gt = Φ(π)ᵀ diag(m_p ⊙ matched) Ψ`` ``(k_full, k_partial)``.
+
+    Args:
+        evecs_full: ``(n_f, k_full)`` M_f-orthonormal; evecs_partial: ``(n_p, k_partial)``.
+        mass_partial: ``(n_p,)`` lumped areas of the partial.
+        corr_vertices: ``(n_p,)`` full vertex per partial vertex, or ``(n_p, 3)`` triangle
+            corners with ``corr_weights (n_p, 3)`` barycentric weights.
+        matched: ``(n_p,)`` bool; rows without a match are ignored (default: all matched).
+    """
+    phi_pi = interpolate_rows(np.asarray(evecs_full, dtype=np.float64), corr_vertices, corr_weights)
+    w = np.asarray(mass_partial, dtype=np.float64).copy()
+    if matched is not None:
+        w = w * np.asarray(matched, dtype=bool)
+    return phi_pi.T @ (w[:, None] * np.asarray(evecs_partial, dtype=np.float64))
+
+
+def spectral_loss(C: torch.Tensor, C_gt: torch.Tensor) -> torch.Tensor:
+    """``||C - C_gt||_F²`` (paper sec. 4.2)."""
+    return ((C - C_gt) ** 2).sum()

@@ -1,0 +1,202 @@
+"""Partial-to-full matching end to end: features → anchors → field → region and map.
+
+:class:`PartialMatcher` is the object users hold::
+
+    matcher = PartialMatcher.from_pretrained()         # the shipped extractor
+    result = matcher.match(full_mesh, part_mesh)        # -> MatchResult
+    result.region, result.probabilities, result.map, result.seconds
+
+Feature extractors are small callables ``(mesh, operators) -> (n_verts, d)``:
+:class:`WKSFeatures` (training-free) and :class:`NetworkFeatures` (a trained
+DiffusionNet checkpoint).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from partialmatch.anchors import AnchorConfig, Anchors, find_anchors
+from partialmatch.fields import FieldConfig, NeuralField
+from partialmatch.geometry import Operators, get_operators
+from partialmatch.mesh import Mesh, normalize_pair, total_area, vertex_areas
+
+
+class FeatureExtractor(Protocol):
+    """Per-vertex features of a mesh: ``(mesh, ops) -> (n_verts, d)``."""
+
+    name: str
+    k_operators: int
+
+    def __call__(self, mesh: Mesh, ops: Operators) -> np.ndarray: ...
+
+
+@dataclass
+class WKSFeatures:
+    """Wave kernel signatures (Aubry et al. 2011) as features: no training, isometry
+    invariant, but blind to symmetry and disturbed near a partial shape's cuts."""
+
+    n_descr: int = 100
+    k: int = 100
+    name: str = "wks"
+
+    @property
+    def k_operators(self) -> int:
+        return self.k
+
+    def __call__(self, mesh: Mesh, ops: Operators) -> np.ndarray:
+        from partialmatch.descriptors import wks
+
+        ops = ops.truncated(min(self.k, ops.k))
+        return np.asarray(wks(ops.evals, ops.evecs, n_descr=self.n_descr), dtype=np.float32)
+
+
+@dataclass
+class NetworkFeatures:
+    """Features from a trained DiffusionNet checkpoint (see :mod:`partialmatch.training`)."""
+
+    checkpoint: str | Path
+    device: str = "cpu"
+    name: str = "diffusionnet"
+
+    def __post_init__(self):
+        from partialmatch.training import load_feature_extractor
+
+        self.model = load_feature_extractor(self.checkpoint, device=self.device)
+
+    @property
+    def k_operators(self) -> int:
+        return int(self.model.config.k_eig)
+
+    def __call__(self, mesh: Mesh, ops: Operators) -> np.ndarray:
+        from partialmatch.training import extract_features
+
+        return extract_features(self.model, mesh, ops=ops, device=self.device)
+
+
+@dataclass
+class MatchResult:
+    """What :meth:`PartialMatcher.match` returns. Arrays are on the meshes as passed
+    in (after cleaning); use ``Mesh.to_original`` to report them on a file's vertices.
+
+    Attributes:
+        region: ``(n_full,)`` bool, where the part lies on the full shape.
+        probabilities: ``(n_full,)`` the field's values in [0, 1].
+        anchors: ``(n_full,)`` bool, the anchors the field was fitted to.
+        map: ``(n_part,)`` int, a full-shape vertex per partial vertex (inside the region).
+        seconds: seconds per stage (operators, features, anchors, field, map, total).
+        target_area: the part's area relative to the full shape's (after normalisation).
+        notes: fallbacks and warnings worth telling the user.
+    """
+
+    region: np.ndarray
+    probabilities: np.ndarray
+    anchors: np.ndarray
+    map: np.ndarray
+    seconds: dict[str, float]
+    target_area: float
+    notes: list[str] = field(default_factory=list)
+    full: Mesh | None = None
+    part: Mesh | None = None
+
+
+def restricted_nearest(F_full: np.ndarray, F_part: np.ndarray, region: np.ndarray,
+                       chunk: int = 4096) -> np.ndarray:
+    """For each partial vertex, the most cosine-similar full vertex inside ``region``.
+
+    Args: ``F_full`` ``(n_full, d)``, ``F_part`` ``(n_part, d)``, ``region`` ``(n_full,)`` bool.
+    Returns: ``(n_part,)`` full-vertex indices (all inside ``region``; the whole shape if
+    the region is empty).
+    """
+    import torch
+
+    idx = np.flatnonzero(region) if region.any() else np.arange(len(F_full))
+    A = torch.nn.functional.normalize(torch.as_tensor(F_full[idx], dtype=torch.float32), dim=1)
+    B = torch.nn.functional.normalize(torch.as_tensor(F_part, dtype=torch.float32), dim=1)
+    out = np.empty(len(F_part), dtype=np.int64)
+    with torch.no_grad():
+        for s in range(0, len(F_part), chunk):
+            out[s:s + chunk] = (B[s:s + chunk] @ A.T).argmax(dim=1).numpy()
+    return idx[out]
+
+
+class PartialMatcher:
+    """Finds where a partial shape lies on a full shape.
+
+    Args:
+        features: a feature extractor (:class:`NetworkFeatures`, :class:`WKSFeatures`).
+        anchors: how anchors are chosen (:class:`~partialmatch.anchors.AnchorConfig`).
+        field: the neural field's settings (:class:`~partialmatch.fields.FieldConfig`);
+            ``None`` skips the field and returns the anchors as the region.
+        k_operators: eigenpairs computed per shape (at least what the features and
+            the field need).
+        device: ``"cpu"`` or ``"cuda"`` for the field (features use their own).
+    """
+
+    def __init__(self, features: FeatureExtractor, anchors: AnchorConfig | None = None,
+                 field: FieldConfig | None = FieldConfig(), k_operators: int | None = None,
+                 device: str = "cpu", cache=True):
+        self.features = features
+        self.anchor_config = anchors or AnchorConfig()
+        self.field_config = field.with_(device=device) if field is not None else None
+        need = [getattr(features, "k_operators", 0)]
+        if field is not None and field.embedding == "lbo":
+            need.append(field.k)
+        self.k_operators = int(k_operators or max(need))
+        self.cache = cache
+
+    @classmethod
+    def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu", **kw) -> "PartialMatcher":
+        """A matcher with a shipped (or given) DiffusionNet checkpoint."""
+        from partialmatch.training import default_checkpoint
+
+        path = checkpoint or default_checkpoint()
+        return cls(NetworkFeatures(path, device=device), device=device, **kw)
+
+    def operators(self, mesh: Mesh) -> Operators:
+        return get_operators(mesh, k=self.k_operators, cache=self.cache)
+
+    def match(self, full: Mesh, part: Mesh, normalize: bool = True) -> MatchResult:
+        """Match ``part`` onto ``full``. Both are scaled by one factor so that ``full``
+        has area 1 (and centred) unless ``normalize=False``."""
+        t_all = time.perf_counter()
+        sec: dict[str, float] = {}
+        notes: list[str] = []
+        if normalize:
+            full, part, _ = normalize_pair(full, part)
+        t = time.perf_counter()
+        ops_f, ops_p = self.operators(full), self.operators(part)
+        sec["operators"] = time.perf_counter() - t
+        t = time.perf_counter()
+        F_f, F_p = self.features(full, ops_f), self.features(part, ops_p)
+        sec["features"] = time.perf_counter() - t
+        t = time.perf_counter()
+        anc: Anchors = find_anchors(F_f, F_p, self.anchor_config)
+        notes.extend(anc.notes)
+        sec["anchors"] = time.perf_counter() - t
+        full_area, target = total_area(full), total_area(part)
+        if target > full_area:
+            notes.append(f"the part's area is {target / full_area:.2f}× the full shape's: "
+                         "the whole full shape is taken as the target")
+            target = full_area
+        t = time.perf_counter()
+        if self.field_config is None:
+            probs = anc.mask.astype(np.float64)
+            region = anc.mask.copy()
+        else:
+            fc = self.field_config
+            reuse = fc.embedding == "lbo" and fc.boundary == "neumann" and fc.laplacian_kind == "cotan"
+            shape = ops_f if reuse else full   # reuse the eigenpairs already computed
+            est = NeuralField(self.field_config).fit(shape, anc.mask, target_area=target)
+            probs, region = est.predict()
+        sec["field"] = time.perf_counter() - t
+        t = time.perf_counter()
+        pmap = restricted_nearest(F_f, F_p, region)
+        sec["map"] = time.perf_counter() - t
+        sec["total"] = time.perf_counter() - t_all
+        return MatchResult(region=region, probabilities=probs, anchors=anc.mask, map=pmap, seconds=sec,
+                           target_area=target / full_area, notes=notes, full=full, part=part)

@@ -1,0 +1,457 @@
+"""Training the DiffusionNet feature extractor with the functional-map loss (paper
+sec. 4.2), the three-fold split of SHREC'16 CUTS (paper sec. 5), checkpoints, and
+feature extraction for the matching stage.
+
+Protocol: the 120 CUTS shapes are split at random (seeded) into three folds; a model
+for fold ``i`` is trained on the other two folds and evaluated on fold ``i``
+(``fold="all"`` trains on everything). The split is a text file, one ``name fold``
+per line (:func:`write_split`, :func:`read_split`); the default split
+(:data:`DEFAULT_SPLIT_SEED`) ships as ``partialmatch/splits/shrec16_cuts_seed0.txt``.
+
+Data preparation (:func:`prepare_pair`): to make CPU epochs cheap, both shapes of a
+pair are decimated (quadric edge collapse, trimesh + fast-simplification) so that the
+full shape has about ``full_verts`` vertices and the partial the same density; the
+ground truth is carried over by nearest neighbours (decimated partial vertex ->
+nearest original partial vertex -> its ground-truth point on the full shape ->
+nearest decimated full vertex). Operators are computed once and kept in the disk
+cache. At inference the network runs on the meshes at their own resolution
+(DiffusionNet is largely discretisation-agnostic).
+
+Loss: ``||C - C_gt||_F²`` with ``C`` from :class:`partialmatch.fmaps.FMapLayer`, the full
+side restricted to the ground-truth overlap (see :mod:`partialmatch.fmaps`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+import warnings
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from partialmatch.errors import CheckpointError, DatasetError
+from partialmatch.fmaps import FMapConfig, FMapLayer, gt_fmap, spectral_loss
+from partialmatch.layers import DiffusionNet, DiffusionNetConfig, MeshTensors, input_features
+from partialmatch.mesh import Mesh, mean_edge_length
+
+CHECKPOINT_FORMAT = "partialmatch-diffusionnet"
+CHECKPOINT_VERSION = 1
+DEFAULT_SPLIT_SEED = 0
+N_FOLDS = 3  # paper sec. 5: random three-fold split of SHREC'16 CUTS
+
+
+# ----------------------------------------------------------------------------- split
+
+
+def make_split(names: Sequence[str], seed: int = DEFAULT_SPLIT_SEED, n_folds: int = N_FOLDS) -> dict[str, int]:
+    """A seeded random split ``{name: fold}``: the names (sorted first, so the input
+    order does not matter) are shuffled and dealt into ``n_folds`` folds of equal size (±1)."""
+    names = sorted(names)
+    perm = np.random.default_rng(seed).permutation(len(names))
+    return {names[j]: int(i * n_folds // len(names)) for i, j in enumerate(perm)}
+
+
+def write_split(path: str | os.PathLike, split: dict[str, int], comment: str = "") -> Path:
+    """Write ``name fold`` lines (sorted by name), with optional ``#`` comment lines first."""
+    from partialmatch.io import atomic_path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        with open(tmp, "w") as fh:
+            for line in comment.splitlines():
+                fh.write(f"# {line}\n")
+            for name in sorted(split):
+                fh.write(f"{name} {split[name]}\n")
+    return path
+
+
+def read_split(path: str | os.PathLike) -> dict[str, int]:
+    """Read a split file written by :func:`write_split`; raises :class:`DatasetError` if malformed."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError("split file not found", path)
+    out: dict[str, int] = {}
+    for i, line in enumerate(path.read_text().splitlines(), 1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split()
+        if len(parts) != 2 or not parts[1].lstrip("-").isdigit():
+            raise DatasetError(f"line {i}: expected 'name fold', got {line!r}", path)
+        out[parts[0]] = int(parts[1])
+    if not out:
+        raise DatasetError("split file has no entries", path)
+    return out
+
+
+def default_split_path() -> Path:
+    """The shipped split of the 120 CUTS shapes (seed :data:`DEFAULT_SPLIT_SEED`)."""
+    return Path(__file__).parent / "splits" / f"shrec16_cuts_seed{DEFAULT_SPLIT_SEED}.txt"
+
+
+def fold_names(split: dict[str, int], fold: int | str) -> tuple[list[str], list[str]]:
+    """``(train, test)`` names for ``fold``: test = that fold, train = the others;
+    ``fold="all"``: train on everything, no test."""
+    if fold == "all":
+        return sorted(split), []
+    f = int(fold)
+    if f not in set(split.values()):
+        raise ValueError(f"fold {f} not in the split (folds {sorted(set(split.values()))})")
+    return sorted(n for n, k in split.items() if k != f), sorted(n for n, k in split.items() if k == f)
+
+
+# ----------------------------------------------------------------------------- data preparation
+
+
+def decimate(mesh: Mesh, n_verts: int) -> Mesh:
+    """A quadric-decimated copy with about ``n_verts`` vertices (the mesh itself if it
+    already has fewer, or if trimesh's decimation backend is not installed)."""
+    if mesh.n_verts <= n_verts:
+        return mesh
+    import trimesh
+
+    t = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    try:
+        d = t.simplify_quadric_decimation(face_count=int(round(mesh.n_faces * n_verts / mesh.n_verts)))
+    except (ImportError, ModuleNotFoundError):
+        warnings.warn("fast-simplification is not installed; training on full-resolution meshes (slower)")
+        return mesh
+    from partialmatch.mesh import clean
+
+    return clean(np.asarray(d.vertices), np.asarray(d.faces), name=f"{mesh.name}-dec{n_verts}", warn=False)
+
+
+@dataclass
+class TrainConfig:
+    """Training settings. Sources: DiffusionNet/DPFM use Adam at lr 1e-3, batch 1
+    (Sharp et al. 2022; Attaiki et al. 2021); the rest are CPU-budget choices."""
+
+    full_verts: int = 3000            # decimate full shapes to about this many vertices
+    lr: float = 1e-3
+    lr_decay_every: int = 50          # halve lr every this many epochs (0 = never)
+    yaw_deg: float = 45.0             # random rotation about the up axis, ± this (shapes are upright)
+    up_axis: int = 2                  # SHREC'16 shapes stand along z
+    scale_range: tuple[float, float] = (0.9, 1.1)
+    translate: float = 0.05           # random translation per axis, ± this (shapes have area 1)
+    noise: float = 0.002              # Gaussian jitter of the input coordinates
+    overlap_mask: bool = True         # restrict the full side of eq. 3 to the GT overlap
+    max_val_pairs: int = 10           # held-out pairs for the per-epoch validation loss
+    grad_clip: float = 10.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(eq=False)
+class PreparedPair:
+    """A training pair: both shapes' operators, ``C_gt (k_full, k_partial)`` and the
+    full shape's ground-truth overlap ``(n_full,)`` (float 0/1)."""
+
+    name: str
+    full: MeshTensors
+    part: MeshTensors
+    C_gt: torch.Tensor
+    overlap: torch.Tensor
+
+
+def prepare_pair(pair, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig, train_cfg: TrainConfig,
+                 full_cache: dict | None = None, cache=True) -> PreparedPair:
+    """Decimate ``pair`` (a :class:`partialmatch.datasets.Pair`), compute operators and the GT map."""
+    full_cache = {} if full_cache is None else full_cache
+    key = (pair.cls, pair.full.n_verts)
+    if key not in full_cache:
+        fd = decimate(pair.full, train_cfg.full_verts)
+        full_cache[key] = (fd, MeshTensors.from_mesh(fd, k=net_cfg.k_eig, cache=cache), cKDTree(fd.vertices))
+    fd, mt_f, tree_f = full_cache[key]
+    ratio = fd.n_verts / pair.full.n_verts
+    pd = decimate(pair.part, max(int(round(pair.part.n_verts * ratio)), 4 * net_cfg.k_eig))
+    mt_p = MeshTensors.from_mesh(pd, k=net_cfg.k_eig, cache=cache)
+    # ground truth: decimated partial vertex -> nearest original partial vertex -> GT point -> nearest full vertex
+    gt_pts = pair.corr.points(pair.full.vertices)           # (n_p, 3), NaN = unmatched
+    matched0 = pair.corr.matched
+    if pd is pair.part:
+        near = np.arange(pair.part.n_verts)
+    else:
+        near = cKDTree(pair.part.vertices).query(pd.vertices)[1]
+    matched = matched0[near]
+    pts = np.where(matched[:, None], gt_pts[near], 0.0)
+    idx = tree_f.query(pts)[1]
+    idx[~matched] = 0
+    C_gt = gt_fmap(mt_f.evecs.double().numpy()[:, :fmap_cfg.k_full], mt_p.evecs.double().numpy()[:, :fmap_cfg.k_partial],
+                   mt_p.mass.double().numpy(), idx, None, matched)
+    # overlap on the decimated full shape: vertices within one mean edge of a GT point
+    overlap = np.zeros(fd.n_verts)
+    for lst in tree_f.query_ball_point(gt_pts[matched0], r=mean_edge_length(fd), return_sorted=False):
+        overlap[lst] = 1.0
+    overlap[idx[matched]] = 1.0
+    return PreparedPair(pair.name, mt_f, mt_p, torch.from_numpy(C_gt).float(), torch.from_numpy(overlap).float())
+
+
+def prepare_pairs(dataset: str, names: Sequence[str], data_dir, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig,
+                  train_cfg: TrainConfig, progress: bool = True) -> list[PreparedPair]:
+    from tqdm import tqdm
+
+    from partialmatch.datasets import load_pairs
+
+    full_cache: dict = {}
+    out = []
+    it = load_pairs(dataset, data_dir, names=list(names))
+    for pair in tqdm(it, total=len(names), desc="preparing", file=sys.stderr, disable=not progress, leave=False):
+        out.append(prepare_pair(pair, net_cfg, fmap_cfg, train_cfg, full_cache))
+    return out
+
+
+# ----------------------------------------------------------------------------- augmentation, loss
+
+
+def augment(x: torch.Tensor, cfg: TrainConfig, rng: np.random.Generator) -> torch.Tensor:
+    """Random yaw rotation (about ``cfg.up_axis``), scale, translation and jitter of xyz inputs ``(n, 3)``."""
+    a = math.radians(rng.uniform(-cfg.yaw_deg, cfg.yaw_deg))
+    c, s = math.cos(a), math.sin(a)
+    i, j = [k for k in range(3) if k != cfg.up_axis]
+    R = np.eye(3)
+    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+    scale = rng.uniform(*cfg.scale_range)
+    shift = rng.uniform(-cfg.translate, cfg.translate, 3)
+    noise = rng.standard_normal(tuple(x.shape)) * cfg.noise
+    R_t = torch.from_numpy(R * scale).to(x.dtype)
+    return x @ R_t.T + torch.from_numpy(shift + noise).to(x.dtype)
+
+
+def pair_loss(net: DiffusionNet, fmap: FMapLayer, p: PreparedPair, train_cfg: TrainConfig,
+              rng: np.random.Generator | None = None) -> torch.Tensor:
+    """Spectral loss of one prepared pair (augmented when ``rng`` is given and inputs are xyz)."""
+    xf, xp = input_features(p.full, net.cfg), input_features(p.part, net.cfg)
+    if rng is not None and net.cfg.in_kind == "xyz":
+        xf, xp = augment(xf, train_cfg, rng), augment(xp, train_cfg, rng)
+    ff, fp = net(xf, p.full), net(xp, p.part)
+    C = fmap(ff, fp, p.full.evecs, p.full.mass, p.full.evals, p.part.evecs, p.part.mass, p.part.evals,
+             p.overlap if train_cfg.overlap_mask else None)
+    return spectral_loss(C, p.C_gt)
+
+
+# ----------------------------------------------------------------------------- checkpoints
+
+
+def save_checkpoint(path: str | os.PathLike, state: dict) -> Path:
+    """Write a checkpoint atomically (temp file + rename)."""
+    from partialmatch.io import atomic_path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+    return path
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict:
+    """Read a checkpoint; raises :class:`CheckpointError` if missing, unreadable or not ours."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError("checkpoint not found", path)
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for corrupt files
+        raise CheckpointError(f"unreadable checkpoint ({type(exc).__name__}: {exc})", path) from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"not a {CHECKPOINT_FORMAT} checkpoint", path)
+    for k in ("net_config", "state_dict", "epoch"):
+        if k not in state:
+            raise CheckpointError(f"checkpoint lacks {k!r}", path)
+    return state
+
+
+def _model_from_state(state: dict, path) -> DiffusionNet:
+    net = DiffusionNet(DiffusionNetConfig.from_dict(state["net_config"]))
+    try:
+        net.load_state_dict(state["state_dict"])
+    except (RuntimeError, KeyError) as exc:
+        raise CheckpointError(f"weights do not fit the stored configuration: {exc}", path) from None
+    return net.eval()
+
+
+def default_checkpoint_path() -> Path:
+    """The shipped checkpoint (may be absent)."""
+    return Path(__file__).parent / "checkpoints" / "diffusionnet_shrec16_cuts.pt"
+
+
+def load_feature_extractor(path: str | os.PathLike | None = None) -> DiffusionNet:
+    """A trained :class:`DiffusionNet` in eval mode, from ``path`` (default: the shipped checkpoint)."""
+    path = default_checkpoint_path() if path is None else Path(path)
+    return _model_from_state(load_checkpoint(path), path)
+
+
+def extract_features(model: DiffusionNet, mesh: Mesh, ops=None, cache=True) -> np.ndarray:
+    """Per-vertex features ``(n_verts, C)`` float64 of ``mesh`` (not normalised).
+
+    ``ops``: a :class:`MeshTensors` of the mesh, or a :class:`partialmatch.geometry.Operators`
+    (Neumann, at least ``model.cfg.k_eig`` eigenpairs) to reuse; otherwise computed
+    (through the cache). Meshes should be scaled like the training data (full shape
+    of area 1, :func:`partialmatch.mesh.normalize_pair`).
+    """
+    k = model.cfg.k_eig
+    if isinstance(ops, MeshTensors):
+        mt = ops
+    elif ops is not None:
+        from partialmatch.geometry import get_gradient_operators
+
+        if ops.k < k:
+            raise ValueError(f"operators have {ops.k} eigenpairs, the model needs {k}")
+        g = get_gradient_operators(mesh, cache=cache)
+        mt = MeshTensors.from_arrays(mesh.vertices, ops.mass, ops.evals[:k], ops.evecs[:, :k], g.grad_x, g.grad_y)
+    else:
+        mt = MeshTensors.from_mesh(mesh, k=k, cache=cache)
+    model.eval()
+    with torch.no_grad():
+        return model.features(mt).double().numpy()
+
+
+# ----------------------------------------------------------------------------- training loop
+
+
+def _log_path(ckpt: Path) -> Path:
+    return ckpt.with_name(ckpt.name + ".log.jsonl")
+
+
+def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, seed: int = 0,
+          out: str | os.PathLike = "model.pt", max_epochs: int = 100, resume: bool = False,
+          device: str = "cpu", threads: int = 1, limit_shapes: int | None = None,
+          split_path: str | os.PathLike | None = None, split_seed: int = DEFAULT_SPLIT_SEED,
+          net_cfg: DiffusionNetConfig | None = None, fmap_cfg: FMapConfig | None = None,
+          train_cfg: TrainConfig | None = None, max_minutes: float | None = None, progress: bool = True) -> dict:
+    """Train a feature extractor; returns the final checkpoint state.
+
+    Writes ``out`` (checkpoint, every epoch, atomically), ``out.log.jsonl`` (one JSON
+    line per epoch) and ``out.split.txt`` (the split used). ``resume`` continues from
+    ``out`` (its configuration and split win over the arguments). ``limit_shapes``
+    keeps the first N training (and N held-out) shapes, for smoke tests.
+    ``max_minutes`` stops after the epoch that passes that wall time.
+    """
+    from tqdm import tqdm
+
+    from partialmatch.datasets import list_pairs
+
+    torch.set_num_threads(max(int(threads), 1))
+    torch.set_flush_denormal(True)
+    out = Path(out)
+    state = None
+    if resume and out.exists():
+        state = load_checkpoint(out)
+        net_cfg = DiffusionNetConfig.from_dict(state["net_config"])
+        fmap_cfg = FMapConfig(**state["fmap_config"])
+        train_cfg = TrainConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in state["train_config"].items()})
+        split = {k: int(v) for k, v in state["split"].items()}
+        fold, seed = state["fold"], state["seed"]
+    else:
+        net_cfg = net_cfg or DiffusionNetConfig()
+        fmap_cfg = fmap_cfg or FMapConfig()
+        train_cfg = train_cfg or TrainConfig()
+        names = list_pairs(dataset, data_dir)
+        if split_path is not None:
+            split = read_split(split_path)
+        elif split_seed == DEFAULT_SPLIT_SEED and default_split_path().is_file() and \
+                set(read_split(default_split_path())) == set(names):
+            split = read_split(default_split_path())
+        else:
+            split = make_split(names, split_seed)
+        missing = sorted(set(split) - set(names))
+        if missing:
+            raise DatasetError(f"split names not in the data set: {', '.join(missing[:5])}")
+    write_split(out.with_name(out.name + ".split.txt"), split,
+                comment=f"split used for {out.name}; fold {fold} held out")
+    train_names, test_names = fold_names(split, fold)
+    if limit_shapes is not None:
+        train_names, test_names = train_names[:limit_shapes], test_names[:limit_shapes]
+    val_names = test_names[: train_cfg.max_val_pairs]
+
+    t_prep = time.time()
+    train_data = prepare_pairs(dataset, train_names, data_dir, net_cfg, fmap_cfg, train_cfg, progress)
+    val_data = prepare_pairs(dataset, val_names, data_dir, net_cfg, fmap_cfg, train_cfg, progress) if val_names else []
+    t_prep = time.time() - t_prep
+    dev = torch.device(device)
+    train_data = [PreparedPair(p.name, p.full.to(dev), p.part.to(dev), p.C_gt.to(dev), p.overlap.to(dev))
+                  for p in train_data]
+    val_data = [PreparedPair(p.name, p.full.to(dev), p.part.to(dev), p.C_gt.to(dev), p.overlap.to(dev))
+                for p in val_data]
+
+    torch.manual_seed(seed)
+    net = DiffusionNet(net_cfg).to(dev)
+    fmap = FMapLayer(fmap_cfg)
+    opt = torch.optim.Adam(net.parameters(), lr=train_cfg.lr)
+    losses: list[dict] = []
+    start_epoch = 0
+    wall = 0.0
+    if state is not None:
+        net.load_state_dict(state["state_dict"])
+        if state.get("optimizer"):
+            opt.load_state_dict(state["optimizer"])
+        losses = list(state.get("losses", []))
+        start_epoch = int(state["epoch"])
+        wall = float(state.get("wall_s", 0.0))
+    log_path = _log_path(out)
+    if state is None and log_path.exists():
+        log_path.unlink()
+
+    def lr_at(epoch: int) -> float:
+        if train_cfg.lr_decay_every <= 0:
+            return train_cfg.lr
+        return train_cfg.lr * 0.5 ** (epoch // train_cfg.lr_decay_every)
+
+    t_start = time.time()
+    for epoch in range(start_epoch, max_epochs):
+        t0 = time.time()
+        for g in opt.param_groups:
+            g["lr"] = lr_at(epoch)
+        rng = np.random.default_rng([seed, epoch])
+        torch.manual_seed(seed * 100003 + epoch)
+        order = rng.permutation(len(train_data))
+        net.train()
+        tot = 0.0
+        bar = tqdm(order, desc=f"epoch {epoch + 1}/{max_epochs}", file=sys.stderr, disable=not progress, leave=False)
+        for n_done, i in enumerate(bar, 1):
+            loss = pair_loss(net, fmap, train_data[i], train_cfg, rng)
+            opt.zero_grad()
+            loss.backward()
+            if train_cfg.grad_clip:
+                torch.nn.utils.clip_grad_norm_(net.parameters(), train_cfg.grad_clip)
+            opt.step()
+            tot += loss.item()
+            bar.set_postfix(loss=f"{tot / n_done:.4g}")
+        net.eval()
+        val = None
+        if val_data:
+            with torch.no_grad():
+                val = float(np.mean([float(pair_loss(net, fmap, p, train_cfg)) for p in val_data]))
+        dt = time.time() - t0
+        wall += dt
+        rec = {"epoch": epoch + 1, "train_loss": tot / max(len(train_data), 1), "val_loss": val,
+               "lr": lr_at(epoch), "epoch_s": round(dt, 2), "wall_s": round(wall, 1)}
+        losses.append(rec)
+        with open(log_path, "a") as fh:
+            fh.write(json.dumps(rec) + "\n")
+        if progress:
+            print(f"epoch {epoch + 1}: train {rec['train_loss']:.4f}" + (f" val {val:.4f}" if val is not None else "")
+                  + f" ({dt:.1f} s)", file=sys.stderr)
+        state = {
+            "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
+            "net_config": net_cfg.to_dict(), "fmap_config": fmap_cfg.to_dict(), "train_config": train_cfg.to_dict(),
+            "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
+            "optimizer": opt.state_dict(), "epoch": epoch + 1, "split": split, "fold": fold, "seed": seed,
+            "dataset": dataset, "train_names": train_names, "losses": losses, "wall_s": wall, "prep_s": t_prep,
+            "threads": threads, "limit_shapes": limit_shapes,
+        }
+        save_checkpoint(out, state)
+        if max_minutes is not None and (time.time() - t_start) / 60 >= max_minutes:
+            break
+    if state is None:
+        raise CheckpointError("no epoch was run (max_epochs already reached?)", out)
+    return state

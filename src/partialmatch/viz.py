@@ -1,0 +1,95 @@
+"""Plots (matplotlib, Agg backend: no display needed). Each function writes a PNG
+atomically and returns its path."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from partialmatch.io import atomic_path
+from partialmatch.metrics import cumulative_curve
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_cumulative(curves: dict[str, np.ndarray], path: str | os.PathLike, xlabel: str = "IoU",
+                    title: str | None = None, thresholds: np.ndarray | None = None) -> Path:
+    """Cumulative curves (paper Fig. 6): for each label the fraction of its values
+    ``(n,)`` that are ``>= x``, over ``x`` in ``thresholds`` (default 0..1)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(4.5, 3.5), dpi=120)
+    for label, values in curves.items():
+        t, f = cumulative_curve(values, thresholds)
+        v = np.asarray(values, dtype=float)
+        ax.plot(t, f, label=f"{label} (mean {v.mean():.2f})" if v.size else label, lw=1.8)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(f"fraction of pairs with {xlabel} ≥ x")
+    ax.set_xlim(0, 1 if thresholds is None else float(np.max(thresholds)))
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
+    if curves:
+        ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return path
+
+
+def _mesh_axes(ax, mesh, vertex_values: np.ndarray, cmap: str, vmin: float = 0.0, vmax: float = 1.0,
+               title: str | None = None, view: tuple[float, float] = (20.0, -60.0)) -> None:
+    """Draw ``mesh`` on a 3D axis with faces coloured by the mean of ``vertex_values`` ``(n_verts,)``."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    import matplotlib
+
+    V, F = mesh.vertices, mesh.faces
+    fv = np.asarray(vertex_values, dtype=float)[F].mean(axis=1)
+    colors = matplotlib.colormaps[cmap]((fv - vmin) / max(vmax - vmin, 1e-12))
+    # simple headlight shading so the shape reads as 3D
+    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    n /= np.linalg.norm(n, axis=1, keepdims=True) + 1e-12
+    el, az = np.radians(view[0]), np.radians(view[1])
+    light = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    shade = 0.45 + 0.55 * np.abs(n @ light)
+    colors[:, :3] *= shade[:, None]
+    ax.add_collection3d(Poly3DCollection(V[F], facecolors=colors, edgecolors="none", linewidths=0))
+    lo, hi = V.min(0), V.max(0)
+    c, r = (lo + hi) / 2, (hi - lo).max() / 2
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.view_init(*view)
+    ax.set_axis_off()
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def plot_meshes(panels: list[tuple], path: str | os.PathLike, suptitle: str | None = None,
+                cmap: str = "coolwarm", view: tuple[float, float] = (20.0, -60.0)) -> Path:
+    """Several meshes side by side; ``panels`` is a list of ``(mesh, vertex_values (n,),
+    title)``; values in [0, 1] are coloured with ``cmap``."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(3.2 * len(panels), 3.4), dpi=110)
+    for i, (mesh, values, title) in enumerate(panels):
+        ax = fig.add_subplot(1, len(panels), i + 1, projection="3d")
+        _mesh_axes(ax, mesh, values, cmap, title=title, view=view)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return path

@@ -1,0 +1,51 @@
+import numpy as np
+import pytest
+
+from partialmatch.anchors import AnchorConfig, find_anchors, similarity_stats
+
+
+def _features(n=200, d=16, seed=0):
+    return np.random.default_rng(seed).standard_normal((n, d)).astype(np.float32)
+
+
+def test_identical_subset_features_give_exact_anchors():
+    F = _features()
+    part_idx = np.arange(40, 120)
+    a = find_anchors(F, F[part_idx], AnchorConfig(rule="mnn"))
+    expected = np.zeros(len(F), bool)
+    expected[part_idx] = True
+    np.testing.assert_array_equal(a.mask, expected)
+    np.testing.assert_array_equal(a.nearest_full, part_idx)
+
+
+def test_softmax_mass_sums_to_number_of_partial_vertices():
+    F = _features()
+    st = similarity_stats(F, F[:50], normalize=True, tau=0.1)
+    assert st["mass"].sum() == pytest.approx(50, rel=1e-5)
+
+
+def test_sharp_softmax_marks_the_part():
+    F = _features()
+    part_idx = np.arange(0, 60)
+    a = find_anchors(F, F[part_idx], AnchorConfig(rule="softmax", normalize=True, tau=0.05, c=0.5))
+    assert a.mask[part_idx].all() and not a.mask[100:].any()
+
+
+def test_chunking_does_not_change_the_result():
+    F = _features(300)
+    P = F[::3] + 0.1 * _features(100, seed=1)
+    big = similarity_stats(F, P, chunk_bytes=2 ** 30)
+    small = similarity_stats(F, P, chunk_bytes=12 * 300 * 7)  # 7 columns per chunk
+    for k in big:
+        np.testing.assert_allclose(big[k], small[k], rtol=1e-5, atol=1e-6)
+
+
+def test_no_anchors_lowers_c_and_says_so():
+    F = _features()
+    a = find_anchors(F, F[:20], AnchorConfig(rule="softmax", c=1e6, min_anchors=5))
+    assert a.mask.sum() >= 5 and a.c_used < 1e6 and a.notes
+
+
+def test_feature_size_mismatch_is_reported():
+    with pytest.raises(ValueError, match="feature sizes"):
+        find_anchors(_features(d=8), _features(d=16))

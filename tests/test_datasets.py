@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+
+from partialmatch.datasets import list_pairs, load_pair, load_pairs, resolve_data_dir
+from partialmatch.errors import DatasetError
+from partialmatch.mesh import total_area
+
+
+@pytest.mark.parametrize("dataset, n", [("shrec16-cuts", 120), ("shrec16-holes", 79), ("pfarm", 5)])
+def test_list_pairs_counts(data_root, dataset, n):
+    names = list_pairs(dataset, data_root)
+    assert len(names) == n and len(set(names)) == n
+
+
+def test_shrec_order_is_class_then_numeric_id(data_root):
+    names = list_pairs("shrec16-cuts", data_root)
+    assert names[:3] == ["cuts_cat_shape_1", "cuts_cat_shape_2", "cuts_cat_shape_3"]
+    assert names[14] == "cuts_cat_shape_15" and names[15] == "cuts_centaur_shape_1"
+
+
+@pytest.mark.parametrize("dataset, name", [("shrec16-cuts", "cuts_cat_shape_1"),
+                                           ("shrec16-holes", "holes_wolf_shape_1"),
+                                           ("pfarm", "cut-1--SPRING0028")])
+def test_one_pair_loads_sanely(data_root, dataset, name):
+    p = load_pair(dataset, name, data_root)
+    assert p.name == name and p.dataset == dataset
+    assert total_area(p.full) == pytest.approx(1.0)
+    assert 0.05 < total_area(p.part) < 1.0
+    assert len(p.corr) == p.part.n_verts and p.corr.n_full == p.full.n_verts
+    assert p.corr.matched.mean() > 0.99
+    # corresponding points lie on the full surface: inside its bounding box (weights sum to 1 +- 1e-8)
+    P = p.corr.points(p.full.vertices)[p.corr.matched]
+    assert np.all(P >= p.full.vertices.min(0) - 1e-6) and np.all(P <= p.full.vertices.max(0) + 1e-6)
+    ratio = p.full_areas[p.gt_region()].sum() / total_area(p.part)
+    assert 0.85 <= ratio <= 1.3
+    assert p.gt_region() is p.gt_region()          # cached
+    assert p.norm is not None
+
+
+def test_cat_null_shape_duplicate_faces_are_handled(data_root):
+    p = load_pair("cuts", "cuts_cat_shape_1", data_root)
+    assert p.full.original_faces is not None      # the cat null shape has duplicate faces
+    assert p.corr_sym is not None and len(p.corr_sym) == p.part.n_verts
+
+
+def test_data_dir_may_point_at_the_dataset_folder(data_root):
+    names = list_pairs("shrec16-holes", data_root / "shrec16")
+    assert len(names) == 79
+    assert resolve_data_dir("pfarm", data_root / "pfarm") == (data_root / "pfarm").resolve()
+    pairs = list(load_pairs("shrec16-cuts", data_root / "shrec16", limit=2, normalize=False))
+    assert [p.name for p in pairs] == ["cuts_cat_shape_1", "cuts_cat_shape_2"]
+    assert pairs[0].full is pairs[1].full and pairs[0].norm is None
+
+
+def test_names_filter_and_unknown_name(data_root):
+    ps = list(load_pairs("pfarm", data_root, names=["cut-1--victoria12", "cut-1--13-2"]))
+    assert [p.name for p in ps] == ["cut-1--13-2", "cut-1--victoria12"]
+    with pytest.raises(DatasetError, match="unknown pair"):
+        load_pair("pfarm", "nope", data_root)
+
+
+def test_bad_folder_raises_dataset_error(tmp_path):
+    with pytest.raises(DatasetError, match="not a shrec16-cuts data folder"):
+        list_pairs("shrec16-cuts", tmp_path)
+    with pytest.raises(DatasetError, match="does not exist"):
+        list_pairs("pfarm", tmp_path / "missing")
+    with pytest.raises(DatasetError, match="unknown data set"):
+        list_pairs("shrec17", tmp_path)
+
+
+def test_layout_without_data_is_an_error(tmp_path):
+    (tmp_path / "shapes").mkdir()
+    (tmp_path / "maps").mkdir()
+    with pytest.raises(DatasetError, match="no <partial>_<full>.map"):
+        list_pairs("pfarm", tmp_path)

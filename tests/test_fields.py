@@ -1,0 +1,179 @@
+"""Neural fields: soft step, thresholds, the estimator on synthetic shapes with known
+indicator functions, determinism, the two-field (partial-to-partial) fit."""
+
+import numpy as np
+import pytest
+
+from partialmatch.fields import (FieldConfig, NeuralField, PairConfig, TwoFields, area_threshold, embed,
+                                 random_anchors, region_scores, soft_step, step_point)
+from partialmatch.geometry import get_operators
+from partialmatch.mesh import vertex_areas
+from partialmatch.synthetic import icosphere, random_rotation
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    m = icosphere(3)                      # 642 vertices
+    return m, vertex_areas(m.vertices, m.faces)
+
+
+def _iou(pred, gt, areas):
+    return region_scores(pred, gt, areas)["iou"]
+
+
+def test_soft_step_printed_and_corrected():
+    x = np.array([0.0, 0.1, 0.5, 1.0])
+    printed = soft_step(x, 5.0, "printed")
+    corrected = soft_step(x, 5.0, "corrected")
+    assert printed[0] == pytest.approx(0.5 * (1 + np.tanh(-0.5)))        # ≈ 0.269, the printed formula's flaw
+    assert printed[1] == pytest.approx(0.5)                                 # step at 1/(2α)
+    assert corrected[2] == pytest.approx(0.5)                               # step at ½
+    assert corrected[0] == pytest.approx(0.5 * (1 + np.tanh(-2.5)))
+    assert step_point(5.0, "printed") == pytest.approx(0.1)
+    assert step_point(5.0, "corrected") == pytest.approx(0.5)
+    torch = pytest.importorskip("torch")
+    assert np.allclose(soft_step(torch.tensor(x), 5.0, "corrected").numpy(), corrected)
+
+
+def test_area_threshold_takes_largest_values_up_to_target():
+    values = np.array([0.9, 0.1, 0.8, 0.5, 0.7])
+    areas = np.array([1.0, 1.0, 1.0, 1.0, 1.0])
+    mask, t = area_threshold(values, areas, 2.5)                           # needs 3 vertices to reach 2.5
+    assert mask.tolist() == [True, False, True, False, True]
+    assert t == pytest.approx(0.7)
+    mask, _ = area_threshold(values, areas, 0.0)
+    assert mask.sum() == 1                                                   # at least one vertex
+    mask, _ = area_threshold(values, areas, 100.0)
+    assert mask.all()
+
+
+def test_region_scores_hand_made():
+    pred = np.array([1, 1, 0, 0], bool)
+    gt = np.array([1, 0, 1, 0], bool)
+    a = np.array([1.0, 2.0, 3.0, 4.0])
+    s = region_scores(pred, gt, a)
+    assert s["precision"] == pytest.approx(1 / 3)
+    assert s["recall"] == pytest.approx(1 / 4)
+    assert s["iou"] == pytest.approx(1 / 6)
+
+
+def test_embeddings_shapes_and_scale_invariance(sphere):
+    m, areas = sphere
+    ops = get_operators(m, k=15)
+    for emb, d in (("lbo", 15), ("rff", 2 * 64), ("xyz", 3)):
+        X = embed(FieldConfig(embedding=emb), m.vertices, ops, ops.mass)
+        assert X.shape == (m.n_verts, d) and X.dtype == np.float32
+    # rff and xyz see centred, area-normalised coordinates: scaling the shape changes nothing
+    big = m.with_vertices(3.0 * m.vertices + 5.0)
+    a_big = vertex_areas(big.vertices, big.faces)
+    for emb in ("rff", "xyz"):
+        cfg = FieldConfig(embedding=emb)
+        assert np.allclose(embed(cfg, m.vertices, None, areas), embed(cfg, big.vertices, None, a_big), atol=1e-4)
+
+
+@pytest.mark.parametrize("embedding", ["lbo", "rff", "xyz"])
+def test_recovers_hemisphere_from_10_percent_anchors(sphere, embedding):
+    m, areas = sphere
+    gt = m.vertices[:, 2] > 0
+    anchors = random_anchors(gt, 0.10, seed=0)
+    est = NeuralField(FieldConfig(embedding=embedding)).fit(m, anchors, target_area=float(areas[gt].sum()))
+    probs, region = est.predict()
+    assert probs.shape == (m.n_verts,) and np.all((probs >= 0) & (probs <= 1))
+    assert region.dtype == bool
+    assert _iou(region, gt, areas) >= 0.9
+    # the area rule: region area reaches the target, by less than one vertex too much
+    assert areas[region].sum() >= areas[gt].sum() - 1e-12
+    assert areas[region].sum() - areas[gt].sum() <= areas.max() + 1e-12
+
+
+def test_complete_labels_bce_only_fits_cap(sphere):
+    """Every vertex labelled, plain BCE, no area term (the Table 3 setting): f ≥ ½ is the cap."""
+    m, areas = sphere
+    gt = m.vertices[:, 0] > 0.3
+    est = NeuralField(FieldConfig(loss="paper", threshold="half")).fit(m, gt)
+    assert est.threshold_ == pytest.approx(0.5)
+    assert _iou(est.region_, gt, areas) >= 0.9
+
+
+def test_printed_h_threshold_is_its_step_point(sphere):
+    m, areas = sphere
+    gt = m.vertices[:, 2] > 0
+    est = NeuralField(FieldConfig.paper(steps=20)).fit(m, random_anchors(gt, 0.1), target_area=0.5 * areas.sum())
+    assert est.threshold_ == pytest.approx(0.1)
+    assert np.array_equal(est.region_, est.probabilities_ >= 0.1)
+
+
+def test_deterministic_given_seed(sphere):
+    m, areas = sphere
+    gt = m.vertices[:, 1] > 0
+    anchors = random_anchors(gt, 0.1, seed=1)
+    cfg = FieldConfig(steps=30, batch=256, embedding="rff")
+    a = NeuralField(cfg).fit(m, anchors, 0.5 * areas.sum()).probabilities_
+    b = NeuralField(cfg).fit(m, anchors, 0.5 * areas.sum()).probabilities_
+    c = NeuralField(cfg.with_(seed=1)).fit(m, anchors, 0.5 * areas.sum()).probabilities_
+    assert np.array_equal(a, b)
+    assert not np.allclose(a, c)
+
+
+def test_operators_input_matches_mesh_input(sphere):
+    m, _ = sphere
+    gt = m.vertices[:, 2] > 0.2
+    anchors = random_anchors(gt, 0.2)
+    cfg = FieldConfig(steps=20)
+    from_mesh = NeuralField(cfg).fit(m, anchors, 0.3).probabilities_
+    from_ops = NeuralField(cfg).fit(get_operators(m, k=15), anchors, 0.3).probabilities_
+    assert np.allclose(from_mesh, from_ops)
+
+
+def test_input_errors(sphere):
+    m, _ = sphere
+    ops = get_operators(m, k=15)
+    with pytest.raises(ValueError, match="coordinates"):
+        NeuralField(FieldConfig(embedding="xyz")).fit(ops, np.ones(m.n_verts))
+    with pytest.raises(ValueError, match="shape"):
+        NeuralField().fit(m, np.ones(m.n_verts - 1))
+    with pytest.raises(ValueError, match="empty"):
+        NeuralField().fit(m, np.zeros(m.n_verts))
+    with pytest.raises(ValueError, match="unknown loss"):
+        NeuralField(FieldConfig(loss="nope")).fit(m, np.ones(m.n_verts))
+    with pytest.raises(RuntimeError):
+        NeuralField().predict()
+
+
+def test_bf16_close_to_float32(sphere):
+    torch = pytest.importorskip("torch")
+    m, areas = sphere
+    gt = m.vertices[:, 2] > 0
+    anchors = random_anchors(gt, 0.1)
+    ref = NeuralField(FieldConfig()).fit(m, anchors, float(areas[gt].sum())).region_
+    try:
+        fast = NeuralField(FieldConfig(bf16=True)).fit(m, anchors, float(areas[gt].sum())).region_
+    except RuntimeError as exc:          # no bf16 kernels on this CPU
+        pytest.skip(str(exc))
+    assert abs(_iou(fast, gt, areas) - _iou(ref, gt, areas)) <= 0.03
+    del torch
+
+
+def test_two_fields_find_equal_overlaps(sphere):
+    """Two spheres (one rotated), anchors on 10% of a hemisphere of each: the joint
+    fit finds both hemispheres and gives them equal areas."""
+    m1, areas = sphere
+    R = random_rotation(3)
+    m2 = m1.with_vertices(m1.vertices @ R.T)
+    gt1 = m1.vertices[:, 2] > 0
+    gt2 = gt1.copy()                                # same vertices, rotated shape
+    a1, a2 = random_anchors(gt1, 0.1, 0), random_anchors(gt2, 0.1, 1)
+    tf = TwoFields(PairConfig(field=FieldConfig(embedding="lbo"))).fit(m1, a1, m2, a2)
+    (p1, r1), (p2, r2) = tf.predict()
+    assert _iou(r1, gt1, areas) >= 0.8 and _iou(r2, gt2, areas) >= 0.8
+    assert abs(tf.soft_areas_[0] - tf.soft_areas_[1]) <= 0.1 * areas.sum()
+
+
+def test_real_cuts_pair_ten_percent_anchors(data_root):
+    from partialmatch.datasets import load_pair
+    from partialmatch.mesh import total_area
+
+    pair = load_pair("shrec16-cuts", "cuts_cat_shape_1", data_dir=data_root)
+    gt = pair.gt_region()
+    est = NeuralField().fit(pair.full, random_anchors(gt, 0.1, 0), target_area=total_area(pair.part))
+    assert region_scores(est.region_, gt, pair.full_areas)["iou"] >= 0.85

@@ -1,0 +1,45 @@
+import numpy as np
+import pytest
+
+from partialmatch.mesh import (Mesh, MeshWarning, clean, n_boundary_loops, normalize_pair, total_area,
+                               vertex_components, non_manifold_edges, boundary_vertices)
+from partialmatch.synthetic import grid, icosphere, merge, submesh
+
+
+def _annulus():
+    g = grid(10)
+    c = np.abs(g.vertices[:, :2] - 0.5).max(axis=1)
+    return submesh(g, c > 0.2)
+
+
+def test_components():
+    k, labels = vertex_components(merge(icosphere(1), icosphere(1)))
+    assert k == 2 and len(np.unique(labels)) == 2
+    assert vertex_components(icosphere(2))[0] == 1
+
+
+def test_boundary_loops():
+    assert n_boundary_loops(grid(5)) == 1
+    assert n_boundary_loops(icosphere(2)) == 0
+    assert n_boundary_loops(_annulus()) == 2
+    assert boundary_vertices(grid(5)).sum() == 4 * 5
+
+
+def test_non_manifold_mesh_warns_but_is_usable():
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], float)
+    F = np.array([[0, 1, 2], [0, 3, 1], [0, 1, 4]])     # edge (0, 1) in three faces
+    with pytest.warns(MeshWarning, match="non-manifold"):
+        m = clean(V, F, name="nm")
+    assert len(non_manifold_edges(m.faces)) == 1
+    assert m.n_faces == 3 and total_area(m) == pytest.approx(1.5)
+
+
+def test_normalize_pair_gives_unit_area_and_inverts():
+    full = icosphere(2, radius=3.0).with_vertices(icosphere(2, radius=3.0).vertices + 5.0)
+    part = submesh(full, full.vertices[:, 2] > 5.0)
+    fn, pn, norm = normalize_pair(full, part)
+    assert total_area(fn) == pytest.approx(1.0)
+    np.testing.assert_allclose(fn.vertices.mean(0), 0, atol=1e-9)
+    assert total_area(pn) / total_area(fn) == pytest.approx(total_area(part) / total_area(full))
+    np.testing.assert_allclose(norm.invert(pn.vertices), part.vertices, atol=1e-12)
+    np.testing.assert_array_equal(pn.faces, part.faces)

@@ -1,0 +1,66 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+from partialmatch.metrics import cumulative_curve, region_scores, vertex_region_scores
+
+
+def test_area_weighted_exact_values():
+    areas = np.array([1.0, 2.0, 3.0, 4.0])
+    pred = np.array([1, 1, 0, 0], bool)
+    gt = np.array([0, 1, 1, 0], bool)
+    s = region_scores(pred, gt, areas)
+    assert s["precision"] == pytest.approx(2 / 3)
+    assert s["recall"] == pytest.approx(2 / 5)
+    assert s["iou"] == pytest.approx(2 / 6)
+    v = vertex_region_scores(pred, gt)
+    assert (v["precision"], v["recall"], v["iou"]) == pytest.approx((0.5, 0.5, 1 / 3))
+    assert region_scores(gt, gt, areas) == {"precision": 1.0, "recall": 1.0, "iou": 1.0}
+
+
+def test_empty_cases():
+    z = np.zeros(4, bool)
+    o = np.array([1, 0, 0, 0], bool)
+    assert region_scores(z, z) == {"precision": 1.0, "recall": 1.0, "iou": 1.0}
+    assert region_scores(z, o) == {"precision": 0.0, "recall": 0.0, "iou": 0.0}
+    assert region_scores(o, z) == {"precision": 0.0, "recall": 0.0, "iou": 0.0}
+    # zero-area vertices count as empty
+    assert region_scores(o, z, np.array([0.0, 1, 1, 1]))["iou"] == 1.0
+
+
+def test_shape_mismatch_raises():
+    with pytest.raises(ValueError):
+        region_scores(np.zeros(3, bool), np.zeros(4, bool))
+    with pytest.raises(ValueError):
+        region_scores(np.zeros(3, bool), np.zeros(3, bool), np.ones(2))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 30).flatmap(lambda n: st.tuples(
+    arrays(bool, n), arrays(bool, n), arrays(np.float64, n, elements=st.floats(0, 10)))))
+def test_score_properties(data):
+    pred, gt, areas = data
+    s = region_scores(pred, gt, areas)
+    for k in ("precision", "recall", "iou"):
+        assert 0.0 <= s[k] <= 1.0
+    assert s["iou"] <= min(s["precision"], s["recall"]) + 1e-12
+    t = region_scores(gt, pred, areas)
+    assert t["precision"] == pytest.approx(s["recall"]) and t["recall"] == pytest.approx(s["precision"])
+    assert t["iou"] == pytest.approx(s["iou"])
+
+
+def test_cumulative_curve():
+    t, f = cumulative_curve(np.array([0.2, 0.5, 0.5, 1.0]), thresholds=np.array([0.0, 0.2, 0.3, 0.5, 0.9, 1.0, 1.1]))
+    np.testing.assert_allclose(f, [1, 1, 0.75, 0.75, 0.25, 0.25, 0])
+    t, f = cumulative_curve(np.array([0.3]))
+    assert len(t) == 101 and f[0] == 1 and f[-1] == 0
+    assert np.all(np.diff(f) <= 0)
+    assert cumulative_curve(np.array([]))[1].sum() == 0
+
+
+def test_plot_cumulative_writes_png(tmp_path):
+    from partialmatch.viz import plot_cumulative
+
+    p = plot_cumulative({"a": np.array([0.1, 0.9]), "b": np.array([0.5])}, tmp_path / "c.png")
+    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

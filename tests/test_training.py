@@ -1,0 +1,149 @@
+"""Split files, checkpoints, the training loop and the ``train`` command (partialmatch.training)."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from partialmatch.errors import CheckpointError, DatasetError
+from partialmatch.fmaps import FMapConfig, FMapLayer, gt_fmap
+from partialmatch.layers import DiffusionNet, DiffusionNetConfig, MeshTensors
+from partialmatch.mesh import normalize_area
+from partialmatch.synthetic import icosphere, submesh
+from partialmatch.training import (PreparedPair, TrainConfig, augment, default_split_path, extract_features,
+                                   fold_names, load_checkpoint, load_feature_extractor, make_split, pair_loss,
+                                   read_split, save_checkpoint, write_split)
+
+
+def test_split_is_seeded_and_balanced():
+    names = [f"s{i}" for i in range(120)]
+    a, b = make_split(names, 0), make_split(list(reversed(names)), 0)
+    assert a == b
+    assert make_split(names, 1) != a
+    assert sorted(np.bincount(list(a.values()))) == [40, 40, 40]
+
+
+def test_split_file_roundtrip(tmp_path):
+    split = make_split([f"s{i}" for i in range(10)], 3)
+    p = write_split(tmp_path / "split.txt", split, comment="hello\nworld")
+    assert p.read_text().startswith("# hello\n# world\n")
+    assert read_split(p) == split
+    (tmp_path / "bad.txt").write_text("s1 0\ns2\n")
+    with pytest.raises(DatasetError, match="line 2"):
+        read_split(tmp_path / "bad.txt")
+    with pytest.raises(DatasetError):
+        read_split(tmp_path / "missing.txt")
+
+
+def test_shipped_split():
+    split = read_split(default_split_path())
+    assert len(split) == 120
+    assert sorted(np.bincount(list(split.values()))) == [40, 40, 40]
+    assert all(n.startswith("cuts_") for n in split)
+
+
+def test_fold_names():
+    split = {"a": 0, "b": 1, "c": 2, "d": 0}
+    assert fold_names(split, 0) == (["b", "c"], ["a", "d"])
+    assert fold_names(split, "all") == (["a", "b", "c", "d"], [])
+    with pytest.raises(ValueError):
+        fold_names(split, 5)
+
+
+def test_checkpoint_errors(tmp_path):
+    with pytest.raises(CheckpointError, match="not found"):
+        load_checkpoint(tmp_path / "none.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file at all")
+    with pytest.raises(CheckpointError, match="unreadable"):
+        load_checkpoint(tmp_path / "junk.pt")
+    torch.save({"hello": 1}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="not a"):
+        load_checkpoint(tmp_path / "other.pt")
+    net = DiffusionNet(DiffusionNetConfig(width=4, n_blocks=1, out_channels=3, k_eig=8))
+    state = {"format": "partialmatch-diffusionnet", "net_config": DiffusionNetConfig(width=8).to_dict(),
+             "state_dict": net.state_dict(), "epoch": 1}
+    save_checkpoint(tmp_path / "mismatch.pt", state)
+    with pytest.raises(CheckpointError, match="do not fit"):
+        load_feature_extractor(tmp_path / "mismatch.pt")
+
+
+def test_checkpoint_roundtrip(tmp_path):
+    cfg = DiffusionNetConfig(width=8, n_blocks=1, out_channels=3, k_eig=12)
+    torch.manual_seed(0)
+    net = DiffusionNet(cfg)
+    save_checkpoint(tmp_path / "m.pt", {"format": "partialmatch-diffusionnet", "net_config": cfg.to_dict(),
+                                        "state_dict": net.state_dict(), "epoch": 3})
+    m = normalize_area(icosphere(2))[0]
+    a = extract_features(net, m)
+    b = extract_features(load_feature_extractor(tmp_path / "m.pt"), m)
+    assert a.shape == (m.n_verts, 3) and a.dtype == np.float64
+    np.testing.assert_allclose(a, b)
+
+
+def test_augment_rotates_about_up_axis_only():
+    cfg = TrainConfig(scale_range=(1.0, 1.0), translate=0.0, noise=0.0, yaw_deg=90)
+    x = torch.randn(20, 3, dtype=torch.float64)
+    y = augment(x, cfg, np.random.default_rng(0))
+    torch.testing.assert_close(y[:, 2], x[:, 2])
+    torch.testing.assert_close(y[:, :2].norm(dim=1), x[:, :2].norm(dim=1))
+
+
+def test_training_reduces_loss_on_synthetic_pair():
+    full = icosphere(2)
+    v = full.vertices * np.array([1.4, 1.0, 0.7]) * (1 + 0.1 * np.sin(3 * full.vertices[:, :1]))
+    full = normalize_area(full.with_vertices(v))[0]
+    part = submesh(full, full.vertices[:, 0] > -0.1)
+    k = 16
+    mf, mp = MeshTensors.from_mesh(full, k), MeshTensors.from_mesh(part, k)
+    fc = FMapConfig(k_full=k, k_partial=k)
+    C_gt = gt_fmap(mf.evecs.double().numpy(), mp.evecs.double().numpy(), mp.mass.double().numpy(), part.vertex_map)
+    overlap = torch.zeros(full.n_verts)
+    overlap[part.vertex_map] = 1
+    pair = PreparedPair("synthetic", mf, mp, torch.from_numpy(C_gt).float(), overlap)
+    torch.manual_seed(0)
+    net = DiffusionNet(DiffusionNetConfig(width=16, n_blocks=2, out_channels=16, k_eig=k, dropout=0.0))
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    fmap, tc = FMapLayer(fc), TrainConfig()
+    losses = []
+    for _ in range(30):
+        loss = pair_loss(net, fmap, pair, tc)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert min(losses[-5:]) < 0.5 * losses[0], losses
+
+
+# ----------------------------------------------------------------------------- real data
+
+
+@pytest.mark.data
+def test_train_command_smoke_and_resume(data_root, tmp_path, capsys):
+    """`partialmatch train` on 2 shapes: one epoch, a resume to 2 epochs equals a fresh
+    2-epoch run (deterministic), the checkpoint loads and extracts features."""
+    from partialmatch.cli import main
+    from partialmatch.datasets import load_pair
+
+    base = ["train", "--dataset", "shrec16-cuts", "--data-dir", str(data_root), "--fold", "0", "--seed", "1",
+            "--limit-shapes", "2", "--width", "16", "--blocks", "2", "--out-channels", "8", "--k-eig", "24",
+            "--full-verts", "600", "--quiet"]
+    a, b = tmp_path / "a.pt", tmp_path / "b.pt"
+    assert main(base + ["--out", str(a), "--max-epochs", "1"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["epoch"] == 1
+    assert main(base + ["--out", str(a), "--max-epochs", "2", "--resume"]) == 0
+    assert main(base + ["--out", str(b), "--max-epochs", "2"]) == 0
+    sa, sb = load_checkpoint(a), load_checkpoint(b)
+    assert sa["epoch"] == sb["epoch"] == 2
+    for key in sa["state_dict"]:
+        torch.testing.assert_close(sa["state_dict"][key], sb["state_dict"][key])
+    assert [r["epoch"] for r in sa["losses"]] == [1, 2]
+    log = [json.loads(line) for line in (tmp_path / "a.pt.log.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in log] == [1, 2]
+    assert read_split(tmp_path / "a.pt.split.txt") == sa["split"]
+    held_out = [n for n, f in sa["split"].items() if f == 0]
+    assert not set(sa["train_names"]) & set(held_out)
+    pair = load_pair("shrec16-cuts", held_out[0], data_root)
+    feats = extract_features(load_feature_extractor(a), pair.part)
+    assert feats.shape == (pair.part.n_verts, 8) and np.isfinite(feats).all()
