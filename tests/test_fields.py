@@ -17,6 +17,12 @@ def sphere():
     return m, vertex_areas(m.vertices, m.faces)
 
 
+@pytest.fixture(scope="module")
+def big_sphere():
+    m = icosphere(4)                      # 2562 vertices
+    return m, vertex_areas(m.vertices, m.faces)
+
+
 def _iou(pred, gt, areas):
     return region_scores(pred, gt, areas)["iou"]
 
@@ -72,8 +78,8 @@ def test_embeddings_shapes_and_scale_invariance(sphere):
 
 
 @pytest.mark.parametrize("embedding", ["lbo", "rff", "xyz"])
-def test_recovers_hemisphere_from_10_percent_anchors(sphere, embedding):
-    m, areas = sphere
+def test_recovers_hemisphere_from_10_percent_anchors(big_sphere, embedding):
+    m, areas = big_sphere
     gt = m.vertices[:, 2] > 0
     anchors = random_anchors(gt, 0.10, seed=0)
     est = NeuralField(FieldConfig(embedding=embedding)).fit(m, anchors, target_area=float(areas[gt].sum()))

@@ -89,7 +89,8 @@ def test_augment_rotates_about_up_axis_only():
     torch.testing.assert_close(y[:, :2].norm(dim=1), x[:, :2].norm(dim=1))
 
 
-def test_training_reduces_loss_on_synthetic_pair():
+@pytest.mark.parametrize("match_weight", [0, 1])
+def test_training_reduces_loss_on_synthetic_pair(match_weight):
     full = icosphere(2)
     v = full.vertices * np.array([1.4, 1.0, 0.7]) * (1 + 0.1 * np.sin(3 * full.vertices[:, :1]))
     full = normalize_area(full.with_vertices(v))[0]
@@ -100,11 +101,12 @@ def test_training_reduces_loss_on_synthetic_pair():
     C_gt = gt_fmap(mf.evecs.double().numpy(), mp.evecs.double().numpy(), mp.mass.double().numpy(), part.vertex_map)
     overlap = torch.zeros(full.n_verts)
     overlap[part.vertex_map] = 1
-    pair = PreparedPair("synthetic", mf, mp, torch.from_numpy(C_gt).float(), overlap)
+    pair = PreparedPair("synthetic", mf, mp, torch.from_numpy(C_gt).float(), overlap,
+                        torch.from_numpy(part.vertex_map))
     torch.manual_seed(0)
     net = DiffusionNet(DiffusionNetConfig(width=16, n_blocks=2, out_channels=16, k_eig=k, dropout=0.0))
     opt = torch.optim.Adam(net.parameters(), lr=1e-2)
-    fmap, tc = FMapLayer(fc), TrainConfig()
+    fmap, tc = FMapLayer(fc), TrainConfig(match_weight=float(match_weight))
     losses = []
     for _ in range(30):
         loss = pair_loss(net, fmap, pair, tc)
@@ -147,3 +149,34 @@ def test_train_command_smoke_and_resume(data_root, tmp_path, capsys):
     pair = load_pair("shrec16-cuts", held_out[0], data_root)
     feats = extract_features(load_feature_extractor(a), pair.part)
     assert feats.shape == (pair.part.n_verts, 8) and np.isfinite(feats).all()
+
+
+def test_match_loss_prefers_correct_features():
+    from partialmatch.training import match_loss
+
+    torch.manual_seed(0)
+    ff = torch.randn(30, 8)
+    gt = torch.arange(10)
+    good = match_loss(ff, ff[:10] + 0.01 * torch.randn(10, 8), gt, TrainConfig())
+    bad = match_loss(ff, ff[torch.randperm(30)[:10]], gt, TrainConfig())
+    assert good < 0.1 < bad
+    none = match_loss(ff, ff[:10], torch.full((10,), -1), TrainConfig())
+    assert float(none) == 0.0
+
+
+def test_export_checkpoint(tmp_path):
+    from partialmatch.training import export_checkpoint
+
+    cfg = DiffusionNetConfig(width=8, n_blocks=1, out_channels=3, k_eig=12)
+    net = DiffusionNet(cfg)
+    opt = torch.optim.Adam(net.parameters())
+    save_checkpoint(tmp_path / "m.pt", {"format": "partialmatch-diffusionnet", "net_config": cfg.to_dict(),
+                                        "state_dict": net.state_dict(), "epoch": 3, "optimizer": opt.state_dict(),
+                                        "losses": [{"epoch": 3, "train_loss": 1.5, "val_loss": 2.0}],
+                                        "split": read_split(default_split_path())})
+    pt, side = export_checkpoint(tmp_path / "m.pt", tmp_path / "out" / "x.pt", notes={"how": "test"})
+    assert "optimizer" not in load_checkpoint(pt)
+    card = json.loads(side.read_text())
+    assert card["epochs"] == 3 and card["final_val_loss"] == 2.0 and card["how"] == "test"
+    assert card["split"].endswith("shrec16_cuts_seed0.txt")
+    load_feature_extractor(pt)

@@ -96,7 +96,7 @@ def _chunks(n_full: int, n_part: int, chunk_bytes: int):
 
 
 def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
-                     chunk_bytes: int = 256 * 2 ** 20) -> dict[str, np.ndarray]:
+                     chunk_bytes: int = 256 * 2 ** 20, with_mass: bool = True) -> dict[str, np.ndarray]:
     """One chunked pass over ``S = F_f F_pᵀ / tau`` ``(n_full, n_part)``.
 
     Returns:
@@ -104,7 +104,7 @@ def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
         ``nn_full`` ``(n_part,)``: argmax over full vertices per partial vertex, and
         ``nn_full_sim`` its similarity (of ``F_f F_pᵀ``, without ``tau``);
         ``nn_part`` ``(n_full,)``: argmax over partial vertices per full vertex, and
-        ``nn_part_sim``.
+        ``nn_part_sim``. ``with_mass=False`` skips the softmax (``mass`` is then zeros).
     """
     Ff, Fp = _prepare(F_full, normalize), _prepare(F_part, normalize)
     if Ff.shape[1] != Fp.shape[1]:
@@ -124,10 +124,11 @@ def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
             better = v2 > best_part_sim
             best_part_sim = torch.where(better, v2, best_part_sim)
             best_part = torch.where(better, i2 + s, best_part)
-            if tau != 1.0:
-                S = S / tau
-            S = torch.softmax(S, dim=0)
-            mass += S.sum(dim=1, dtype=torch.float64)
+            if with_mass:
+                if tau != 1.0:
+                    S = S / tau
+                S = torch.softmax(S, dim=0)
+                mass += S.sum(dim=1, dtype=torch.float64)
     return {"mass": mass.numpy(), "nn_full": nn_full.numpy(), "nn_full_sim": nn_full_sim.numpy(),
             "nn_part": best_part.numpy(), "nn_part_sim": best_part_sim.numpy()}
 
@@ -144,7 +145,8 @@ def find_anchors(F_full, F_part, config: AnchorConfig = AnchorConfig()) -> Ancho
     softmax threshold is halved until enough are found (mnn falls back to the
     top-scoring full vertices of the softmax mass), and ``Anchors.notes`` says so.
     """
-    st = similarity_stats(F_full, F_part, config.normalize, config.tau, config.chunk_bytes)
+    st = similarity_stats(F_full, F_part, config.normalize, config.tau, config.chunk_bytes,
+                          with_mass=config.rule == "softmax")
     nf = len(st["mass"])
     notes: list[str] = []
     want = min(config.min_anchors, nf)
@@ -166,8 +168,11 @@ def find_anchors(F_full, F_part, config: AnchorConfig = AnchorConfig()) -> Ancho
         score[st["nn_full"][mutual]] = st["nn_full_sim"][mutual]
         c = None
         if mask.sum() < want:
-            top = np.argsort(-st["mass"])[:want]
-            notes.append(f"only {int(mask.sum())} mutual nearest neighbours; added the {want} full vertices of highest softmax mass")
+            # fall back to the full vertices most often chosen as a nearest neighbour
+            votes = np.bincount(st["nn_full"], minlength=nf)
+            top = np.argsort(-votes, kind="stable")[:want]
+            notes.append(f"only {int(mask.sum())} mutual nearest neighbours; added the {want} full vertices "
+                         "chosen most often as a partial vertex's nearest neighbour")
             mask[top] = True
     else:
         raise ValueError(f"unknown anchor rule {config.rule!r} (use 'softmax' or 'mnn')")

@@ -61,7 +61,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     state = train(dataset=args.dataset, data_dir=args.data_dir, fold=fold, seed=args.seed, out=args.out,
                   max_epochs=args.max_epochs, resume=args.resume, device=args.device, threads=args.workers,
                   limit_shapes=args.limit_shapes, split_path=args.split, net_cfg=net_cfg,
-                  train_cfg=TrainConfig(full_verts=args.full_verts), max_minutes=args.max_minutes,
+                  train_cfg=TrainConfig(full_verts=args.full_verts, match_weight=args.match_weight),
+                  max_minutes=args.max_minutes,
                   progress=not args.quiet)
     last = state["losses"][-1] if state.get("losses") else {}
     print(json.dumps({"checkpoint": str(args.out), "epoch": state["epoch"], "train_loss": last.get("train_loss"),
@@ -75,6 +76,72 @@ def _cmd_represent(args: argparse.Namespace) -> int:
     return run_represent(dataset=args.dataset, data_dir=args.data_dir, embeddings=args.embedding, k=args.k,
                          anchor_fraction=args.anchor_fraction, limit=args.limit, seed=args.seed,
                          boundary=args.boundary, device=args.device, json_out=args.json, progress=not args.quiet)
+
+
+def _matcher_from_args(args: argparse.Namespace):
+    """The PartialMatcher a command's --features/--checkpoint/--no-field/--device ask for."""
+    from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
+    from partialmatch.fields import FieldConfig
+
+    field = None if getattr(args, "no_field", False) else FieldConfig()
+    if args.features == "wks":
+        return PartialMatcher(WKSFeatures(), field=field, device=args.device)
+    from partialmatch.training import default_checkpoint_path
+
+    ckpt = args.checkpoint or default_checkpoint_path()
+    return PartialMatcher(NetworkFeatures(ckpt, device=args.device), field=field, device=args.device)
+
+
+def _print_seconds(seconds: dict) -> None:
+    print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items()))
+
+
+def _cmd_match(args: argparse.Namespace) -> int:
+    from partialmatch.io import read_mesh
+    from partialmatch.mesh import MeshWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshWarning)
+        full, part = read_mesh(args.full), read_mesh(args.part)
+    matcher = _matcher_from_args(args)
+    res = matcher.match(full, part)
+    files = res.save(args.out) if args.out else {}
+    summary = {
+        "full": str(args.full), "part": str(args.part),
+        "region_vertices": int(res.region.sum()), "anchors": int(res.anchors.sum()),
+        "target_area": res.target_area, "seconds": res.seconds, "notes": res.notes,
+        "files": {k: str(v) for k, v in files.items()},
+    }
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f"region: {summary['region_vertices']} of {res.full.n_verts} full-shape vertices "
+          f"({summary['anchors']} anchors; part area {res.target_area:.3f} of the full shape's)")
+    _print_seconds(res.seconds)
+    for n in res.notes:
+        print(f"note: {n}")
+    for k, v in files.items():
+        print(f"wrote {v}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from partialmatch.demo import run_demo
+
+    return run_demo(out=args.out, features=args.features, checkpoint=args.checkpoint, device=args.device)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from partialmatch.bench import METHODS, BenchConfig, run_benchmark
+
+    methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else METHODS
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise PartialMatchError(f"unknown method(s) {', '.join(unknown)} (use {', '.join(METHODS)})")
+    run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
+                  config=BenchConfig(methods=methods, device=args.device), json_out=args.json, plot=args.plot,
+                  resume=not args.no_resume, progress=not args.quiet)
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -107,6 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out-channels", type=int, default=128)
     s.add_argument("--k-eig", type=int, default=64)
     s.add_argument("--full-verts", type=int, default=3000, help="decimate full shapes to about this many vertices")
+    s.add_argument("--match-weight", type=float, default=0.0,
+                   help="weight of the optional feature-matching cross-entropy loss (default 0: the paper's "
+                        "spectral loss only)")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_cmd_train)
     s = sub.add_parser("represent", help="fit neural fields (lbo/rff/xyz) to GT regions of a benchmark (paper Table 3, Fig. 10)")
@@ -124,6 +194,39 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", default=None, help="write per-pair results and means to this JSON file")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_represent)
+    def _feature_args(s):
+        s.add_argument("--features", choices=["network", "wks"], default="network",
+                       help="per-vertex features: the trained DiffusionNet (default) or WKS (no training)")
+        s.add_argument("--checkpoint", default=None, help="a DiffusionNet checkpoint (default: the shipped one)")
+        s.add_argument("--device", default="cpu", help="cpu (default) or cuda")
+
+    s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
+    s.add_argument("full", help="the full shape (.off/.ply/.obj)")
+    s.add_argument("part", help="the partial shape")
+    _feature_args(s)
+    s.add_argument("--no-field", action="store_true", help="skip the neural field: the anchors are the region")
+    s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=_cmd_match)
+
+    s = sub.add_parser("demo", help="run the whole pipeline on a pair the code builds itself (no data needed)")
+    _feature_args(s)
+    s.add_argument("--out", default="partialmatch-demo", help="output folder (default ./partialmatch-demo)")
+    s.set_defaults(func=_cmd_demo)
+    s = sub.add_parser("bench", help="benchmark partial-to-full matching on a data set (table, JSON, cumulative IoU plot)")
+    s.add_argument("dataset", help="shrec16-cuts, shrec16-holes, pfarm or synthetic")
+    s.add_argument("--data-dir", default=None, help="data folder (default: $PARTIAL_DATA_DIR or ../shared/data)")
+    s.add_argument("--checkpoint", default=None,
+                   help="one checkpoint for every pair (default: for shrec16-cuts the fold checkpoint that did not "
+                        "train on the pair; otherwise the shipped default)")
+    s.add_argument("--methods", default=None, help="comma list of anchors,lbo,rff,wks+lbo (default: all)")
+    s.add_argument("--limit", type=int, default=None, help="the first N pairs in the fixed order")
+    s.add_argument("--json", default=None, help="write results here (finished pairs are kept beside it for resuming)")
+    s.add_argument("--plot", default=None, help="write the cumulative IoU plot (PNG) here")
+    s.add_argument("--no-resume", action="store_true", help="ignore pairs finished by an earlier run")
+    s.add_argument("--device", default="cpu")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_bench)
     return p
 
 

@@ -66,17 +66,17 @@ class FieldConfig:
     boundary: Literal["neumann", "dirichlet"] = "neumann"
     laplacian_kind: Literal["cotan", "robust"] = "cotan"   # paper sec. 4.5: cotangent scheme
     rff_features: int = 64           # number of frequencies b_j (input dim 2·rff_features)
-    rff_sigma: float = 2.0           # std of b_j, in units of 1/sqrt(area) (coords area-normalised)
+    rff_sigma: float = 0.5           # std of b_j (coords area-normalised); chosen on CUTS training pairs
     hidden: int = 128                # paper sec. 4.5: width 128
     layers: int = 3                  # paper sec. 4.5: three hidden layers
     loss: LossKind = "pu"
     pu_weight: float = 0.1           # weight of unlabelled vertices as negatives (loss="pu")
     h: HKind = "corrected"
     alpha: float = 5.0               # paper sec. 4.5
-    area_weight: float = 1.0         # λ; paper sec. 4.5: 0.1 (with area_norm="none")
+    area_weight: float = 0.1         # λ (paper sec. 4.5: 0.1, but on the unnormalised area)
     area_norm: AreaNorm = "target"
     threshold: ThresholdKind = "area"
-    lr: float = 1e-3                 # paper sec. 4.5: 1e-4
+    lr: float = 3e-3                 # paper sec. 4.5: 1e-4 (under-fits)
     steps: int = 150                 # paper sec. 4.5: 150
     batch: int | None = 2048         # vertices per step (stratified, area-aware); None = full batch
     bf16: bool = False               # bfloat16 autocast for the MLP (CPU with AMX/AVX512-BF16, or CUDA)
@@ -421,7 +421,7 @@ class TwoFields:
     """Two fields on two partial shapes fitted jointly (paper sec. 4.4):
 
     ``L = BCE₁ + BCE₂ + λ1 (area₁ − area₂)² − λ2 (area₁ + area₂)``,
-    ``areaᵢ = Σ A h(fᵢ)`` on shape i.
+    ``areaᵢ = Σ A h(fᵢ)`` on shape i, in units of the mean total area of the two shapes.
 
     The binary regions use ``field.threshold``: ``"half"`` gives ``h(f) ≥ ½``;
     ``"area"`` keeps on each shape the largest-``f`` vertices up to the mean of the two
@@ -446,11 +446,15 @@ class TwoFields:
         n1 = _make_net(X1.shape[1], cfg, cfg.seed)
         n2 = _make_net(X2.shape[1], cfg, cfg.seed + 1)
         opt = torch.optim.Adam(list(n1.parameters()) + list(n2.parameters()), lr=cfg.lr)
+        # areas in units of the mean total area of the two shapes (scale-free; for shapes
+        # normalised to unit area this is the paper's formula)
+        unit = 0.5 * (float(A1.sum()) + float(A2.sum()))
         hist = np.zeros(cfg.steps)
         for s in range(cfg.steps):
             opt.zero_grad(set_to_none=True)
             b1, a1 = p1.step_terms(n1)
             b2, a2 = p2.step_terms(n2)
+            a1, a2 = a1 / unit, a2 / unit
             loss = b1 + b2 + pc.equal_weight * (a1 - a2) ** 2 - pc.overlap_weight * (a1 + a2)
             loss.backward()
             opt.step()

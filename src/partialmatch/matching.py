@@ -66,16 +66,16 @@ class NetworkFeatures:
     def __post_init__(self):
         from partialmatch.training import load_feature_extractor
 
-        self.model = load_feature_extractor(self.checkpoint, device=self.device)
+        self.model = load_feature_extractor(self.checkpoint)
 
     @property
     def k_operators(self) -> int:
-        return int(self.model.config.k_eig)
+        return int(self.model.cfg.k_eig)
 
     def __call__(self, mesh: Mesh, ops: Operators) -> np.ndarray:
         from partialmatch.training import extract_features
 
-        return extract_features(self.model, mesh, ops=ops, device=self.device)
+        return extract_features(self.model, mesh, ops=ops)
 
 
 @dataclass
@@ -102,6 +102,43 @@ class MatchResult:
     notes: list[str] = field(default_factory=list)
     full: Mesh | None = None
     part: Mesh | None = None
+
+    def original_region(self) -> np.ndarray:
+        """``region`` on the full shape's original (file) vertices, 0 where a vertex was removed."""
+        return self.full.to_original(self.region.astype(np.uint8), fill=0) if self.full is not None else self.region
+
+    def original_map(self) -> np.ndarray:
+        """``map`` from the partial file's vertices to the full file's vertices, -1 where none."""
+        if self.full is None or self.part is None:
+            return self.map
+        target = self.map if self.full.vertex_map is None else self.full.vertex_map[self.map]
+        return self.part.to_original(target.astype(np.int64), fill=-1)
+
+    def save(self, out_dir: str | Path, png: bool = True) -> dict[str, Path]:
+        """Write ``region.txt`` (one 0/1 per full-shape file vertex), ``probabilities.npy``,
+        ``map.map`` (0-based full vertex per partial file vertex, -1 = none),
+        ``full_region.ply`` (the full shape coloured by region) and ``match.png``."""
+        from partialmatch.io import write_mesh, write_npy, write_text_lines
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        files = {
+            "region": write_text_lines(out / "region.txt", self.original_region(), "%d"),
+            "probabilities": write_npy(out / "probabilities.npy",
+                                       self.full.to_original(self.probabilities.astype(np.float32), fill=0.0)),
+            "map": write_text_lines(out / "map.map", self.original_map(), "%d"),
+        }
+        colors = np.where(self.region[:, None], [[214, 39, 40, 255]], [[190, 190, 190, 255]]).astype(np.uint8)
+        files["ply"] = write_mesh(out / "full_region.ply", self.full, vertex_colors=colors)
+        if png:
+            from partialmatch.viz import plot_meshes
+
+            files["png"] = plot_meshes(
+                [(self.part, np.ones(self.part.n_verts), "part"),
+                 (self.full, self.probabilities, "field on the full shape"),
+                 (self.full, self.region.astype(float), "region")],
+                out / "match.png", cmap="coolwarm")
+        return files
 
 
 def restricted_nearest(F_full: np.ndarray, F_part: np.ndarray, region: np.ndarray,
@@ -152,20 +189,19 @@ class PartialMatcher:
     @classmethod
     def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu", **kw) -> "PartialMatcher":
         """A matcher with a shipped (or given) DiffusionNet checkpoint."""
-        from partialmatch.training import default_checkpoint
+        from partialmatch.training import default_checkpoint_path
 
-        path = checkpoint or default_checkpoint()
+        path = checkpoint or default_checkpoint_path()
         return cls(NetworkFeatures(path, device=device), device=device, **kw)
 
     def operators(self, mesh: Mesh) -> Operators:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)
 
-    def match(self, full: Mesh, part: Mesh, normalize: bool = True) -> MatchResult:
-        """Match ``part`` onto ``full``. Both are scaled by one factor so that ``full``
-        has area 1 (and centred) unless ``normalize=False``."""
-        t_all = time.perf_counter()
+    def prepare(self, full: Mesh, part: Mesh, normalize: bool = True) -> "Prepared":
+        """Operators and features of a pair (the stages before the anchors). Both
+        shapes are scaled by one factor so that ``full`` has area 1 (and centred)
+        unless ``normalize=False``."""
         sec: dict[str, float] = {}
-        notes: list[str] = []
         if normalize:
             full, part, _ = normalize_pair(full, part)
         t = time.perf_counter()
@@ -174,8 +210,19 @@ class PartialMatcher:
         t = time.perf_counter()
         F_f, F_p = self.features(full, ops_f), self.features(part, ops_p)
         sec["features"] = time.perf_counter() - t
+        return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec)
+
+    def match_prepared(self, prep: "Prepared", anchors: AnchorConfig | None = None,
+                       field: FieldConfig | None | str = "default") -> MatchResult:
+        """Anchors, field, region and map of a prepared pair. ``anchors``/``field``
+        override the matcher's settings for this call (``field=None``: no field)."""
+        t_all = time.perf_counter()
+        sec = dict(prep.seconds)
+        notes: list[str] = []
+        full, part = prep.full, prep.part
+        fc = self.field_config if isinstance(field, str) else field
         t = time.perf_counter()
-        anc: Anchors = find_anchors(F_f, F_p, self.anchor_config)
+        anc: Anchors = find_anchors(prep.F_full, prep.F_part, anchors or self.anchor_config)
         notes.extend(anc.notes)
         sec["anchors"] = time.perf_counter() - t
         full_area, target = total_area(full), total_area(part)
@@ -184,19 +231,34 @@ class PartialMatcher:
                          "the whole full shape is taken as the target")
             target = full_area
         t = time.perf_counter()
-        if self.field_config is None:
+        if fc is None:
             probs = anc.mask.astype(np.float64)
             region = anc.mask.copy()
         else:
-            fc = self.field_config
             reuse = fc.embedding == "lbo" and fc.boundary == "neumann" and fc.laplacian_kind == "cotan"
-            shape = ops_f if reuse else full   # reuse the eigenpairs already computed
-            est = NeuralField(self.field_config).fit(shape, anc.mask, target_area=target)
-            probs, region = est.predict()
+            shape = prep.ops_full if reuse else full   # reuse the eigenpairs already computed
+            probs, region = NeuralField(fc).fit(shape, anc.mask, target_area=target).predict()
         sec["field"] = time.perf_counter() - t
         t = time.perf_counter()
-        pmap = restricted_nearest(F_f, F_p, region)
+        pmap = restricted_nearest(prep.F_full, prep.F_part, region)
         sec["map"] = time.perf_counter() - t
-        sec["total"] = time.perf_counter() - t_all
+        sec["total"] = sum(sec.values())
         return MatchResult(region=region, probabilities=probs, anchors=anc.mask, map=pmap, seconds=sec,
                            target_area=target / full_area, notes=notes, full=full, part=part)
+
+    def match(self, full: Mesh, part: Mesh, normalize: bool = True) -> MatchResult:
+        """Match ``part`` onto ``full``: :meth:`prepare` then :meth:`match_prepared`."""
+        return self.match_prepared(self.prepare(full, part, normalize))
+
+
+@dataclass
+class Prepared:
+    """A pair after the operator and feature stages (normalised meshes)."""
+
+    full: Mesh
+    part: Mesh
+    ops_full: Operators
+    ops_part: Operators
+    F_full: np.ndarray
+    F_part: np.ndarray
+    seconds: dict[str, float]

@@ -146,6 +146,13 @@ class TrainConfig:
     overlap_mask: bool = True         # restrict the full side of eq. 3 to the GT overlap
     max_val_pairs: int = 10           # held-out pairs for the per-epoch validation loss
     grad_clip: float = 10.0
+    # optional auxiliary loss (not in the paper, default off): cross-entropy of a
+    # softmax over cosine similarities between sampled matched partial vertices and
+    # all full vertices, against the ground-truth full vertex (InfoNCE-style); it
+    # trains the nearest-neighbour matching that the anchors use at inference
+    match_weight: float = 0.0
+    match_samples: int = 512
+    match_tau: float = 0.07
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -161,6 +168,7 @@ class PreparedPair:
     part: MeshTensors
     C_gt: torch.Tensor
     overlap: torch.Tensor
+    gt_idx: torch.Tensor | None = None  # (n_p,) ground-truth full vertex per partial vertex, -1 = none
 
 
 def prepare_pair(pair, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig, train_cfg: TrainConfig,
@@ -186,6 +194,7 @@ def prepare_pair(pair, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig, train_
     pts = np.where(matched[:, None], gt_pts[near], 0.0)
     idx = tree_f.query(pts)[1]
     idx[~matched] = 0
+    gt_idx = np.where(matched, idx, -1)
     C_gt = gt_fmap(mt_f.evecs.double().numpy()[:, :fmap_cfg.k_full], mt_p.evecs.double().numpy()[:, :fmap_cfg.k_partial],
                    mt_p.mass.double().numpy(), idx, None, matched)
     # overlap on the decimated full shape: vertices within one mean edge of a GT point
@@ -193,7 +202,8 @@ def prepare_pair(pair, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig, train_
     for lst in tree_f.query_ball_point(gt_pts[matched0], r=mean_edge_length(fd), return_sorted=False):
         overlap[lst] = 1.0
     overlap[idx[matched]] = 1.0
-    return PreparedPair(pair.name, mt_f, mt_p, torch.from_numpy(C_gt).float(), torch.from_numpy(overlap).float())
+    return PreparedPair(pair.name, mt_f, mt_p, torch.from_numpy(C_gt).float(), torch.from_numpy(overlap).float(),
+                        torch.from_numpy(gt_idx))
 
 
 def prepare_pairs(dataset: str, names: Sequence[str], data_dir, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig,
@@ -236,7 +246,27 @@ def pair_loss(net: DiffusionNet, fmap: FMapLayer, p: PreparedPair, train_cfg: Tr
     ff, fp = net(xf, p.full), net(xp, p.part)
     C = fmap(ff, fp, p.full.evecs, p.full.mass, p.full.evals, p.part.evecs, p.part.mass, p.part.evals,
              p.overlap if train_cfg.overlap_mask else None)
-    return spectral_loss(C, p.C_gt)
+    loss = spectral_loss(C, p.C_gt)
+    if train_cfg.match_weight > 0 and p.gt_idx is not None:
+        loss = loss + train_cfg.match_weight * match_loss(ff, fp, p.gt_idx, train_cfg, rng)
+    return loss
+
+
+def match_loss(feat_full: torch.Tensor, feat_part: torch.Tensor, gt_idx: torch.Tensor, cfg: TrainConfig,
+               rng: np.random.Generator | None = None) -> torch.Tensor:
+    """Mean cross-entropy of ``softmax(cos(f_p, f_f) / tau)`` over full vertices against
+    the ground-truth vertex, on up to ``cfg.match_samples`` matched partial vertices
+    (random when ``rng`` is given, else evenly spaced)."""
+    ok = torch.nonzero(gt_idx >= 0).flatten()
+    if len(ok) == 0:
+        return feat_full.sum() * 0
+    if len(ok) > cfg.match_samples:
+        sel = rng.choice(len(ok), cfg.match_samples, replace=False) if rng is not None else \
+            np.linspace(0, len(ok) - 1, cfg.match_samples).astype(np.int64)
+        ok = ok[torch.from_numpy(np.sort(sel)).to(ok.device)]
+    a = torch.nn.functional.normalize(feat_part[ok], dim=1)
+    b = torch.nn.functional.normalize(feat_full, dim=1)
+    return torch.nn.functional.cross_entropy(a @ b.T / cfg.match_tau, gt_idx[ok])
 
 
 # ----------------------------------------------------------------------------- checkpoints
@@ -318,6 +348,11 @@ def extract_features(model: DiffusionNet, mesh: Mesh, ops=None, cache=True) -> n
 # ----------------------------------------------------------------------------- training loop
 
 
+def _to_device(p: PreparedPair, dev: torch.device) -> PreparedPair:
+    return PreparedPair(p.name, p.full.to(dev), p.part.to(dev), p.C_gt.to(dev), p.overlap.to(dev),
+                        None if p.gt_idx is None else p.gt_idx.to(dev))
+
+
 def _log_path(ckpt: Path) -> Path:
     return ckpt.with_name(ckpt.name + ".log.jsonl")
 
@@ -378,10 +413,8 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     val_data = prepare_pairs(dataset, val_names, data_dir, net_cfg, fmap_cfg, train_cfg, progress) if val_names else []
     t_prep = time.time() - t_prep
     dev = torch.device(device)
-    train_data = [PreparedPair(p.name, p.full.to(dev), p.part.to(dev), p.C_gt.to(dev), p.overlap.to(dev))
-                  for p in train_data]
-    val_data = [PreparedPair(p.name, p.full.to(dev), p.part.to(dev), p.C_gt.to(dev), p.overlap.to(dev))
-                for p in val_data]
+    train_data = [_to_device(p, dev) for p in train_data]
+    val_data = [_to_device(p, dev) for p in val_data]
 
     torch.manual_seed(seed)
     net = DiffusionNet(net_cfg).to(dev)
@@ -455,3 +488,37 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     if state is None:
         raise CheckpointError("no epoch was run (max_epochs already reached?)", out)
     return state
+
+
+def export_checkpoint(src: str | os.PathLike, dst: str | os.PathLike, notes: dict | None = None) -> tuple[Path, Path]:
+    """Copy checkpoint ``src`` to ``dst`` without the optimiser state (smaller, for
+    shipping) and write a JSON sidecar ``dst`` with ``.json`` suffix describing it
+    (configuration, epochs, split, final losses, wall time, plus ``notes``)."""
+    state = load_checkpoint(src)
+    slim = {k: v for k, v in state.items() if k != "optimizer"}
+    dst = Path(dst)
+    save_checkpoint(dst, slim)
+    last = state.get("losses", [{}])[-1] if state.get("losses") else {}
+    card = {
+        "file": dst.name, "format": CHECKPOINT_FORMAT, "version": state.get("version"),
+        "dataset": state.get("dataset"), "fold_held_out": state.get("fold"), "seed": state.get("seed"),
+        "epochs": state.get("epoch"), "train_wall_s": state.get("wall_s"), "threads": state.get("threads"),
+        "final_train_loss": last.get("train_loss"), "final_val_loss": last.get("val_loss"),
+        "net_config": state.get("net_config"), "fmap_config": state.get("fmap_config"),
+        "train_config": state.get("train_config"),
+        "split": "partialmatch/splits/shrec16_cuts_seed0.txt" if state.get("split") == _shipped_split() else "embedded",
+        **(notes or {}),
+    }
+    from partialmatch.io import atomic_path
+
+    side = dst.with_suffix(".json")
+    with atomic_path(side) as tmp:
+        Path(tmp).write_text(json.dumps(card, indent=1))
+    return dst, side
+
+
+def _shipped_split() -> dict[str, int] | None:
+    try:
+        return read_split(default_split_path())
+    except DatasetError:
+        return None

@@ -93,3 +93,25 @@ def plot_meshes(panels: list[tuple], path: str | os.PathLike, suptitle: str | No
         fig.savefig(tmp, format="png")
     plt.close(fig)
     return path
+
+
+def plot_mesh_grid(panels: list[tuple], path: str | os.PathLike, ncols: int, suptitle: str | None = None,
+                   cmap: str = "coolwarm", view: tuple[float, float] = (20.0, -60.0),
+                   panel_size: float = 2.6) -> Path:
+    """Meshes on a grid of ``ncols`` columns; ``panels`` is a list of ``(mesh, vertex_values
+    (n,), title, vmin, vmax)`` (signed functions such as eigenvectors: pass a symmetric
+    range). Used by ``benchmarks/fields_figures.py`` (paper Figs. 1, 2, 8)."""
+    plt = _pyplot()
+    nrows = (len(panels) + ncols - 1) // ncols
+    fig = plt.figure(figsize=(panel_size * ncols, (panel_size + 0.3) * nrows), dpi=110)
+    for i, (mesh, values, title, vmin, vmax) in enumerate(panels):
+        ax = fig.add_subplot(nrows, ncols, i + 1, projection="3d")
+        _mesh_axes(ax, mesh, values, cmap, vmin=vmin, vmax=vmax, title=title, view=view)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return path

@@ -8,6 +8,8 @@ Data sets (``dataset`` argument; aliases in brackets):
     * ``"shrec16-cuts"`` (``cuts``) and ``"shrec16-holes"`` (``holes``): SHREC'16
       partial shapes against their class's null shape (:mod:`.shrec16`).
     * ``"pfarm"``: PFARM partial humans against the SMPL shape (:mod:`.pfarm`).
+    * ``"synthetic"``: cuts of re-posed articulated shapes the code builds itself
+      (:mod:`.synthetic`; needs no data folder).
 
 ``data_dir`` may be the data root (holding ``shrec16/`` or ``pfarm/``) or a folder
 laid out like one data set (``null/ cuts/ holes/`` or ``shapes/ maps/``).
@@ -34,7 +36,7 @@ from partialmatch.mesh import Mesh, PairNormalization, vertex_areas
 ENV_VAR = "PARTIAL_DATA_DIR"
 
 #: data set name -> module of this package that loads it
-DATASETS = {"shrec16-cuts": "shrec16", "shrec16-holes": "shrec16", "pfarm": "pfarm"}
+DATASETS = {"shrec16-cuts": "shrec16", "shrec16-holes": "shrec16", "pfarm": "pfarm", "synthetic": "synthetic"}
 ALIASES = {"cuts": "shrec16-cuts", "holes": "shrec16-holes", "shrec16_cuts": "shrec16-cuts",
            "shrec16_holes": "shrec16-holes"}
 

@@ -1,0 +1,244 @@
+"""Representation experiments with neural fields (docs/fields.md).
+
+    python benchmarks/fields_experiments.py variants --json docs/results/fields_variants.json
+    python benchmarks/fields_experiments.py A --dataset shrec16-cuts --json docs/results/fields_A_cuts.json
+    python benchmarks/fields_experiments.py A --dataset shrec16-holes --json docs/results/fields_A_holes.json
+    python benchmarks/fields_experiments.py A --dataset pfarm --json docs/results/fields_A_pfarm.json
+    python benchmarks/fields_experiments.py B --dataset shrec16-cuts --json docs/results/fields_B_cuts.json
+    python benchmarks/fields_experiments.py B --dataset pfarm --json docs/results/fields_B_pfarm.json
+    python benchmarks/fields_experiments.py plot-B --json docs/results/fields_B_cuts.json \
+        docs/results/fields_B_pfarm.json --out docs/img/fields_fig10.png
+
+``variants`` — loss/threshold/optimiser variants (and RFF σ) fitted to 10% of the GT
+region of the *training* pairs (shapes 1 and 2 of every SHREC'16 CUTS class, 16 pairs):
+the measurement the defaults of :class:`partialmatch.fields.FieldConfig` were chosen by.
+
+``A`` — paper Table 3: each embedding fitted to the complete GT region (every vertex
+labelled, plain BCE, region f ≥ ½); LBO also with k = 30, 50 and Dirichlet boundary.
+
+``B`` — paper Fig. 10: anchors = a random fraction r of the GT-region vertices, nothing
+else known, target area = the partial shape's area; default loss. On CUTS the LBO
+embedding runs on all 120 pairs, RFF and xyz on shapes 1–5 of each class (40 pairs) to
+keep the run short.
+
+Every run is single-threaded (torch.set_num_threads(1)); set OMP_NUM_THREADS=1 too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+FRACTIONS = (0.01, 0.02, 0.05, 0.10, 0.20, 0.50, 1.00)
+
+
+def _names(dataset: str, data_dir, shapes: set[int] | None) -> list[str]:
+    from partialmatch.datasets import list_pairs
+
+    names = list_pairs(dataset, data_dir)
+    if shapes is None or dataset == "pfarm":
+        return names
+    return [n for n in names if int(n.rsplit("_", 1)[1]) in shapes]
+
+
+def _run(dataset, data_dir, names, embeddings, fraction, seed=0, **kw) -> dict:
+    from partialmatch.datasets import load_pairs
+    from partialmatch.fields import represent_dataset
+
+    return represent_dataset(load_pairs(dataset, data_dir, names=names), embeddings, anchor_fraction=fraction,
+                             seed=seed, total=len(names), **kw)
+
+
+def _strip(res: dict) -> dict:
+    return {e: {k: v for k, v in r.items()} for e, r in res.items()}
+
+
+def _md_row(label: str, r: dict, n: int | None = None) -> str:
+    s = f"| {label} | {r['precision']:.3f} | {r['recall']:.3f} | {r['iou']:.3f} | {r['seconds_per_fit']:.2f} |"
+    return s + (f" {n} |" if n is not None else "")
+
+
+def variants(args) -> dict:
+    """Loss variants at 10% anchors on the training pairs."""
+    from partialmatch.datasets import load_pairs
+    from partialmatch.fields import FieldConfig, represent_pair
+    from partialmatch.geometry import get_operators
+    from partialmatch.mesh import total_area
+    from tqdm import tqdm
+
+    D = FieldConfig()
+    P = FieldConfig.paper()
+    cfgs = {
+        "paper preset (BCE all, printed h, λ=0.1, lr 1e-4, full batch, f ≥ 1/(2α))": P,
+        "paper loss, lr 1e-3": P.with_(lr=1e-3, batch=D.batch),
+        "paper loss, lr 1e-3, area threshold": P.with_(lr=1e-3, batch=D.batch, threshold="area"),
+        "paper loss, corrected h, lr 1e-3": P.with_(lr=1e-3, batch=D.batch, h="corrected"),
+        "paper loss, corrected h, λ=1 normalised, lr 1e-3": P.with_(lr=1e-3, batch=D.batch, h="corrected",
+                                                                    area_norm="target", area_weight=1.0),
+        "labelled-only BCE, f ≥ ½": D.with_(loss="labelled", threshold="half"),
+        "labelled-only BCE, area threshold": D.with_(loss="labelled", threshold="area"),
+        "PU (w=0.1), f ≥ ½": D.with_(threshold="half"),
+        "PU (w=0.1), area threshold": D.with_(threshold="area"),
+        "PU, λ=10": D.with_(area_weight=10.0),
+        "PU, λ=1": D.with_(area_weight=1.0),
+        "PU, λ=0.1": D.with_(area_weight=0.1),
+        "PU, w=0.3": D.with_(pu_weight=0.3),
+        "PU, w=0.03": D.with_(pu_weight=0.03),
+        "PU, printed h": D.with_(h="printed"),
+        "PU, lr 1e-3": D.with_(lr=1e-3),
+        "PU, 300 steps": D.with_(steps=300),
+        "PU, k=30": D.with_(k=30),
+        "PU, k=50": D.with_(k=50),
+        "default (as configured)": D,
+        "RFF σ=0.25": D.with_(embedding="rff", rff_sigma=0.25),
+        "RFF σ=0.5": D.with_(embedding="rff", rff_sigma=0.5),
+        "RFF σ=1": D.with_(embedding="rff", rff_sigma=1.0),
+        "RFF σ=2": D.with_(embedding="rff", rff_sigma=2.0),
+        "RFF σ=4": D.with_(embedding="rff", rff_sigma=4.0),
+        "xyz": D.with_(embedding="xyz"),
+    }
+    names = _names("shrec16-cuts", args.data_dir, {1, 2})
+    rows: dict[str, list] = {k: [] for k in cfgs}
+    for i, pair in enumerate(tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names),
+                                  desc="pairs")):
+        gt, ta = pair.gt_region(), total_area(pair.part)
+        ops = get_operators(pair.full, k=50)
+        for label, cfg in cfgs.items():
+            rows[label].append({"name": pair.name, **represent_pair(pair.full, gt, ta, cfg, args.fraction,
+                                                                    args.seed + i, ops)})
+    out = {}
+    print(f"\nSHREC'16 CUTS training pairs (shapes 1, 2 of each class: {len(names)}), "
+          f"{args.fraction:.0%} GT anchors, seed {args.seed}\n")
+    print("| variant | precision | recall | IoU | s / fit |\n|---|---|---|---|---|")
+    for label, rs in rows.items():
+        r = {m: float(np.mean([x[m] for x in rs])) for m in ("precision", "recall", "iou")}
+        r["seconds_per_fit"] = float(np.mean([x["seconds"] for x in rs]))
+        out[label] = {**r, "pairs": rs}
+        print(_md_row(label, r))
+    return {"experiment": "variants", "fraction": args.fraction, "seed": args.seed, "pairs": names,
+            "default_config": repr(D), "variants": out}
+
+
+def experiment_a(args) -> dict:
+    names = _names(args.dataset, args.data_dir, None)
+    if args.limit:
+        names = names[: args.limit]
+    runs = {
+        "LBO k=15": dict(embeddings=["lbo"], k=15),
+        "RFF": dict(embeddings=["rff"]),
+        "xyz": dict(embeddings=["xyz"]),
+        "LBO k=15 Dirichlet": dict(embeddings=["lbo"], k=15, boundary="dirichlet"),
+    }
+    if args.dataset == "shrec16-holes":
+        runs["LBO k=30"] = dict(embeddings=["lbo"], k=30)
+        runs["LBO k=50"] = dict(embeddings=["lbo"], k=50)
+    out = {}
+    print(f"\nExperiment A (complete GT labels), {args.dataset}, {len(names)} pairs\n")
+    for label, kw in runs.items():
+        res = _run(args.dataset, args.data_dir, names, fraction=None, seed=args.seed, **kw)
+        out[label] = next(iter(res.values()))
+    print("| embedding | precision | recall | IoU | s / fit | pairs |\n|---|---|---|---|---|---|")
+    for label, r in out.items():
+        print(_md_row(label, r, len(r["pairs"])))
+    return {"experiment": "A", "dataset": args.dataset, "seed": args.seed, "results": out}
+
+
+def experiment_b(args) -> dict:
+    dataset = args.dataset
+    all_names = _names(dataset, args.data_dir, None)
+    sub = _names(dataset, args.data_dir, {1, 2, 3, 4, 5})
+    if args.limit:
+        all_names, sub = all_names[: args.limit], sub[: args.limit]
+    plan = {"lbo": all_names, "rff": sub, "xyz": sub}
+    out: dict = {e: {} for e in plan}
+    for e, names in plan.items():
+        for r in FRACTIONS:
+            res = _run(dataset, args.data_dir, names, [e], fraction=r, seed=args.seed)
+            out[e][f"{r:g}"] = res[e]
+    print(f"\nExperiment B (random fraction r of GT vertices as anchors, target area known), {dataset}\n")
+    print("| r | " + " | ".join(f"{e} IoU ({len(plan[e])} pairs)" for e in plan) + " |")
+    print("|---|" + "---|" * len(plan))
+    for r in FRACTIONS:
+        print(f"| {r:.0%} | " + " | ".join(f"{out[e][f'{r:g}']['iou']:.3f}" for e in plan) + " |")
+    if dataset != "pfarm":
+        print("\nSame pairs for all embeddings (shapes 1-5 of each class):\n")
+        print("| r | " + " | ".join(f"{e} IoU" for e in plan) + " |")
+        print("|---|" + "---|" * len(plan))
+        subset = set(sub)
+        for r in FRACTIONS:
+            vals = []
+            for e in plan:
+                rows = [x for x in out[e][f"{r:g}"]["pairs"] if x["name"] in subset]
+                vals.append(f"{np.mean([x['iou'] for x in rows]):.3f}")
+            print(f"| {r:.0%} | " + " | ".join(vals) + " |")
+    return {"experiment": "B", "dataset": dataset, "seed": args.seed, "fractions": list(FRACTIONS),
+            "pairs": {e: n for e, n in plan.items()}, "results": out}
+
+
+def plot_b(args) -> None:
+    from partialmatch.viz import _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.0, 3.6), dpi=120)
+    styles = {"shrec16-cuts": "-", "pfarm": "--"}
+    for path in args.json:
+        doc = json.loads(Path(path).read_text())
+        for e, per_r in doc["results"].items():
+            rs = sorted(per_r, key=float)
+            x = [100 * float(r) for r in rs]
+            y = [per_r[r]["iou"] for r in rs]
+            n = len(doc["pairs"][e])
+            ax.plot(x, y, styles.get(doc["dataset"], "-"), marker="o", ms=3,
+                    label=f"{doc['dataset']} {e.upper()} ({n})")
+    ax.set_xscale("log")
+    ax.set_xticks([1, 2, 5, 10, 20, 50, 100])
+    ax.set_xticklabels(["1", "2", "5", "10", "20", "50", "100"])
+    ax.set_xlabel("anchors: % of GT-region vertices (recall on GT)")
+    ax.set_ylabel("mean IoU")
+    ax.set_ylim(0.5, 1.0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title("Neural fields from sparse GT anchors (cf. paper Fig. 10)", fontsize=9)
+    fig.tight_layout()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out)
+    print(args.out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="what", required=True)
+    for name in ("variants", "A", "B"):
+        s = sub.add_parser(name)
+        s.add_argument("--data-dir", default=None)
+        s.add_argument("--seed", type=int, default=0)
+        s.add_argument("--json", default=None)
+        s.add_argument("--limit", type=int, default=None, help="first N pairs only (development)")
+        if name == "variants":
+            s.add_argument("--fraction", type=float, default=0.10)
+        else:
+            s.add_argument("--dataset", default="shrec16-cuts", choices=["shrec16-cuts", "shrec16-holes", "pfarm"])
+    s = sub.add_parser("plot-B")
+    s.add_argument("--json", nargs="+", required=True)
+    s.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+
+    import torch
+
+    torch.set_num_threads(1)
+    if args.what == "plot-B":
+        plot_b(args)
+        return 0
+    doc = {"variants": variants, "A": experiment_a, "B": experiment_b}[args.what](args)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(doc, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

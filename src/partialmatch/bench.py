@@ -1,0 +1,181 @@
+"""Partial-to-full benchmarks: every pair of a data set through the pipeline,
+several methods side by side on the same pairs and metric.
+
+Methods (the table the issue asks for):
+    * ``anchors``: the anchors alone are the region;
+    * ``lbo`` (ours): anchors + the intrinsic (LBO) neural field;
+    * ``rff``: anchors + a random-Fourier-feature field (extrinsic baseline);
+    * ``wks+lbo``: WKS-descriptor anchors (no training) + the LBO field.
+
+Scores are area-weighted precision/recall/IoU against :meth:`Pair.gt_region` on
+the full shape. Results are appended to a JSON-lines file as each pair finishes,
+so an interrupted run resumes and skips the finished pairs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from partialmatch.anchors import AnchorConfig
+from partialmatch.errors import CheckpointError
+from partialmatch.fields import FieldConfig
+from partialmatch.io import atomic_path
+from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
+from partialmatch.metrics import region_scores
+
+METHODS = ("anchors", "lbo", "rff", "wks+lbo")
+MAIN_METHOD = "lbo"
+
+
+def fold_checkpoints(folder: str | os.PathLike | None = None) -> dict[int, Path]:
+    """The shipped per-fold CUTS checkpoints ``diffusionnet_shrec16_cuts_fold{0,1,2}.pt``."""
+    folder = Path(folder) if folder else Path(__file__).parent / "checkpoints"
+    return {f: folder / f"diffusionnet_shrec16_cuts_fold{f}.pt" for f in range(3)}
+
+
+def checkpoint_for_pair(dataset: str, name: str, checkpoint: str | None,
+                        split: dict[str, int] | None) -> str:
+    """Which checkpoint evaluates ``name``: the given one, else for SHREC'16 CUTS the
+    fold checkpoint that did not train on it (the paper's protocol), else the default."""
+    from partialmatch.training import default_checkpoint_path
+
+    if checkpoint:
+        return str(checkpoint)
+    if dataset == "shrec16-cuts" and split is not None and name in split:
+        path = fold_checkpoints()[split[name]]
+        if not path.exists():
+            raise CheckpointError(f"fold checkpoint for {name} (fold {split[name]}) is not shipped; "
+                                  "pass --checkpoint to evaluate with one model", path)
+        return str(path)
+    return str(default_checkpoint_path())
+
+
+@dataclass
+class BenchConfig:
+    methods: tuple[str, ...] = METHODS
+    anchors: AnchorConfig = AnchorConfig()
+    field: FieldConfig = FieldConfig()
+    device: str = "cpu"
+
+
+def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
+    """All methods on one pair: ``{method: {precision, recall, iou, seconds}}`` plus the pair's info."""
+    gt = pair.gt_region()
+    areas = pair.full_areas
+    out = {"name": pair.name, "n_full": pair.full.n_verts, "n_part": pair.part.n_verts, "methods": {}}
+    prepared = {}
+    for method in config.methods:
+        key = "wks" if method.startswith("wks") else "net"
+        m = matchers[key]
+        if key not in prepared:  # operators and features once per extractor
+            prepared[key] = m.prepare(pair.full, pair.part, normalize=pair.norm is None)
+        if method == "anchors":
+            res = m.match_prepared(prepared[key], field=None)
+        elif method.endswith("rff"):
+            res = m.match_prepared(prepared[key], field=config.field.with_(embedding="rff"))
+        else:
+            res = m.match_prepared(prepared[key], field=config.field)
+        s = region_scores(res.region, gt, areas)
+        s["seconds"] = float(res.seconds["total"])  # as if this method ran alone, operators included
+        s["anchors"] = int(res.anchors.sum())
+        if res.notes:
+            s["notes"] = res.notes
+        out["methods"][method] = s
+    return out
+
+
+def _means(rows: list[dict], method: str) -> dict[str, float]:
+    vals = [r["methods"][method] for r in rows if method in r["methods"]]
+    if not vals:
+        return {}
+    return {k: float(np.mean([v[k] for v in vals])) for k in ("precision", "recall", "iou", "seconds")}
+
+
+def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, limit: int | None = None,
+                  names: list[str] | None = None, config: BenchConfig = BenchConfig(),
+                  json_out: str | os.PathLike | None = None, plot: str | os.PathLike | None = None,
+                  resume: bool = True, progress: bool = True, log: Callable[[str], None] = print) -> dict:
+    """Run ``config.methods`` on the pairs of ``dataset``; print a table, write JSON and a plot.
+
+    The JSON holds per-pair results (``pairs``), per-method means (``methods``) and, at
+    the top level, the main method's means under ``precision``, ``recall``, ``iou``
+    and ``seconds_per_pair``. Finished pairs are kept in ``<json_out>.partial.jsonl``
+    and skipped on a rerun (``resume=True``).
+    """
+    from tqdm import tqdm
+
+    from partialmatch.datasets import list_pairs, load_pairs
+    from partialmatch.training import read_split, default_split_path
+
+    all_names = list_pairs(dataset, data_dir)
+    if names is not None:
+        all_names = [n for n in all_names if n in set(names)]
+    if limit is not None:
+        all_names = all_names[:limit]
+    split = read_split(default_split_path()) if default_split_path().exists() else None
+    partial_path = Path(str(json_out) + ".partial.jsonl") if json_out else None
+    done: dict[str, dict] = {}
+    if resume and partial_path and partial_path.exists():
+        for line in partial_path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+                done[row["name"]] = row
+            except (json.JSONDecodeError, KeyError):
+                continue  # a line cut by an interruption
+        if done:
+            log(f"resuming: {len(done)} pairs already done")
+    todo = [n for n in all_names if n not in done]
+    matchers: dict[tuple, PartialMatcher] = {}
+    wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device)
+    rows = [done[n] for n in all_names if n in done]
+    bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")
+    for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
+        ckpt = checkpoint_for_pair(dataset, pair.name, checkpoint, split)
+        if ckpt not in matchers:
+            matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
+                                            field=config.field, device=config.device)
+        row = run_pair(pair, {"net": matchers[ckpt], "wks": wks}, config)
+        row["checkpoint"] = Path(ckpt).name
+        rows.append(row)
+        if partial_path:
+            partial_path.parent.mkdir(parents=True, exist_ok=True)
+            with open(partial_path, "a") as fh:
+                fh.write(json.dumps(row) + "\n")
+        bar.update(1)
+        bar.set_postfix(iou=f"{row['methods'].get(MAIN_METHOD, {}).get('iou', float('nan')):.3f}")
+    bar.close()
+    order = {n: i for i, n in enumerate(all_names)}
+    rows.sort(key=lambda r: order.get(r["name"], 0))
+    methods = {m: _means(rows, m) for m in config.methods}
+    main = methods.get(MAIN_METHOD) or next(iter(methods.values()))
+    result = {"dataset": dataset, "n_pairs": len(rows), "precision": main.get("precision"),
+              "recall": main.get("recall"), "iou": main.get("iou"), "seconds_per_pair": main.get("seconds"),
+              "main_method": MAIN_METHOD if MAIN_METHOD in methods else next(iter(methods)),
+              "methods": methods, "pairs": rows}
+    log(format_table(result))
+    if json_out:
+        with atomic_path(json_out) as tmp:
+            Path(tmp).write_text(json.dumps(result, indent=1))
+        log(f"wrote {json_out}")
+    if plot:
+        from partialmatch.viz import plot_cumulative
+
+        curves = {m: [r["methods"][m]["iou"] for r in rows if m in r["methods"]] for m in config.methods}
+        plot_cumulative(curves, plot, title=f"{dataset}: cumulative IoU ({len(rows)} pairs)")
+        log(f"wrote {plot}")
+    return result
+
+
+def format_table(result: dict) -> str:
+    lines = [f"{result['dataset']}: {result['n_pairs']} pairs (area-weighted)",
+             f"{'method':<12} {'precision':>9} {'recall':>9} {'IoU':>9} {'s/pair':>8}"]
+    for m, v in result["methods"].items():
+        if v:
+            lines.append(f"{m:<12} {v['precision']:>9.3f} {v['recall']:>9.3f} {v['iou']:>9.3f} {v['seconds']:>8.2f}")
+    return "\n".join(lines)
