@@ -102,7 +102,10 @@ def main(argv=None) -> int:
         gt = pair.corr.nearest_vertex()
         gts = pair.corr_sym.nearest_vertex() if pair.corr_sym is not None else gt
         ok = np.flatnonzero((gt >= 0) & (gts >= 0))
-        idx = ok if args.samples <= 0 or args.samples >= len(ok) else np.sort(rng.choice(ok, args.samples, replace=False))
+        if 0 < args.samples < len(ok):
+            idx = np.sort(rng.choice(ok, args.samples, replace=False))
+        else:
+            idx = ok
         err = {m: np.empty(len(idx)) for m in pred}
         err_sym = {m: np.empty(len(idx)) for m in pred}
         for j, i in enumerate(idx):

@@ -2,7 +2,7 @@
 
     python benchmarks/fields_experiments.py variants --json docs/results/fields_variants.json
     python benchmarks/fields_experiments.py A --dataset shrec16-cuts --json docs/results/fields_A_cuts.json
-    python benchmarks/fields_experiments.py A --dataset shrec16-holes --json docs/results/fields_A_holes.json
+    python benchmarks/fields_experiments.py A --dataset shrec16-holes --per-class 3 --json docs/results/fields_A_holes.json
     python benchmarks/fields_experiments.py A --dataset pfarm --json docs/results/fields_A_pfarm.json
     python benchmarks/fields_experiments.py B --dataset shrec16-cuts --json docs/results/fields_B_cuts.json
     python benchmarks/fields_experiments.py B --dataset pfarm --json docs/results/fields_B_pfarm.json
@@ -18,8 +18,8 @@ labelled, plain BCE, region f ≥ ½); LBO also with k = 30, 50 and Dirichlet bo
 
 ``B`` — paper Fig. 10: anchors = a random fraction r of the GT-region vertices, nothing
 else known, target area = the partial shape's area; default loss. On CUTS the LBO
-embedding runs on all 120 pairs, RFF and xyz on shapes 1–5 of each class (40 pairs) to
-keep the run short.
+embedding runs on shapes 1–5 of each class (40 pairs), RFF and xyz on shapes 1–2 (16
+pairs), plus LBO on all 120 pairs at r = 10%, to keep the run short (2 shared cores).
 
 Every run is single-threaded (torch.set_num_threads(1)); set OMP_NUM_THREADS=1 too.
 """
@@ -81,11 +81,11 @@ def variants(args) -> dict:
                                                                     area_norm="target", area_weight=1.0),
         "labelled-only BCE, f ≥ ½": D.with_(loss="labelled", threshold="half"),
         "labelled-only BCE, area threshold": D.with_(loss="labelled", threshold="area"),
-        "PU (w=0.1), f ≥ ½": D.with_(threshold="half"),
-        "PU (w=0.1), area threshold": D.with_(threshold="area"),
+        "default: PU (w=0.1), corrected h, λ=0.1 normalised, lr 3e-3, area threshold": D,
+        "PU, f ≥ ½": D.with_(threshold="half"),
         "PU, λ=10": D.with_(area_weight=10.0),
         "PU, λ=1": D.with_(area_weight=1.0),
-        "PU, λ=0.1": D.with_(area_weight=0.1),
+        "PU, λ=1, lr 1e-3 (first-round default)": D.with_(area_weight=1.0, lr=1e-3),
         "PU, w=0.3": D.with_(pu_weight=0.3),
         "PU, w=0.03": D.with_(pu_weight=0.03),
         "PU, printed h": D.with_(h="printed"),
@@ -93,7 +93,6 @@ def variants(args) -> dict:
         "PU, 300 steps": D.with_(steps=300),
         "PU, k=30": D.with_(k=30),
         "PU, k=50": D.with_(k=50),
-        "default (as configured)": D,
         "RFF σ=0.25": D.with_(embedding="rff", rff_sigma=0.25),
         "RFF σ=0.5": D.with_(embedding="rff", rff_sigma=0.5),
         "RFF σ=1": D.with_(embedding="rff", rff_sigma=1.0),
@@ -124,7 +123,8 @@ def variants(args) -> dict:
 
 
 def experiment_a(args) -> dict:
-    names = _names(args.dataset, args.data_dir, None)
+    # SHREC'16: shapes 1..per_class of every class to keep the run short; PFARM: all
+    names = _names(args.dataset, args.data_dir, None if args.all else set(range(1, args.per_class + 1)))
     if args.limit:
         names = names[: args.limit]
     runs = {
@@ -150,25 +150,33 @@ def experiment_a(args) -> dict:
 def experiment_b(args) -> dict:
     dataset = args.dataset
     all_names = _names(dataset, args.data_dir, None)
-    sub = _names(dataset, args.data_dir, {1, 2, 3, 4, 5})
+    sub5 = _names(dataset, args.data_dir, {1, 2, 3, 4, 5})
+    sub3 = _names(dataset, args.data_dir, {1, 2})
     if args.limit:
-        all_names, sub = all_names[: args.limit], sub[: args.limit]
-    plan = {"lbo": all_names, "rff": sub, "xyz": sub}
+        all_names, sub5, sub3 = all_names[: args.limit], sub5[: args.limit], sub3[: args.limit]
+    # SHREC'16 CUTS: LBO on shapes 1-5 of every class (40 pairs), RFF and xyz on shapes
+    # 1-2 (16 pairs), and LBO on all pairs at r = 10% (the acceptance number)
+    plan = {"lbo": sub5, "rff": sub3, "xyz": sub3}
     out: dict = {e: {} for e in plan}
     for e, names in plan.items():
         for r in FRACTIONS:
             res = _run(dataset, args.data_dir, names, [e], fraction=r, seed=args.seed)
             out[e][f"{r:g}"] = res[e]
+    all10 = None
+    if dataset != "pfarm":
+        all10 = _run(dataset, args.data_dir, all_names, ["lbo"], fraction=0.10, seed=args.seed)["lbo"]
+        print(f"\nLBO, r = 10%, all {len(all_names)} pairs: precision {all10['precision']:.3f} "
+              f"recall {all10['recall']:.3f} IoU {all10['iou']:.3f}")
     print(f"\nExperiment B (random fraction r of GT vertices as anchors, target area known), {dataset}\n")
     print("| r | " + " | ".join(f"{e} IoU ({len(plan[e])} pairs)" for e in plan) + " |")
     print("|---|" + "---|" * len(plan))
     for r in FRACTIONS:
         print(f"| {r:.0%} | " + " | ".join(f"{out[e][f'{r:g}']['iou']:.3f}" for e in plan) + " |")
     if dataset != "pfarm":
-        print("\nSame pairs for all embeddings (shapes 1-5 of each class):\n")
+        print("\nSame pairs for all embeddings (shapes 1-2 of each class):\n")
         print("| r | " + " | ".join(f"{e} IoU" for e in plan) + " |")
         print("|---|" + "---|" * len(plan))
-        subset = set(sub)
+        subset = set(sub3)
         for r in FRACTIONS:
             vals = []
             for e in plan:
@@ -176,7 +184,7 @@ def experiment_b(args) -> dict:
                 vals.append(f"{np.mean([x['iou'] for x in rows]):.3f}")
             print(f"| {r:.0%} | " + " | ".join(vals) + " |")
     return {"experiment": "B", "dataset": dataset, "seed": args.seed, "fractions": list(FRACTIONS),
-            "pairs": {e: n for e, n in plan.items()}, "results": out}
+            "pairs": {e: n for e, n in plan.items()}, "results": out, "lbo_all_pairs_r10": all10}
 
 
 def plot_b(args) -> None:
@@ -218,6 +226,9 @@ def main(argv=None) -> int:
         s.add_argument("--seed", type=int, default=0)
         s.add_argument("--json", default=None)
         s.add_argument("--limit", type=int, default=None, help="first N pairs only (development)")
+        if name == "A":
+            s.add_argument("--all", action="store_true", help="every pair, not shapes 1..per-class of each class")
+            s.add_argument("--per-class", type=int, default=5, help="SHREC'16: shapes 1..N of each class (default 5)")
         if name == "variants":
             s.add_argument("--fraction", type=float, default=0.10)
         else:

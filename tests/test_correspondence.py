@@ -6,7 +6,7 @@ import pytest
 from partialmatch.correspondence import (Correspondence, gt_region, point_triangle_distance, read_baryc_gt,
                                          read_map, read_vts, write_map)
 from partialmatch.errors import CorrespondenceError
-from partialmatch.mesh import Mesh, clean, total_area, vertex_areas
+from partialmatch.mesh import clean, total_area, vertex_areas
 from partialmatch.metrics import region_scores
 from partialmatch.synthetic import icosphere, submesh
 

@@ -1,13 +1,12 @@
 """HKS and WKS (partialmatch.descriptors)."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from partialmatch.descriptors import hks, hks_times, wks
-from types import SimpleNamespace
-
 from partialmatch.geometry import compute_operators, laplacian
-from partialmatch.mesh import Mesh
 from partialmatch.synthetic import grid, icosphere
 
 

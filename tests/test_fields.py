@@ -162,17 +162,21 @@ def test_bf16_close_to_float32(sphere):
 
 def test_two_fields_find_equal_overlaps(sphere):
     """Two spheres (one rotated), anchors on 10% of a hemisphere of each: the joint
-    fit finds both hemispheres and gives them equal areas."""
+    fit gives both regions the same area and keeps them inside the hemispheres (the
+    region size, with no target area, is only set by λ2 against the BCE negatives)."""
     m1, areas = sphere
     R = random_rotation(3)
     m2 = m1.with_vertices(m1.vertices @ R.T)
     gt1 = m1.vertices[:, 2] > 0
     gt2 = gt1.copy()                                # same vertices, rotated shape
     a1, a2 = random_anchors(gt1, 0.1, 0), random_anchors(gt2, 0.1, 1)
-    tf = TwoFields(PairConfig(field=FieldConfig(embedding="lbo"))).fit(m1, a1, m2, a2)
+    tf = TwoFields().fit(m1, a1, m2, a2)
     (p1, r1), (p2, r2) = tf.predict()
-    assert _iou(r1, gt1, areas) >= 0.8 and _iou(r2, gt2, areas) >= 0.8
-    assert abs(tf.soft_areas_[0] - tf.soft_areas_[1]) <= 0.1 * areas.sum()
+    for r, gt in ((r1, gt1), (r2, gt2)):
+        s = region_scores(r, gt, areas)
+        assert s["precision"] >= 0.9 and s["iou"] >= 0.5
+    assert abs(tf.soft_areas_[0] - tf.soft_areas_[1]) <= 0.05 * tf.soft_areas_[0]
+    assert abs(areas[r1].sum() - areas[r2].sum()) <= 0.05 * areas[r1].sum()
 
 
 def test_real_cuts_pair_ten_percent_anchors(data_root):

@@ -5,7 +5,7 @@ import pytest
 
 from partialmatch.errors import MeshError
 from partialmatch.io import read_arrays, read_mesh, write_mesh
-from partialmatch.mesh import Mesh, MeshWarning, clean
+from partialmatch.mesh import MeshWarning, clean
 from partialmatch.synthetic import icosphere
 
 TET_V = "0 0 0\n1 0 0\n0 1 0\n0 0 1\n"

@@ -115,3 +115,19 @@ def test_discretisation_agnostic():
     rel_other = np.linalg.norm(a - c) / np.linalg.norm(a - a.mean(0))
     assert rel < 0.02, rel
     assert rel < 0.5 * rel_other
+
+
+def test_gradient_operators_cached():
+    import os
+    from pathlib import Path
+
+    from partialmatch.geometry import get_gradient_operators
+
+    m = bumpy(1)
+    a = get_gradient_operators(m)  # computes and stores (per-test cache from conftest)
+    b = get_gradient_operators(m)  # loads
+    c = get_gradient_operators(m, cache=False)
+    for g in (b, c):
+        np.testing.assert_allclose(g.frames, a.frames)
+        assert abs(g.grad_x - a.grad_x).max() < 1e-12 and abs(g.grad_y - a.grad_y).max() < 1e-12
+    assert list(Path(os.environ["PARTIALMATCH_CACHE"]).glob("gradients-*.npz"))

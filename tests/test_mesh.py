@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from partialmatch.mesh import (Mesh, MeshWarning, clean, n_boundary_loops, normalize_pair, total_area,
+from partialmatch.mesh import (MeshWarning, clean, n_boundary_loops, normalize_pair, total_area,
                                vertex_components, non_manifold_edges, boundary_vertices)
 from partialmatch.synthetic import grid, icosphere, merge, submesh
 

@@ -136,12 +136,14 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     rows = [done[n] for n in all_names if n in done]
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
-        ckpt = checkpoint_for_pair(dataset, pair.name, checkpoint, split)
-        if ckpt not in matchers:
-            matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
-                                            field=config.field, device=config.device)
-        row = run_pair(pair, {"net": matchers[ckpt], "wks": wks}, config)
-        row["checkpoint"] = Path(ckpt).name
+        ckpt = None
+        if any(not m.startswith("wks") for m in config.methods):  # WKS-only runs need no network
+            ckpt = checkpoint_for_pair(dataset, pair.name, checkpoint, split)
+            if ckpt not in matchers:
+                matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
+                                                field=config.field, device=config.device)
+        row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
+        row["checkpoint"] = Path(ckpt).name if ckpt else None
         rows.append(row)
         if partial_path:
             partial_path.parent.mkdir(parents=True, exist_ok=True)

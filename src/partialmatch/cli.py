@@ -96,14 +96,36 @@ def _print_seconds(seconds: dict) -> None:
     print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items()))
 
 
+#: the files :meth:`partialmatch.matching.MatchResult.save` writes
+MATCH_OUTPUTS = ("region.txt", "probabilities.npy", "map.map", "full_region.ply", "match.png")
+
+
+def _refuse_overwriting_inputs(out: str, inputs) -> None:
+    """Raise if writing the match outputs into ``out`` would replace an input file."""
+    from pathlib import Path
+
+    ins = {Path(p).resolve() for p in inputs}
+    for name in MATCH_OUTPUTS:
+        target = (Path(out) / name).resolve()
+        if target in ins:
+            raise PartialMatchError(f"--out would overwrite the input file {name}; choose another folder", target)
+
+
 def _cmd_match(args: argparse.Namespace) -> int:
+    from partialmatch.errors import MeshError
     from partialmatch.io import read_mesh
     from partialmatch.mesh import MeshWarning
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MeshWarning)
         full, part = read_mesh(args.full), read_mesh(args.part)
+    if args.out:
+        _refuse_overwriting_inputs(args.out, (args.full, args.part))
     matcher = _matcher_from_args(args)
+    for mesh, path in ((full, args.full), (part, args.part)):
+        if mesh.n_verts <= matcher.k_operators:  # say which file, before the eigensolver does
+            raise MeshError(f"mesh has {mesh.n_verts} vertices, fewer than the {matcher.k_operators} + 1 needed "
+                            f"for {matcher.k_operators} eigenpairs", path)
     res = matcher.match(full, part)
     files = res.save(args.out) if args.out else {}
     summary = {
@@ -230,6 +252,13 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _one_line(message: str, limit: int = 400) -> str:
+    """The first line of ``message`` (wrapped library messages can span several), at most ``limit`` characters."""
+    lines = [ln.strip() for ln in message.splitlines() if ln.strip()] or [message]
+    line = lines[0] + (" ..." if len(lines) > 1 else "")
+    return line if len(line) <= limit else line[:limit - 4] + " ..."
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -239,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except PartialMatchError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

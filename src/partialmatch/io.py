@@ -112,6 +112,183 @@ def _is_int(t: str) -> bool:
         return False
 
 
+_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
+              "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+
+def _ply_header(data: bytes, path: Path) -> tuple[str, list[tuple[str, int, list[tuple[str, str, str | None]]]], int]:
+    """Parse a PLY header: ``(format, [(element, count, [(name, type, list count type)])], body offset)``."""
+    if not data.startswith(b"ply"):
+        raise MeshError("not a PLY file (first line is not 'ply')", path)
+    end = data.find(b"end_header")
+    if end < 0:
+        raise MeshError("truncated PLY header: no 'end_header' line", path)
+    nl = data.find(b"\n", end)
+    body_start = nl + 1 if nl >= 0 else len(data)
+    try:
+        header = data[:end].decode("ascii")
+    except UnicodeDecodeError:
+        raise MeshError("PLY header is not ASCII text", path) from None
+    fmt = None
+    elements: list[tuple[str, int, list]] = []
+    for line in header.splitlines()[1:]:
+        t = line.split()
+        if not t or t[0] in ("comment", "obj_info"):
+            continue
+        if t[0] == "format":
+            if len(t) < 2 or t[1] not in ("ascii", "binary_little_endian", "binary_big_endian"):
+                raise MeshError(f"unknown PLY format line {line.strip()[:40]!r}", path)
+            fmt = t[1]
+        elif t[0] == "element":
+            if len(t) != 3 or not _is_int(t[2]) or int(t[2]) < 0:
+                raise MeshError(f"bad PLY element line {line.strip()[:40]!r}", path)
+            elements.append((t[1], int(t[2]), []))
+        elif t[0] == "property":
+            if not elements:
+                raise MeshError("PLY property line before any element line", path)
+            if len(t) == 5 and t[1] == "list" and t[2] in _PLY_SIZES and t[3] in _PLY_SIZES:
+                elements[-1][2].append((t[4], t[3], t[2]))
+            elif len(t) == 3 and t[1] in _PLY_SIZES:
+                elements[-1][2].append((t[2], t[1], None))
+            else:
+                raise MeshError(f"bad PLY property line {line.strip()[:40]!r}", path)
+        else:
+            raise MeshError(f"unknown PLY header line {line.strip()[:40]!r}", path)
+    if fmt is None:
+        raise MeshError("PLY header has no format line", path)
+    return fmt, elements, body_start
+
+
+def _ply_face_list(props: list) -> int | None:
+    """Index of the vertex-index list property of a face element."""
+    lists = [i for i, (name, _, ct) in enumerate(props) if ct is not None]
+    named = [i for i in lists if props[i][0] in ("vertex_indices", "vertex_index")]
+    return (named or lists or [None])[0]
+
+
+def _check_ply(path: Path) -> None:
+    """Check a PLY file before trimesh parses it: header syntax, header counts against
+    the body (without allocating what the header claims), and for ASCII files numeric
+    tokens and face indices in range."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    fmt, elements, body_start = _ply_header(data, path)
+    counts = {name: count for name, count, _ in elements}
+    if "vertex" not in counts:
+        raise MeshError("PLY header declares no vertex element", path)
+    nv, nf = counts["vertex"], counts.get("face", 0)
+    if nv == 0:
+        raise MeshError("PLY header has 0 vertices", path)
+    if nf == 0:
+        raise MeshError("PLY header declares no faces (a point cloud is not a mesh)", path)
+    body = data[body_start:]
+    if fmt != "ascii":
+        need = 0
+        for name, count, props in elements:
+            row = 0
+            fl = _ply_face_list(props) if name == "face" else None
+            for i, (_, typ, ct) in enumerate(props):
+                row += _PLY_SIZES[typ] if ct is None else _PLY_SIZES[ct] + (3 * _PLY_SIZES[typ] if i == fl else 0)
+            need += count * row
+        if len(body) < need:
+            raise MeshError(f"truncated: header says {nv} vertices and {nf} faces (at least {need} bytes) "
+                            f"but the file holds {len(body)} bytes after the header", path)
+        return
+    try:
+        text = body.decode("ascii")
+    except UnicodeDecodeError:
+        raise MeshError("ASCII PLY body is not ASCII text", path) from None
+    lines = [t for t in (ln.split() for ln in text.splitlines()) if t]
+    total = sum(c for _, c, _ in elements)
+    pos = 0
+    for name, count, props in elements:
+        if pos + count > len(lines):
+            raise MeshError(f"truncated: header says {count} {name} rows but the file holds {len(lines) - pos}", path)
+        fl = _ply_face_list(props) if name == "face" else None
+        for r, row in enumerate(lines[pos:pos + count]):
+            _check_ply_row(row, props, name, r, fl, nv, path)
+        pos += count
+    if len(lines) > total:
+        raise MeshError(f"header counts ({nv} vertices, {nf} faces) disagree with the body: "
+                        f"{len(lines) - total} extra lines", path)
+
+
+def _check_ply_row(row: list[str], props: list, element: str, r: int, face_list: int | None, nv: int,
+                   path: Path) -> None:
+    j = 0
+    for i, (pname, typ, ct) in enumerate(props):
+        integer = typ not in ("float", "float32", "double", "float64")
+        if ct is None:
+            if j >= len(row):
+                raise MeshError(f"{element} {r} has {len(row)} values, too few for its {len(props)} properties", path)
+            if not (_is_int(row[j]) if integer else _is_float(row[j])):
+                raise MeshError(f"non-numeric {pname} {row[j][:20]!r} in {element} {r}", path)
+            j += 1
+            continue
+        if j >= len(row) or not _is_int(row[j]) or int(row[j]) < 0:
+            raise MeshError(f"bad list length in {element} {r}", path)
+        k = int(row[j])
+        items = row[j + 1:j + 1 + k]
+        if len(items) < k or not all(_is_int(t) if integer else _is_float(t) for t in items):
+            raise MeshError(f"{element} {r} is truncated or has non-numeric list entries", path)
+        if i == face_list:
+            if k < 3:
+                raise MeshError(f"face {r} has {k} vertices", path)
+            ints = [int(t) for t in items]
+            if min(ints) < 0:
+                raise MeshError(f"negative vertex index {min(ints)} in face {r}", path)
+            if max(ints) >= nv:
+                raise MeshError(f"face {r} has vertex index {max(ints)} out of range for {nv} vertices", path)
+        j += 1 + k
+    if j != len(row):
+        raise MeshError(f"{element} {r} has {len(row) - j} values more than its properties", path)
+
+
+def _check_obj(path: Path) -> None:
+    """Check an OBJ file's ``v`` and ``f`` lines: numeric coordinates, integer face
+    indices within the vertices (1-based, or negative = relative), at least one of each."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise MeshError("OBJ file is not text", path) from None
+    nv = nf = 0
+    top = 0
+    for lineno, line in enumerate(text.splitlines(), 1):
+        t = line.split("#", 1)[0].split()
+        if not t:
+            continue
+        if t[0] == "v":
+            if len(t) < 4:
+                raise MeshError(f"vertex on line {lineno} has {len(t) - 1} coordinates, expected 3", path)
+            for x in t[1:4]:
+                if not _is_float(x):
+                    raise MeshError(f"non-numeric coordinate {x[:20]!r} on line {lineno}", path)
+            nv += 1
+        elif t[0] == "f":
+            if len(t) < 4:
+                raise MeshError(f"face on line {lineno} has {len(t) - 1} vertices, expected at least 3", path)
+            for tok in t[1:]:
+                s = tok.split("/", 1)[0]
+                if not _is_int(s):
+                    raise MeshError(f"non-integer vertex index {tok[:20]!r} on line {lineno}", path)
+                i = int(s)
+                if i == 0:
+                    raise MeshError(f"vertex index 0 on line {lineno} (OBJ indices are 1-based)", path)
+                if i < 0 and -i > nv:
+                    raise MeshError(f"relative vertex index {i} on line {lineno} reaches before the first vertex",
+                                    path)
+                top = max(top, i)
+            nf += 1
+    if nv == 0:
+        raise MeshError("no vertices ('v' lines)", path)
+    if nf == 0:
+        raise MeshError("no faces ('f' lines)", path)
+    if top > nv:
+        raise MeshError(f"face vertex index {top} out of range for {nv} vertices (1-based)", path)
+
+
 def read_arrays(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """Raw ``(vertices (n, 3) float64, faces (m, 3) int64)`` of a mesh file, unvalidated
     beyond parsing. Polygons are fan-triangulated by trimesh."""
@@ -127,6 +304,10 @@ def read_arrays(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
         raise MeshError("empty file", path)
     if suffix == ".off":
         _check_off_header(path)
+    elif suffix == ".ply":
+        _check_ply(path)
+    elif suffix == ".obj":
+        _check_obj(path)
     import trimesh
 
     try:

@@ -191,6 +191,9 @@ def validate_arrays(vertices: np.ndarray, faces: np.ndarray, path: str | None = 
     bad = ~np.isfinite(vertices).all(axis=1)
     if bad.any():
         raise MeshError(f"{int(bad.sum())} vertices have NaN or infinite coordinates (first: vertex {int(np.argmax(bad))})", path)
+    big = float(np.abs(vertices).max())
+    if big > 1e100:
+        raise MeshError(f"coordinates too large (|x| up to {big:.3g}): areas would overflow", path)
     if not np.issubdtype(faces.dtype, np.integer):
         if not np.issubdtype(faces.dtype, np.number) or not np.all(np.isfinite(faces)) or np.any(faces != np.round(faces)):
             raise MeshError("face indices are not integers", path)

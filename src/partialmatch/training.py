@@ -29,7 +29,7 @@ import os
 import sys
 import time
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -195,8 +195,8 @@ def prepare_pair(pair, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig, train_
     idx = tree_f.query(pts)[1]
     idx[~matched] = 0
     gt_idx = np.where(matched, idx, -1)
-    C_gt = gt_fmap(mt_f.evecs.double().numpy()[:, :fmap_cfg.k_full], mt_p.evecs.double().numpy()[:, :fmap_cfg.k_partial],
-                   mt_p.mass.double().numpy(), idx, None, matched)
+    C_gt = gt_fmap(mt_f.evecs.double().numpy()[:, :fmap_cfg.k_full],
+                   mt_p.evecs.double().numpy()[:, :fmap_cfg.k_partial], mt_p.mass.double().numpy(), idx, None, matched)
     # overlap on the decimated full shape: vertices within one mean edge of a GT point
     overlap = np.zeros(fd.n_verts)
     for lst in tree_f.query_ball_point(gt_pts[matched0], r=mean_edge_length(fd), return_sorted=False):
@@ -309,14 +309,16 @@ def _model_from_state(state: dict, path) -> DiffusionNet:
     return net.eval()
 
 
-def default_checkpoint_path() -> Path:
-    """The shipped checkpoint (may be absent)."""
-    return Path(__file__).parent / "checkpoints" / "diffusionnet_shrec16_cuts.pt"
+def default_checkpoint_path(fold: int | str = 0) -> Path:
+    """The shipped checkpoint trained with ``fold`` held out (may be absent: see
+    ``partialmatch/checkpoints/`` and docs/features.md for which folds ship)."""
+    return Path(__file__).parent / "checkpoints" / f"diffusionnet_shrec16_cuts_fold{fold}.pt"
 
 
-def load_feature_extractor(path: str | os.PathLike | None = None) -> DiffusionNet:
-    """A trained :class:`DiffusionNet` in eval mode, from ``path`` (default: the shipped checkpoint)."""
-    path = default_checkpoint_path() if path is None else Path(path)
+def load_feature_extractor(path: str | os.PathLike | None = None, fold: int | str = 0) -> DiffusionNet:
+    """A trained :class:`DiffusionNet` in eval mode, from ``path`` (default: the shipped
+    checkpoint for ``fold``); raises :class:`CheckpointError` if missing or corrupt."""
+    path = default_checkpoint_path(fold) if path is None else Path(path)
     return _model_from_state(load_checkpoint(path), path)
 
 
@@ -383,7 +385,8 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
         state = load_checkpoint(out)
         net_cfg = DiffusionNetConfig.from_dict(state["net_config"])
         fmap_cfg = FMapConfig(**state["fmap_config"])
-        train_cfg = TrainConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in state["train_config"].items()})
+        train_cfg = TrainConfig(**{k: (tuple(v) if isinstance(v, list) else v)
+                                   for k, v in state["train_config"].items() if k in TrainConfig.__dataclass_fields__})
         split = {k: int(v) for k, v in state["split"].items()}
         fold, seed = state["fold"], state["seed"]
     else:

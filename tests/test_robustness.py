@@ -1,0 +1,561 @@
+"""Robustness: bad input gets a one-line error naming the file (API and CLI), hard
+input still works, and nothing is lost (atomic outputs, shared caches, resumable
+benchmarks). See docs/robustness.md."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import re
+import subprocess
+import sys
+import time
+import tracemalloc
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from partialmatch.cache import Cache
+from partialmatch.cli import main
+from partialmatch.correspondence import Correspondence, read_map, read_vts, write_map
+from partialmatch.errors import CheckpointError, CorrespondenceError, MeshError, PartialMatchError
+from partialmatch.geometry import compute_operators, get_operators
+from partialmatch.io import read_mesh, write_mesh
+from partialmatch.mesh import Mesh, MeshWarning, edge_counts, n_boundary_loops, non_manifold_edges, normalize_area
+from partialmatch.synthetic import grid, icosphere, merge, random_rotation
+
+# ----------------------------------------------------------------------------- writers of (bad) files
+
+TET_V = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+TET_F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+
+
+def _fmt(x) -> str:
+    return x if isinstance(x, str) else repr(float(x))
+
+
+def off_text(v, f, nv=None, nf=None) -> bytes:
+    lines = ["OFF", f"{len(v) if nv is None else nv} {len(f) if nf is None else nf} 0"]
+    lines += [" ".join(_fmt(x) for x in row) for row in v]
+    lines += ["3 " + " ".join(str(i) for i in row) for row in f]
+    return ("\n".join(lines) + "\n").encode()
+
+
+def ply_ascii(v, f, nv=None, nf=None) -> bytes:
+    head = ["ply", "format ascii 1.0", f"element vertex {len(v) if nv is None else nv}", "property float x",
+            "property float y", "property float z", f"element face {len(f) if nf is None else nf}",
+            "property list uchar int vertex_indices", "end_header"]
+    lines = head + [" ".join(_fmt(x) for x in row) for row in v] + ["3 " + " ".join(str(i) for i in row) for row in f]
+    return ("\n".join(lines) + "\n").encode()
+
+
+def ply_binary(v, f, nv=None, nf=None) -> bytes:
+    head = ply_ascii(np.zeros((0, 3)), np.zeros((0, 3), int), len(v) if nv is None else nv,
+                     len(f) if nf is None else nf).decode().replace("format ascii", "format binary_little_endian")
+    faces = np.zeros(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    faces["n"], faces["i"] = 3, np.asarray(f)
+    return head.encode() + np.asarray(v, dtype="<f4").tobytes() + faces.tobytes()
+
+
+def obj_text(v, f) -> bytes:
+    lines = ["v " + " ".join(_fmt(x) for x in row) for row in v]
+    lines += ["f " + " ".join(str(i + 1 if isinstance(i, (int, np.integer)) and i >= 0 else i) for i in row)
+              for row in f]
+    return ("\n".join(lines) + "\n").encode()
+
+
+WRITERS = {"off": (".off", off_text), "ply": (".ply", ply_ascii), "plyb": (".ply", ply_binary),
+           "obj": (".obj", obj_text)}
+
+
+def _nan_v():
+    v = TET_V.copy()
+    v[2, 1] = np.nan
+    return v
+
+
+def _inf_v():
+    v = TET_V.copy()
+    v[1, 0] = np.inf
+    return v
+
+
+def _bad_token(data: bytes, fmt: str) -> bytes:
+    """Replace the second coordinate of the first vertex by a word."""
+    lines = data.split(b"\n")
+    i = {"off": 2, "ply": 9, "obj": 0}[fmt]
+    t = lines[i].split()
+    t[-2] = b"abc"
+    lines[i] = b" ".join(t)
+    return b"\n".join(lines)
+
+
+def _truncated(data: bytes, fmt: str) -> bytes:
+    return data[:-3] if fmt == "obj" else data[: len(data) * 2 // 3]
+
+
+# (case, formats, builder(fmt) -> bytes, pattern the message must match)
+BAD_CASES = [
+    ("empty", "off ply plyb obj", lambda fmt: b"", r"empty"),
+    ("truncated", "off ply plyb obj", lambda fmt: _truncated(WRITERS[fmt][1](TET_V, TET_F), fmt),
+     r"truncat|vertices, expected|coordinates, expected"),
+    ("header_more", "off ply plyb", lambda fmt: WRITERS[fmt][1](TET_V, TET_F, nv=7), r"truncat|header"),
+    ("header_fewer", "off ply", lambda fmt: WRITERS[fmt][1](TET_V, TET_F, nf=2), r"disagree|extra|header"),
+    ("header_huge", "off ply plyb", lambda fmt: WRITERS[fmt][1](TET_V, TET_F, nv=10 ** 12), r"truncat"),
+    ("non_numeric", "off ply obj", lambda fmt: _bad_token(WRITERS[fmt][1](TET_V, TET_F), fmt), r"non-numeric"),
+    ("nan", "off ply plyb obj", lambda fmt: WRITERS[fmt][1](_nan_v(), TET_F), r"NaN or infinite"),
+    ("inf", "off ply plyb obj", lambda fmt: WRITERS[fmt][1](_inf_v(), TET_F), r"NaN or infinite"),
+    ("index_out_of_range", "off ply plyb obj",
+     lambda fmt: WRITERS[fmt][1](TET_V, np.vstack([TET_F, [[0, 1, 9]]])), r"out of range"),
+    ("index_negative", "off ply plyb obj",
+     lambda fmt: WRITERS[fmt][1](TET_V, np.vstack([TET_F, [[0, -9, 1]]])), r"negative|before the first"),
+    ("all_faces_degenerate", "off ply plyb obj",
+     lambda fmt: WRITERS[fmt][1](TET_V, [[0, 1, 1], [2, 2, 3], [3, 3, 3]]), r"no valid faces"),
+    ("all_faces_zero_area", "off ply plyb obj",
+     lambda fmt: WRITERS[fmt][1](np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]]), [[0, 1, 2], [1, 2, 3]]),
+     r"no valid faces"),
+]
+BAD_PARAMS = [pytest.param(case, fmt, build, pat, id=f"{case}-{fmt}")
+              for case, fmts, build, pat in BAD_CASES for fmt in fmts.split()]
+
+
+def _write_bad(tmp_path: Path, case: str, fmt: str, build) -> Path:
+    p = tmp_path / f"{case}_{fmt}{WRITERS[fmt][0]}"
+    p.write_bytes(build(fmt))
+    return p
+
+
+def _assert_one_line_error(rc: int, err: str, path: Path) -> str:
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert str(path) in lines[0]
+    assert "Traceback" not in err
+    return lines[0]
+
+
+@pytest.mark.parametrize("case, fmt, build, pattern", BAD_PARAMS)
+def test_bad_mesh_api_error(tmp_path, case, fmt, build, pattern):
+    """read_mesh raises MeshError: one line, names the file, says what is wrong."""
+    p = _write_bad(tmp_path, case, fmt, build)
+    tracemalloc.start()
+    t = time.perf_counter()
+    try:
+        with pytest.raises(MeshError) as ei:
+            read_mesh(p)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    msg = str(ei.value)
+    assert "\n" not in msg and str(p) in msg
+    assert re.search(pattern, msg), msg
+    assert time.perf_counter() - t < 10
+    assert peak < 50 * 2 ** 20, f"{peak / 2 ** 20:.0f} MiB allocated for a {p.stat().st_size}-byte file"
+
+
+@pytest.mark.parametrize("case, fmt, build, pattern", BAD_PARAMS)
+def test_bad_mesh_cli_info(tmp_path, capsys, case, fmt, build, pattern):
+    """`partialmatch info BAD` -> exit 2, one line on stderr naming the file, no traceback."""
+    p = _write_bad(tmp_path, case, fmt, build)
+    rc = main(["info", str(p)])
+    _assert_one_line_error(rc, capsys.readouterr().err, p)
+
+
+def test_bad_mesh_cli_match_subprocess(tmp_path):
+    """The real process: `python -m partialmatch match` exits 2 with one stderr line."""
+    good = tmp_path / "full.off"
+    write_mesh(good, icosphere(2))
+    bad = _write_bad(tmp_path, "nan", "obj", BAD_CASES[6][2])
+    r = subprocess.run([sys.executable, "-m", "partialmatch", "match", str(good), str(bad), "--features", "wks"],
+                       capture_output=True, text=True, timeout=120)
+    _assert_one_line_error(r.returncode, r.stderr, bad)
+
+
+def test_missing_folder_and_suffix(tmp_path, capsys):
+    for p in (tmp_path / "nope.off", tmp_path, tmp_path / "mesh.stl"):
+        if p.suffix == ".stl":
+            p.write_text("solid x\n")
+        with pytest.raises(MeshError, match=re.escape(str(p))):
+            read_mesh(p)
+        _assert_one_line_error(main(["info", str(p)]), capsys.readouterr().err, p)
+
+
+def test_some_degenerate_faces_are_removed(tmp_path):
+    """Faces with a repeated vertex, zero area or duplicates go; the rest is kept."""
+    f = np.vstack([TET_F, [[0, 1, 1]], [[3, 3, 2]], TET_F[:1]])
+    for fmt, (suffix, writer) in WRITERS.items():
+        p = tmp_path / f"tet_{fmt}{suffix}"
+        p.write_bytes(writer(TET_V, f))
+        m = read_mesh(p)
+        assert m.n_faces == 4 and m.n_verts == 4
+        assert any("repeated vertex" in s for s in m.problems)
+        assert any("duplicate" in s for s in m.problems)
+
+
+def test_huge_coordinates_are_rejected(tmp_path):
+    p = tmp_path / "huge.off"
+    p.write_bytes(off_text(TET_V * 1e200, TET_F))
+    with pytest.raises(MeshError, match="too large"):
+        read_mesh(p)
+
+
+# ----------------------------------------------------------------------------- correspondences, eigenpairs, checkpoints
+
+
+@pytest.mark.parametrize("reader, base", [(read_map, 0), (read_vts, 1)])
+def test_correspondence_length_mismatch(tmp_path, capsys, reader, base):
+    p = tmp_path / f"corr.{reader.__name__[5:]}"
+    p.write_text("\n".join(str(i + base) for i in range(5)) + "\n")
+    assert len(reader(p, n_full=10, n_part=5)) == 5
+    with pytest.raises(CorrespondenceError) as ei:
+        reader(p, n_full=10, n_part=7)
+    assert str(p) in str(ei.value) and "\n" not in str(ei.value) and "5 rows" in str(ei.value)
+    with pytest.raises(CorrespondenceError, match="out of range"):
+        reader(p, n_full=3)
+    p.write_text("1\n2\nx\n")
+    with pytest.raises(CorrespondenceError, match="non-numeric"):
+        reader(p, n_full=10)
+    p.write_text("")
+    with pytest.raises(CorrespondenceError, match="empty"):
+        reader(p, n_full=10)
+
+
+def test_correspondence_restrict_length_mismatch():
+    full, part = icosphere(1), icosphere(0)
+    corr = Correspondence.from_vertex_indices(np.arange(5), full.n_verts)
+    with pytest.raises(CorrespondenceError, match="5 rows"):
+        corr.restrict(part, full)
+
+
+def test_too_few_vertices_for_eigenpairs():
+    with pytest.raises(MeshError, match="12 vertices"):
+        get_operators(icosphere(0), k=20)
+    with pytest.raises(MeshError, match="interior vertices"):
+        compute_operators(grid(4), k=10, boundary="dirichlet")
+
+
+def test_too_few_vertices_cli_match(tmp_path, capsys):
+    full, part = tmp_path / "full.off", tmp_path / "tiny.ply"
+    write_mesh(full, icosphere(2))
+    write_mesh(part, icosphere(0))  # 12 vertices, WKS asks for 100 eigenpairs
+    line = _assert_one_line_error(main(["match", str(full), str(part), "--features", "wks"]),
+                                  capsys.readouterr().err, part)
+    assert "12 vertices" in line
+
+
+def _garbage_checkpoints(tmp_path: Path) -> list[Path]:
+    import torch
+
+    out = []
+    p = tmp_path / "garbage.pt"
+    p.write_bytes(b"this is not a checkpoint\n" * 20)
+    out.append(p)
+    p = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(3)}, p)
+    out.append(p)
+    p = tmp_path / "truncated.pt"
+    torch.save({"format": "x", "w": torch.zeros(1000)}, tmp_path / "full.pt")
+    p.write_bytes((tmp_path / "full.pt").read_bytes()[:500])
+    out.append(p)
+    p = tmp_path / "empty.pt"
+    p.write_bytes(b"")
+    out.append(p)
+    out.append(tmp_path / "missing.pt")
+    return out
+
+
+def test_corrupt_checkpoint_api(tmp_path):
+    from partialmatch.matching import NetworkFeatures
+
+    for p in _garbage_checkpoints(tmp_path):
+        with pytest.raises(CheckpointError) as ei:
+            NetworkFeatures(p)
+        assert str(p) in str(ei.value)
+
+
+def test_corrupt_checkpoint_cli(tmp_path, capsys):
+    mesh = tmp_path / "full.off"
+    write_mesh(mesh, icosphere(2))
+    for p in _garbage_checkpoints(tmp_path):
+        rc = main(["match", str(mesh), str(mesh), "--checkpoint", str(p)])
+        _assert_one_line_error(rc, capsys.readouterr().err, p)
+
+
+# ----------------------------------------------------------------------------- reported, not errors
+
+
+def _small_matcher(**kw):
+    from partialmatch.fields import FieldConfig
+    from partialmatch.matching import PartialMatcher, WKSFeatures
+
+    return PartialMatcher(WKSFeatures(n_descr=20, k=30), field=FieldConfig(steps=20, batch=None), **kw)
+
+
+def test_part_larger_than_full_is_a_note():
+    full = icosphere(2)
+    part = full.with_vertices(full.vertices * 1.5)  # 2.25x the area
+    res = _small_matcher().match(full, part)
+    assert any("area" in n and "full shape" in n for n in res.notes), res.notes
+    assert res.region.shape == (full.n_verts,) and res.region.any()
+    assert res.target_area == pytest.approx(1.0)
+
+
+def test_no_anchors_is_a_note():
+    from partialmatch.anchors import AnchorConfig
+
+    full = icosphere(2)
+    for cfg in (AnchorConfig(rule="softmax", c=1e3),   # no softmax mass reaches c
+                AnchorConfig(rule="mnn", min_anchors=10 ** 6)):  # never enough mutual nearest neighbours
+        res = _small_matcher(anchors=cfg).match(full, full)
+        assert any("anchors" in n or "nearest neighbours" in n for n in res.notes), res.notes
+        assert res.anchors.sum() >= 1 and res.region.any()
+        assert res.map.shape == (full.n_verts,)
+
+
+# ----------------------------------------------------------------------------- hard input still works
+
+
+def _noisy_sphere(seed=0, s=2) -> Mesh:
+    m = icosphere(s)
+    rng = np.random.default_rng(seed)
+    return m.with_vertices(m.vertices * (1 + 0.1 * rng.random((m.n_verts, 1))))
+
+
+def test_several_components(tmp_path):
+    a, b = icosphere(2), icosphere(1)
+    m = merge(a, b.with_vertices(b.vertices + [5.0, 0, 0]))
+    p = tmp_path / "two.ply"
+    write_mesh(p, m)
+    with pytest.warns(MeshWarning, match="2 connected components"):
+        m2 = read_mesh(p)
+    ops = compute_operators(m2, k=6)
+    assert np.all(np.isfinite(ops.evecs))
+    assert np.abs(ops.evals[:2]).max() < 1e-8 and ops.evals[2] > 1e-3   # one zero eigenvalue per component
+
+
+def test_non_manifold_edge(tmp_path):
+    g = grid(8)
+    # a flap: a third triangle on an interior edge
+    E, counts = edge_counts(g.faces)
+    e = E[np.flatnonzero(counts == 2)[len(E) // 3]]
+    v = np.vstack([g.vertices, [[g.vertices[e].mean(0)[0], g.vertices[e].mean(0)[1], 0.5]]])
+    f = np.vstack([g.faces, [[e[0], e[1], len(v) - 1]]])
+    p = tmp_path / "nm.obj"
+    p.write_bytes(obj_text(v, f))
+    with pytest.warns(MeshWarning, match="non-manifold"):
+        m = read_mesh(p)
+    assert len(non_manifold_edges(m.faces)) == 1
+    for kind in ("cotan", "robust"):
+        ops = compute_operators(m, k=8, laplacian_kind=kind)
+        assert np.all(np.isfinite(ops.evals)) and ops.evals[0] > -1e-8
+
+
+def test_boundaries_and_holes(tmp_path):
+    g = grid(12)
+    c = g.vertices[g.faces].mean(1)
+    keep = np.linalg.norm(c[:, :2] - c[:, :2].mean(0), axis=1) > 0.2  # punch a hole
+    p = tmp_path / "holey.off"
+    p.write_bytes(off_text(g.vertices, g.faces[keep]))
+    m = read_mesh(p)
+    assert n_boundary_loops(m) == 2
+    for boundary in ("neumann", "dirichlet"):
+        ops = compute_operators(m, k=8, boundary=boundary)
+        assert np.all(np.isfinite(ops.evecs))
+
+
+def test_unreferenced_and_duplicate_vertices(tmp_path):
+    m = icosphere(1)
+    # an unreferenced vertex first, and a duplicate (same position) of vertex 0 used by one face
+    v = np.vstack([[[9.0, 9, 9]], m.vertices, m.vertices[:1]])
+    f = m.faces + 1
+    f[0] = np.where(f[0] == 1, len(v) - 1, f[0])
+    p = tmp_path / "dup.ply"
+    p.write_bytes(ply_ascii(v, f))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshWarning)
+        r = read_mesh(p)
+    assert r.n_verts == len(v) - 1 and r.n_original_vertices == len(v)
+    assert 0 not in r.vertex_map
+    np.testing.assert_allclose(r.vertices, v[r.vertex_map], atol=1e-6)
+    ops = compute_operators(r, k=8)
+    assert np.all(np.isfinite(ops.evecs))
+    assert r.to_original(np.ones(r.n_verts), fill=0)[0] == 0
+
+
+def test_scale_and_rigid_pose_invariance():
+    """After normalize_area, eigenvalues and WKS do not see scale, rotation or translation."""
+    from partialmatch.descriptors import wks
+
+    m = _noisy_sphere(seed=3)
+    moved = m.with_vertices(37.0 * m.vertices @ random_rotation(5).T + [3.0, -2.0, 100.0])
+    a, _ = normalize_area(m)
+    b, _ = normalize_area(moved)
+    oa, ob = compute_operators(a, k=20), compute_operators(b, k=20)
+    np.testing.assert_allclose(oa.evals, ob.evals, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(wks(oa.evals, oa.evecs, n_descr=16), wks(ob.evals, ob.evecs, n_descr=16),
+                               rtol=1e-5, atol=1e-7)
+
+
+def test_very_different_resolutions():
+    """A coarse part on a fine full shape (and the reverse) matches without error."""
+    fine, coarse = icosphere(4), _noisy_sphere(s=2)
+    keep = coarse.vertices[:, 2] > -0.2
+    from partialmatch.synthetic import submesh
+
+    part = submesh(coarse, keep)
+    for full, p in ((fine, part), (coarse, submesh(fine, fine.vertices[:, 2] > 0.0))):
+        res = _small_matcher().match(full, p)
+        assert res.region.shape == (full.n_verts,) and res.region.any()
+        assert res.map.shape == (p.n_verts,) and (res.map >= 0).all()
+
+
+# ----------------------------------------------------------------------------- nothing lost
+
+
+def test_failed_writes_leave_old_files(tmp_path, monkeypatch):
+    """write_map / write_mesh / cache.save write a temporary file and rename it: a
+    failure in the middle leaves the previous file and no temporary behind."""
+    import trimesh
+
+    target = tmp_path / "out.map"
+    write_map(target, np.arange(4))
+    before = target.read_bytes()
+
+    def boom(path, *a, **k):
+        Path(path).write_text("half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savetxt", boom)
+    with pytest.raises(OSError):
+        write_map(target, np.arange(9))
+    assert target.read_bytes() == before
+    monkeypatch.undo()
+
+    mesh_path = tmp_path / "m.ply"
+    write_mesh(mesh_path, icosphere(1))
+    before = mesh_path.read_bytes()
+    monkeypatch.setattr(trimesh.Trimesh, "export", lambda self, path, **k: boom(path))
+    with pytest.raises(OSError):
+        write_mesh(mesh_path, icosphere(2))
+    assert mesh_path.read_bytes() == before
+    monkeypatch.undo()
+
+    cache = Cache(tmp_path / "c")
+    cache.save("k", a=np.arange(3))
+    monkeypatch.setattr(np, "savez", lambda fh, **k: (fh.write(b"PK"), boom(tmp_path / "x"))[1])
+    with pytest.raises(OSError):
+        cache.save("k", a=np.arange(5))
+    np.testing.assert_array_equal(cache.load("k")["a"], np.arange(3))
+    monkeypatch.undo()
+    leftovers = [p.name for p in tmp_path.rglob("*") if p.name.startswith(".") and p.name.endswith(".tmp" + p.suffix)]
+    assert leftovers == []
+
+
+def test_match_out_in_input_folder_keeps_inputs(tmp_path, capsys):
+    full, part = tmp_path / "full.off", tmp_path / "part.obj"
+    write_mesh(full, icosphere(3))
+    m = icosphere(3)
+    from partialmatch.synthetic import submesh
+
+    write_mesh(part, submesh(m, m.vertices[:, 0] > -0.3))
+    before = {p: p.read_bytes() for p in (full, part)}
+    rc = main(["match", str(full), str(part), "--features", "wks", "--out", str(tmp_path), "--json"])
+    assert rc == 0, capsys.readouterr().err
+    out = json.loads(capsys.readouterr().out)
+    assert {Path(v).name for v in out["files"].values()} >= {"region.txt", "map.map", "full_region.ply"}
+    assert {p: p.read_bytes() for p in (full, part)} == before
+    assert len((tmp_path / "region.txt").read_text().split()) == m.n_verts
+
+
+def test_match_refuses_to_overwrite_an_input(tmp_path, capsys):
+    full = tmp_path / "full_region.ply"  # the name of one of match's outputs
+    write_mesh(full, icosphere(2))
+    before = full.read_bytes()
+    rc = main(["match", str(full), str(full), "--features", "wks", "--out", str(tmp_path)])
+    _assert_one_line_error(rc, capsys.readouterr().err, full)
+    assert full.read_bytes() == before
+
+
+def _cache_worker(root: str, rounds: int) -> None:
+    import os
+
+    os.environ["OMP_NUM_THREADS"] = "1"
+    from partialmatch.cache import Cache
+    from partialmatch.geometry import get_operators
+    from partialmatch.synthetic import icosphere
+
+    cache = Cache(root)
+    for r in range(rounds):
+        for s, k in ((2, 12), (3, 16)):
+            key = cache.key("operators", "1", np.zeros(1), round=r)  # also hammer a shared raw key
+            cache.save(key, a=np.full(1000, r))
+            got = cache.load(key)
+            assert got is None or got["a"].shape == (1000,)
+            get_operators(icosphere(s), k=k, cache=cache)
+
+
+def test_two_processes_share_a_cache(tmp_path):
+    root = tmp_path / "shared-cache"
+    ctx = mp.get_context("spawn")
+    procs = [ctx.Process(target=_cache_worker, args=(str(root), 3)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(timeout=120)
+    assert [p.exitcode for p in procs] == [0, 0]
+    entries = sorted(root.glob("*.npz"))
+    assert len(entries) == 2 + 3 and not list(root.glob(".*.tmp*"))
+    cache = Cache(root)
+    assert all(cache.load(p.stem) is not None for p in entries)
+    for s, k in ((2, 12), (3, 16)):
+        fresh = compute_operators(icosphere(s), k=k)
+        cached = get_operators(icosphere(s), k=k, cache=cache)
+        np.testing.assert_allclose(cached.evals, fresh.evals, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(np.abs(cached.evecs.T @ (fresh.mass[:, None] * fresh.evecs)).max(0), 1, atol=1e-6)
+
+
+def test_corrupted_cache_entry_is_recomputed(tmp_path):
+    cache = Cache(tmp_path / "c")
+    m = icosphere(2)
+    ops = get_operators(m, k=10, cache=cache)
+    (entry,) = list(cache.root.glob("*.npz"))
+    for garbage in (entry.read_bytes()[:100], b"\0" * 64, b""):
+        entry.write_bytes(garbage)
+        again = get_operators(m, k=10, cache=cache)
+        np.testing.assert_allclose(again.evals, ops.evals)
+        assert cache.load(entry.stem) is not None  # rewritten, valid
+
+
+def test_bench_resumes_and_skips_finished_pairs(tmp_path, monkeypatch):
+    """run_benchmark on the synthetic set with the training-free method only: a
+    second run with limit=2 reuses the first pair's row and computes only the second;
+    a line cut by an interruption is ignored."""
+    import partialmatch.bench as bench
+    import partialmatch.datasets.synthetic as syn
+    from partialmatch.anchors import AnchorConfig
+    from partialmatch.fields import FieldConfig
+
+    real_make = syn.make_pair
+    monkeypatch.setattr(syn, "make_pair", lambda pose, cut: real_make(pose, cut, subdivisions=3))
+    computed = []
+    real_run = bench.run_pair
+
+    def spy(pair, matchers, config):
+        computed.append(pair.name)
+        return real_run(pair, matchers, config)
+
+    monkeypatch.setattr(bench, "run_pair", spy)
+    cfg = bench.BenchConfig(methods=("wks+lbo",), anchors=AnchorConfig(), field=FieldConfig(steps=20, batch=None))
+    out = tmp_path / "bench.json"
+    r1 = bench.run_benchmark("synthetic", limit=1, config=cfg, json_out=out, progress=False, log=lambda s: None)
+    assert len(computed) == 1 and r1["n_pairs"] == 1
+    partial = Path(str(out) + ".partial.jsonl")
+    with open(partial, "a") as fh:
+        fh.write('{"name": "articulated_pose1_cut1", "meth')  # an interrupted write
+    r2 = bench.run_benchmark("synthetic", limit=2, config=cfg, json_out=out, progress=False, log=lambda s: None)
+    assert computed == [r1["pairs"][0]["name"], "articulated_pose1_cut1"]
+    assert r2["n_pairs"] == 2 and r2["pairs"][0] == r1["pairs"][0]
+    assert json.loads(out.read_text())["n_pairs"] == 2
+    assert 0 <= r2["iou"] <= 1
