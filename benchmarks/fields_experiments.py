@@ -2,7 +2,7 @@
 
     python benchmarks/fields_experiments.py variants --json docs/results/fields_variants.json
     python benchmarks/fields_experiments.py A --dataset shrec16-cuts --json docs/results/fields_A_cuts.json
-    python benchmarks/fields_experiments.py A --dataset shrec16-holes --per-class 3 --json docs/results/fields_A_holes.json
+    python benchmarks/fields_experiments.py A --dataset shrec16-holes --per-class 2 --json docs/results/fields_A_holes.json
     python benchmarks/fields_experiments.py A --dataset pfarm --json docs/results/fields_A_pfarm.json
     python benchmarks/fields_experiments.py B --dataset shrec16-cuts --json docs/results/fields_B_cuts.json
     python benchmarks/fields_experiments.py B --dataset pfarm --json docs/results/fields_B_pfarm.json
@@ -17,9 +17,10 @@ the measurement the defaults of :class:`partialmatch.fields.FieldConfig` were ch
 labelled, plain BCE, region f ≥ ½); LBO also with k = 30, 50 and Dirichlet boundary.
 
 ``B`` — paper Fig. 10: anchors = a random fraction r of the GT-region vertices, nothing
-else known, target area = the partial shape's area; default loss. On CUTS the LBO
-embedding runs on shapes 1–5 of each class (40 pairs), RFF and xyz on shapes 1–2 (16
-pairs), plus LBO on all 120 pairs at r = 10%, to keep the run short (2 shared cores).
+else known, target area = the partial shape's area; default loss. On CUTS every
+embedding runs on shape 1 of each class (8 pairs) for every r, plus LBO on all 120 pairs
+at r = 10%, to keep the run short (2 shared cores). ``A`` uses shapes 1-3 of each
+SHREC'16 class by default (``--per-class``, ``--all``).
 
 Every run is single-threaded (torch.set_num_threads(1)); set OMP_NUM_THREADS=1 too.
 """
@@ -45,11 +46,24 @@ def _names(dataset: str, data_dir, shapes: set[int] | None) -> list[str]:
     return [n for n in names if int(n.rsplit("_", 1)[1]) in shapes]
 
 
-def _run(dataset, data_dir, names, embeddings, fraction, seed=0, **kw) -> dict:
+_LOADED: dict = {}     # (dataset, name) -> Pair, so each pair is read (and its GT region built) once per run
+
+
+def _pairs(dataset, data_dir, names) -> list:
     from partialmatch.datasets import load_pairs
+
+    missing = [n for n in names if (dataset, n) not in _LOADED]
+    if missing:
+        for p in load_pairs(dataset, data_dir, names=missing):
+            p.gt_region()
+            _LOADED[(dataset, p.name)] = p
+    return [_LOADED[(dataset, n)] for n in names]
+
+
+def _run(dataset, data_dir, names, embeddings, fraction, seed=0, **kw) -> dict:
     from partialmatch.fields import represent_dataset
 
-    return represent_dataset(load_pairs(dataset, data_dir, names=names), embeddings, anchor_fraction=fraction,
+    return represent_dataset(_pairs(dataset, data_dir, names), embeddings, anchor_fraction=fraction,
                              seed=seed, total=len(names), **kw)
 
 
@@ -150,13 +164,12 @@ def experiment_a(args) -> dict:
 def experiment_b(args) -> dict:
     dataset = args.dataset
     all_names = _names(dataset, args.data_dir, None)
-    sub5 = _names(dataset, args.data_dir, {1, 2, 3, 4, 5})
-    sub3 = _names(dataset, args.data_dir, {1, 2})
+    sub = _names(dataset, args.data_dir, set(range(1, args.per_class + 1)))
     if args.limit:
-        all_names, sub5, sub3 = all_names[: args.limit], sub5[: args.limit], sub3[: args.limit]
-    # SHREC'16 CUTS: LBO on shapes 1-5 of every class (40 pairs), RFF and xyz on shapes
-    # 1-2 (16 pairs), and LBO on all pairs at r = 10% (the acceptance number)
-    plan = {"lbo": sub5, "rff": sub3, "xyz": sub3}
+        all_names, sub = all_names[: args.limit], sub[: args.limit]
+    # SHREC'16 CUTS: every embedding on shapes 1..per_class of every class (default 1:
+    # 8 pairs) for each r, and LBO on all pairs at r = 10% (the acceptance number)
+    plan = {"lbo": sub, "rff": sub, "xyz": sub}
     out: dict = {e: {} for e in plan}
     for e, names in plan.items():
         for r in FRACTIONS:
@@ -172,17 +185,6 @@ def experiment_b(args) -> dict:
     print("|---|" + "---|" * len(plan))
     for r in FRACTIONS:
         print(f"| {r:.0%} | " + " | ".join(f"{out[e][f'{r:g}']['iou']:.3f}" for e in plan) + " |")
-    if dataset != "pfarm":
-        print("\nSame pairs for all embeddings (shapes 1-2 of each class):\n")
-        print("| r | " + " | ".join(f"{e} IoU" for e in plan) + " |")
-        print("|---|" + "---|" * len(plan))
-        subset = set(sub3)
-        for r in FRACTIONS:
-            vals = []
-            for e in plan:
-                rows = [x for x in out[e][f"{r:g}"]["pairs"] if x["name"] in subset]
-                vals.append(f"{np.mean([x['iou'] for x in rows]):.3f}")
-            print(f"| {r:.0%} | " + " | ".join(vals) + " |")
     return {"experiment": "B", "dataset": dataset, "seed": args.seed, "fractions": list(FRACTIONS),
             "pairs": {e: n for e, n in plan.items()}, "results": out, "lbo_all_pairs_r10": all10}
 
@@ -228,7 +230,9 @@ def main(argv=None) -> int:
         s.add_argument("--limit", type=int, default=None, help="first N pairs only (development)")
         if name == "A":
             s.add_argument("--all", action="store_true", help="every pair, not shapes 1..per-class of each class")
-            s.add_argument("--per-class", type=int, default=5, help="SHREC'16: shapes 1..N of each class (default 5)")
+            s.add_argument("--per-class", type=int, default=3, help="SHREC'16: shapes 1..N of each class (default 3)")
+        if name == "B":
+            s.add_argument("--per-class", type=int, default=1, help="SHREC'16: shapes 1..N of each class (default 1)")
         if name == "variants":
             s.add_argument("--fraction", type=float, default=0.10)
         else:

@@ -559,3 +559,61 @@ def test_bench_resumes_and_skips_finished_pairs(tmp_path, monkeypatch):
     assert r2["n_pairs"] == 2 and r2["pairs"][0] == r1["pairs"][0]
     assert json.loads(out.read_text())["n_pairs"] == 2
     assert 0 <= r2["iou"] <= 1
+
+
+def test_outputs_get_the_usual_file_mode(tmp_path):
+    """Atomic writes go through mkstemp (mode 0600); the result must have the mode a
+    plain open() gives (0666 & ~umask), so shared outputs and caches stay readable."""
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    for p in (write_map(tmp_path / "a.map", np.arange(3)), write_mesh(tmp_path / "m.off", icosphere(0)),
+              Cache(tmp_path / "c").save("k", a=np.arange(2))):
+        assert (p.stat().st_mode & 0o777) == 0o666 & ~mask
+
+
+def test_odd_file_names(tmp_path, capsys):
+    folder = tmp_path / "a folder with spaces" / "ünï"
+    folder.mkdir(parents=True)
+    p = folder / "mesh name.obj"
+    write_mesh(p, icosphere(1))
+    assert read_mesh(p).n_verts == 42
+    assert main(["info", str(p), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["vertices"] == 42
+    bad = folder / "bad ü.off"
+    bad.write_text("OFF\n3 1 0\n0 0 0\n")
+    _assert_one_line_error(main(["info", str(bad)]), capsys.readouterr().err, bad)
+
+
+def test_cli_match_rejects_triangle_soup(tmp_path, capsys):
+    """More components than eigenpairs leaves no spectrum for the features: a MeshError
+    naming the file, not a numpy/ValueError traceback."""
+    rng = np.random.default_rng(0)
+    soup = tmp_path / "soup.ply"
+    write_mesh(soup, Mesh(rng.standard_normal((450, 3)), np.arange(450).reshape(-1, 3)))
+    full = tmp_path / "full.off"
+    write_mesh(full, icosphere(3))
+    line = _assert_one_line_error(main(["match", str(full), str(soup), "--features", "wks"]),
+                                  capsys.readouterr().err, soup)
+    assert "150 connected components" in line
+
+
+def test_dataset_with_wrong_length_ground_truth(tmp_path, capsys):
+    """A SHREC'16-layout folder whose .baryc_gt has one row too few: CorrespondenceError
+    naming the file, from the loader and from `partialmatch bench` (exit 2)."""
+    from partialmatch.datasets import load_pairs
+
+    root = tmp_path / "shrec16"
+    (root / "null").mkdir(parents=True)
+    (root / "cuts").mkdir()
+    full = icosphere(2)
+    write_mesh(root / "null" / "cat.off", full)
+    write_mesh(root / "cuts" / "cuts_cat_shape_1.off", full)
+    gt = root / "cuts" / "cuts_cat_shape_1.baryc_gt"
+    gt.write_text("".join(f"{i + 1} 1 0 0\n" for i in range(full.n_verts - 1)))
+    with pytest.raises(CorrespondenceError) as ei:
+        list(load_pairs("shrec16-cuts", tmp_path))
+    assert str(gt) in str(ei.value) and "rows" in str(ei.value) and "\n" not in str(ei.value)
+    rc = main(["bench", "shrec16-cuts", "--data-dir", str(tmp_path), "--methods", "wks+lbo", "--quiet"])
+    _assert_one_line_error(rc, capsys.readouterr().err, gt)

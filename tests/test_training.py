@@ -180,3 +180,22 @@ def test_export_checkpoint(tmp_path):
     assert card["epochs"] == 3 and card["final_val_loss"] == 2.0 and card["how"] == "test"
     assert card["split"].endswith("shrec16_cuts_seed0.txt")
     load_feature_extractor(pt)
+
+
+@pytest.mark.data
+def test_faust_cuts_pairs(data_root):
+    """FAUST plane cuts against another shape (datasets/faust.py, used through its module
+    functions so that the test does not depend on its registration)."""
+    from partialmatch.datasets import faust
+    from partialmatch.mesh import total_area
+
+    if not (data_root / "faust").is_dir():
+        pytest.skip("no faust/ in the data folder")
+    folder = faust.resolve_data_dir("faust-cuts", data_root)
+    names = faust.list_pairs("faust-cuts", folder)
+    assert len(names) == 100 and names[0] == "faust_000_013"
+    pair = next(faust.iter_pairs("faust-cuts", folder, names[:1], True))
+    assert len(pair.corr) == pair.part.n_verts and pair.corr.n_full == pair.full.n_verts
+    assert pair.corr.matched.mean() > 0.95
+    assert total_area(pair.full) == pytest.approx(1.0)
+    assert 0.15 < total_area(pair.part) < 0.9

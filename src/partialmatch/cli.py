@@ -112,9 +112,13 @@ def _refuse_overwriting_inputs(out: str, inputs) -> None:
 
 
 def _cmd_match(args: argparse.Namespace) -> int:
+    if getattr(args, "p2p", False):  # partial-to-partial: FULL and PART are the two partial shapes
+        from partialmatch.p2p import cli_match
+
+        return cli_match(args)
     from partialmatch.errors import MeshError
     from partialmatch.io import read_mesh
-    from partialmatch.mesh import MeshWarning
+    from partialmatch.mesh import MeshWarning, vertex_components
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MeshWarning)
@@ -122,10 +126,15 @@ def _cmd_match(args: argparse.Namespace) -> int:
     if args.out:
         _refuse_overwriting_inputs(args.out, (args.full, args.part))
     matcher = _matcher_from_args(args)
-    for mesh, path in ((full, args.full), (part, args.part)):
-        if mesh.n_verts <= matcher.k_operators:  # say which file, before the eigensolver does
-            raise MeshError(f"mesh has {mesh.n_verts} vertices, fewer than the {matcher.k_operators} + 1 needed "
-                            f"for {matcher.k_operators} eigenpairs", path)
+    k = matcher.k_operators
+    for mesh, path in ((full, args.full), (part, args.part)):  # say which file, before the eigensolver does
+        if mesh.n_verts <= k:
+            raise MeshError(f"mesh has {mesh.n_verts} vertices, fewer than the {k} + 1 needed "
+                            f"for {k} eigenpairs", path)
+        n_comp = vertex_components(mesh)[0]
+        if n_comp > k - 2:  # one zero eigenvalue per component: no spectrum left for the features
+            raise MeshError(f"mesh has {n_comp} connected components: with {k} eigenpairs too few non-zero "
+                            "eigenvalues are left for spectral features (remove the small pieces)", path)
     res = matcher.match(full, part)
     files = res.save(args.out) if args.out else {}
     summary = {
@@ -154,6 +163,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.dataset.lower() == "cp2p":  # partial-to-partial benchmark (partialmatch.p2p)
+        from partialmatch.p2p import cli_bench
+
+        return cli_bench(args)
     from partialmatch.bench import METHODS, BenchConfig, run_benchmark
 
     methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else METHODS
@@ -229,6 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-field", action="store_true", help="skip the neural field: the anchors are the region")
     s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--p2p", action="store_true",
+                   help="partial-to-partial: FULL and PART are two partial shapes; find their overlap on both")
     s.set_defaults(func=_cmd_match)
 
     s = sub.add_parser("demo", help="run the whole pipeline on a pair the code builds itself (no data needed)")
@@ -236,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="partialmatch-demo", help="output folder (default ./partialmatch-demo)")
     s.set_defaults(func=_cmd_demo)
     s = sub.add_parser("bench", help="benchmark partial-to-full matching on a data set (table, JSON, cumulative IoU plot)")
-    s.add_argument("dataset", help="shrec16-cuts, shrec16-holes, pfarm or synthetic")
+    s.add_argument("dataset", help="shrec16-cuts, shrec16-holes, pfarm, synthetic, or cp2p (partial-to-partial)")
     s.add_argument("--data-dir", default=None, help="data folder (default: $PARTIAL_DATA_DIR or ../shared/data)")
     s.add_argument("--checkpoint", default=None,
                    help="one checkpoint for every pair (default: for shrec16-cuts the fold checkpoint that did not "
@@ -248,6 +263,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-resume", action="store_true", help="ignore pairs finished by an earlier run")
     s.add_argument("--device", default="cpu")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--pairs", default=None,
+                   help="cp2p only: pair list (two shape names a line; default: the shipped seed-0 test list)")
+    s.add_argument("--features", default=None, choices=["network", "wks"],
+                   help="cp2p only: per-vertex features (default network, needs --checkpoint or fold checkpoints)")
     s.set_defaults(func=_cmd_bench)
     return p
 

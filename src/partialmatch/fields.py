@@ -412,10 +412,13 @@ class PairConfig:
     """Weights of the partial-to-partial loss (paper sec. 4.4/4.5); the field settings
     (embedding, loss variant, h, optimiser) come from ``field``."""
 
-    # the paper's p2p BCE (all non-anchors as negatives) with the printed h: with no
-    # target area the region size is set by λ2 against the negatives; the PU loss
-    # (negatives weighted 0.1) lets λ2 = 0.1 grow the regions over everything
-    field: FieldConfig = field(default_factory=lambda: FieldConfig(loss="paper", h="printed"))
+    # the paper's p2p BCE (all non-anchors as negatives): with no target area the
+    # region size is set by λ2 against the negatives; the PU loss (negatives weighted
+    # 0.1) lets λ2 = 0.1 grow the regions over everything. The corrected h: with the
+    # printed one every soft area carries +0.27 of the shape, which the area-matched
+    # threshold turns into regions that are too large (IoU 0.74 instead of 0.99 on
+    # the two-caps test in tests/test_p2p.py)
+    field: FieldConfig = field(default_factory=lambda: FieldConfig(loss="paper", h="corrected"))
     equal_weight: float = 10.0       # λ1, paper sec. 4.5
     overlap_weight: float = 0.1      # λ2, paper sec. 4.5
 

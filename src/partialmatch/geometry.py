@@ -30,7 +30,7 @@ Boundary = Literal["neumann", "dirichlet"]
 LaplacianKind = Literal["cotan", "robust"]
 
 #: bump when the operators' numbers change, so stale cache entries are not reused
-OPERATORS_VERSION = "1"
+OPERATORS_VERSION = "2"
 
 
 def laplacian(mesh: Mesh, kind: LaplacianKind = "cotan") -> tuple[sp.csr_matrix, np.ndarray]:
@@ -88,6 +88,9 @@ def generalized_eigenpairs(L: sp.spmatrix, mass: np.ndarray, k: int, path: str |
     L = sp.csc_matrix(L)
     evals = evecs = None
     scale = float(np.abs(L.diagonal()).mean() / mass.mean()) or 1.0
+    # a few extra pairs: Lanczos can miss a member of a (near-)multiple eigenvalue at
+    # the end of the wanted range (seen on an icosphere: 6 of the 7 l=3 pairs at k=16)
+    k_solve = min(k + max(4, k // 16), n - 2)
     for sigma in (-1e-8 * scale, -1e-4 * scale, -1e-2 * scale):
         if n <= 2 * k + 50:
             break
@@ -97,7 +100,7 @@ def generalized_eigenpairs(L: sp.spmatrix, mass: np.ndarray, k: int, path: str |
                 # fixed random start vector: deterministic, and not an eigenvector
                 # (a constant v0 is one, and then Lanczos can miss multiplicities)
                 v0 = np.random.default_rng(0).standard_normal(n)
-                evals, evecs = sla.eigsh(L, k=k, M=M, sigma=sigma, which="LM", tol=1e-10, v0=v0)
+                evals, evecs = sla.eigsh(L, k=k_solve, M=M, sigma=sigma, which="LM", tol=1e-10, v0=v0)
             if np.all(np.isfinite(evals)) and np.all(np.isfinite(evecs)):
                 break
         except (RuntimeError, sla.ArpackError, sla.ArpackNoConvergence, ValueError):
@@ -112,7 +115,7 @@ def generalized_eigenpairs(L: sp.spmatrix, mass: np.ndarray, k: int, path: str |
                 warnings.simplefilter("ignore")
                 evals, evecs = sla.lobpcg(L + 1e-8 * scale * M, X, B=M, largest=False, tol=1e-8, maxiter=2000)
             evals = evals - 1e-8 * scale
-    order = np.argsort(evals)
+    order = np.argsort(evals)[:k]
     evals, evecs = evals[order], evecs[:, order]
     # re-orthonormalise w.r.t. M (eigsh's vectors are M-orthonormal up to tolerance;
     # within a multiplicity cluster this makes it exact)

@@ -31,6 +31,9 @@ def atomic_path(path: str | os.PathLike):
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
     os.close(fd)
+    mask = os.umask(0)  # mkstemp makes the file 0600; give it the mode a plain open() would
+    os.umask(mask)
+    os.chmod(tmp, 0o666 & ~mask)
     try:
         yield Path(tmp)
         os.replace(tmp, path)
@@ -72,13 +75,17 @@ def _check_off_header(path: Path) -> None:
         if have_v < nv:
             raise MeshError(f"truncated: header says {nv} vertices but the file holds {have_v}", path)
         raise MeshError(f"truncated: header says {nf} faces but the file holds {len(body) - nv}", path)
-    for i, row in enumerate(body[:nv]):
+    if _off_body_ok(body, nv, nf):
+        vrows, frows = [], []  # the usual case, checked vectorised; otherwise line by line:
+    else:
+        vrows, frows = body[:nv], body[nv:nv + nf]
+    for i, row in enumerate(vrows):
         if len(row) < 3:
             raise MeshError(f"vertex {i} has {len(row)} coordinates, expected 3", path)
         for t in row[:3]:
             if not _is_float(t):
                 raise MeshError(f"non-numeric coordinate {t[:20]!r} at vertex {i}", path)
-    for f, row in enumerate(body[nv:nv + nf]):
+    for f, row in enumerate(frows):
         if not _is_int(row[0]):
             raise MeshError(f"non-integer face size {row[0][:20]!r} in face {f}", path)
         k = int(row[0])
@@ -94,6 +101,25 @@ def _check_off_header(path: Path) -> None:
             raise MeshError(f"face {f} has vertex index {max(ints)} out of range for {nv} vertices", path)
     if len(body) > nv + nf and all(_is_float(t) for t in body[nv + nf]):
         raise MeshError(f"header counts ({nv} vertices, {nf} faces) disagree with the body: {len(body) - nv - nf} extra lines", path)
+
+
+def _off_body_ok(body: list[list[str]], nv: int, nf: int) -> bool:
+    """Vectorised check of the usual OFF body: numeric vertex rows of 3+ values and
+    ``3 i j k`` triangle rows with indices in ``[0, nv)``. ``False`` means "not
+    sure": the caller then checks line by line to name the problem."""
+    vrows, frows = body[:nv], body[nv:nv + nf]
+    try:
+        if min(map(len, vrows)) < 3:
+            return False
+        np.array([r[:3] for r in vrows], dtype=np.float64)
+        if nf == 0:
+            return True
+        if set(map(len, frows)) != {4}:
+            return False
+        f = np.array(frows, dtype=np.int64)
+    except (ValueError, OverflowError):
+        return False
+    return bool((f[:, 0] == 3).all() and f[:, 1:].min() >= 0 and f[:, 1:].max() < nv)
 
 
 def _is_float(t: str) -> bool:
@@ -173,6 +199,15 @@ def _check_ply(path: Path) -> None:
     with open(path, "rb") as fh:
         data = fh.read()
     fmt, elements, body_start = _ply_header(data, path)
+    if len({name for name, _, _ in elements}) < len(elements):
+        raise MeshError("PLY header declares an element twice", path)
+    for name, count, props in elements:
+        if not props:
+            raise MeshError(f"PLY element {name!r} has no properties", path)
+        if len({n for n, _, _ in props}) < len(props):
+            raise MeshError(f"PLY element {name!r} declares a property twice", path)
+        if name == "face" and _ply_face_list(props) is None:
+            raise MeshError("PLY face element has no vertex index list", path)
     counts = {name: count for name, count, _ in elements}
     if "vertex" not in counts:
         raise MeshError("PLY header declares no vertex element", path)
@@ -181,6 +216,9 @@ def _check_ply(path: Path) -> None:
         raise MeshError("PLY header has 0 vertices", path)
     if nf == 0:
         raise MeshError("PLY header declares no faces (a point cloud is not a mesh)", path)
+    vprops = next(props for name, _, props in elements if name == "vertex")
+    if not {"x", "y", "z"} <= {n for n, _, _ in vprops}:
+        raise MeshError("PLY vertex element lacks an x, y or z property", path)
     body = data[body_start:]
     if fmt != "ascii":
         need = 0
@@ -302,12 +340,15 @@ def read_arrays(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
         raise MeshError(f"unsupported mesh format {suffix!r} (use one of {', '.join(MESH_SUFFIXES)})", path)
     if path.stat().st_size == 0:
         raise MeshError("empty file", path)
-    if suffix == ".off":
-        _check_off_header(path)
-    elif suffix == ".ply":
-        _check_ply(path)
-    elif suffix == ".obj":
-        _check_obj(path)
+    try:
+        if suffix == ".off":
+            _check_off_header(path)
+        elif suffix == ".ply":
+            _check_ply(path)
+        elif suffix == ".obj":
+            _check_obj(path)
+    except OSError as exc:
+        raise MeshError(f"cannot read the file ({exc.strerror or type(exc).__name__})", path) from None
     import trimesh
 
     try:

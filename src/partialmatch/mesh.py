@@ -123,8 +123,12 @@ def _half_edges(faces: np.ndarray) -> np.ndarray:
 def edge_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Undirected edges ``(n_edges, 2)`` (sorted pairs) and how many faces use each."""
     he = np.sort(_half_edges(faces), axis=1)
-    uniq, counts = np.unique(he, axis=0, return_counts=True)
-    return uniq, counts
+    if len(he) == 0:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    # one int64 key per edge: a 1-D unique is ~10x faster than np.unique(axis=0), same order
+    n = int(he.max()) + 1
+    keys, counts = np.unique(he[:, 0].astype(np.int64) * n + he[:, 1], return_counts=True)
+    return np.stack([keys // n, keys % n], axis=1), counts
 
 
 def edges(faces: np.ndarray) -> np.ndarray:
@@ -235,7 +239,12 @@ def clean(vertices: np.ndarray, faces: np.ndarray, name: str = "", path: str | N
             problems.append(f"removed {int(zero.sum())} zero-area faces")
             faces = faces[~zero]
     if len(faces):
-        _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+        sf = np.sort(faces, axis=1)
+        n = int(sf.max()) + 1
+        if n < 2 ** 20:  # n**3 fits an int64 key: fast 1-D unique (same first occurrences)
+            _, first = np.unique((sf[:, 0] * n + sf[:, 1]) * n + sf[:, 2], return_index=True)
+        else:
+            _, first = np.unique(sf, axis=0, return_index=True)
         if len(first) < len(faces):
             problems.append(f"removed {len(faces) - len(first)} duplicate faces")
             faces = faces[np.sort(first)]

@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from partialmatch.errors import CheckpointError, DatasetError
+from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fmaps import FMapConfig, FMapLayer, gt_fmap, spectral_loss
 from partialmatch.layers import DiffusionNet, DiffusionNetConfig, MeshTensors, input_features
 from partialmatch.mesh import Mesh, mean_edge_length
@@ -343,8 +343,9 @@ def extract_features(model: DiffusionNet, mesh: Mesh, ops=None, cache=True) -> n
     else:
         mt = MeshTensors.from_mesh(mesh, k=k, cache=cache)
     model.eval()
+    dev = next(model.parameters()).device
     with torch.no_grad():
-        return model.features(mt).double().numpy()
+        return model.features(mt.to(dev)).double().cpu().numpy()
 
 
 # ----------------------------------------------------------------------------- training loop
@@ -377,6 +378,8 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
 
     from partialmatch.datasets import list_pairs
 
+    if str(device).startswith("cuda") and not torch.cuda.is_available():
+        raise PartialMatchError("--device cuda was asked for, but torch finds no CUDA device (use --device cpu)")
     torch.set_num_threads(max(int(threads), 1))
     torch.set_flush_denormal(True)
     out = Path(out)

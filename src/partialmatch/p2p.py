@@ -1,0 +1,830 @@
+"""Partial-to-partial matching (paper sec. 4.4) and a CP2P-style benchmark.
+
+Two partial shapes ``X1``, ``X2`` of one class; the task is the overlap: the part of
+``X1`` that is also in ``X2`` and vice versa. Pipeline:
+
+1. per-vertex features ``F1`` ``(n1, d)``, ``F2`` ``(n2, d)`` (DiffusionNet or WKS);
+2. **anchor rule** (the paper leaves it open; ours): ``P = F1 F2ᵀ`` with L2-normalised
+   rows (cosine similarity); a pair ``(i, j)`` is *mutual* when ``j`` is ``i``'s most
+   similar vertex on ``X2`` and ``i`` is ``j``'s most similar vertex on ``X1``. Both
+   ends of every mutual pair whose similarity is ``≥ threshold`` are anchors
+   (``m1[i] = m2[j] = True``). ``threshold`` was chosen on CP2P-style TRAINING pairs
+   (``docs/p2p.md``). If fewer than ``min_anchors`` mutual pairs pass, the
+   ``min_anchors`` most similar mutual pairs are kept instead (then, if there are not
+   even that many, the most similar one-sided nearest neighbours are added), and the
+   result says so in ``notes``;
+3. two intrinsic (LBO) neural fields fitted jointly,
+   ``L = BCE₁ + BCE₂ + λ1 (area₁ − area₂)² − λ2 (area₁ + area₂)``, λ1 = 10, λ2 = 0.1,
+   α = 5 (:class:`partialmatch.fields.TwoFields`, paper sec. 4.4/4.5);
+4. the two regions (one per shape).
+
+CP2P-style pairs (Attaiki et al. 2021 use 300 same-class SHREC'16 CUTS pairs with
+10–90 % overlap; their list is not public): :func:`make_pairs` builds them from
+the SHREC'16 ground truth, :func:`overlap_masks` gives the ground-truth overlap on
+both shapes. Definition: let ``R2`` = :func:`partialmatch.correspondence.gt_region`
+of shape 2 on the null shape (geometric, tolerance 0.5 × the null shape's mean edge
+length). Vertex ``v`` of shape 1 is in the overlap when the barycentric weights of
+its ground-truth point on the null shape that fall on vertices of ``R2`` sum to
+``≥ ½`` (a vertex match counts fully); symmetric for shape 2. Unmatched vertices
+are never in the overlap.
+
+Pair lists are text files, one pair a line: two shape names separated by
+whitespace; ``#`` starts a comment; blank lines are skipped
+(:func:`read_pair_list`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from partialmatch.anchors import similarity_stats
+from partialmatch.correspondence import Correspondence, gt_region
+from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
+from partialmatch.fields import FieldConfig, PairConfig, TwoFields, random_anchors
+from partialmatch.geometry import Operators, get_operators
+from partialmatch.io import atomic_path
+from partialmatch.mesh import Mesh, total_area, vertex_areas
+from partialmatch.metrics import region_scores
+
+#: CP2P (Attaiki et al. 2021): overlap between 10 % and 90 % of each shape's area
+OVERLAP_RANGE = (0.1, 0.9)
+#: CP2P: 300 pairs, 80/20 train/test
+DEFAULT_N_PAIRS = 300
+DEFAULT_TEST_FRACTION = 0.2
+#: published CP2P test IoU (paper Table 4): ours (the paper) and DPFM
+PAPER_IOU = 0.643
+DPFM_IOU = 0.430
+
+SPLITS_DIR = Path(__file__).parent / "splits"
+
+
+# ----------------------------------------------------------------------------- pair lists
+
+
+def read_pair_list(path: str | os.PathLike) -> list[tuple[str, str]]:
+    """Read a pair list: ``[(name1, name2), ...]`` in file order.
+
+    Raises:
+        DatasetError: the file is missing, or a line (after removing a ``#`` comment)
+            is neither blank nor exactly two names; the message names the file and line.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError("pair list not found", path)
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise DatasetError("pair list is not text", path) from None
+    out: list[tuple[str, str]] = []
+    for i, line in enumerate(text.splitlines(), 1):
+        tok = line.split("#", 1)[0].split()
+        if not tok:
+            continue
+        if len(tok) != 2:
+            raise DatasetError(f"line {i}: expected two shape names separated by whitespace, got {line.strip()!r}",
+                               path)
+        if tok[0] == tok[1]:
+            raise DatasetError(f"line {i}: a shape paired with itself ({tok[0]})", path)
+        out.append((tok[0], tok[1]))
+    return out
+
+
+def write_pair_list(path: str | os.PathLike, pairs: Iterable[tuple[str, str]], header: str = "") -> Path:
+    """Write a pair list (atomically); ``header`` lines become ``#`` comments."""
+    path = Path(path)
+    lines = [f"# {h}" for h in header.splitlines()] + [f"{a} {b}" for a, b in pairs]
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text("\n".join(lines) + "\n")
+    return path
+
+
+def default_pair_list(split: str = "test", seed: int = 0) -> Path:
+    """The shipped list ``splits/cp2p_seed{seed}_{split}.txt`` (``split``: train, test, test_fold0, ...)."""
+    return SPLITS_DIR / f"cp2p_seed{seed}_{split}.txt"
+
+
+# ----------------------------------------------------------------------------- overlap ground truth
+
+
+def transfer_region(corr: Correspondence, region: np.ndarray) -> np.ndarray:
+    """``(n_part,)`` bool: partial vertices whose GT point lies in ``region`` ``(n_full,)``
+    bool of the null shape: the weights on region vertices sum to ``≥ ½``."""
+    region = np.asarray(region, dtype=bool)
+    if len(region) != corr.n_full:
+        raise ValueError(f"region has {len(region)} entries, the correspondence is into {corr.n_full} vertices")
+    m = corr.matched
+    v = np.maximum(corr.vertices, 0)
+    w = np.where(region[v] & m[:, None], corr.weights, 0.0).sum(axis=1)
+    tot = np.where(m[:, None], corr.weights, 0.0).sum(axis=1)
+    return m & (w >= 0.5 * np.maximum(tot, 1e-12))
+
+
+def overlap_masks(null: Mesh, part1: Mesh, corr1: Correspondence, part2: Mesh, corr2: Correspondence,
+                  tol: float | None = None, regions: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Ground-truth overlap of two partial shapes of one null shape: ``(o1 (n1,), o2 (n2,))`` bool.
+
+    ``corr1``/``corr2``: GT correspondences part -> null on the cleaned meshes.
+    ``regions``: their precomputed :func:`gt_region` on the null shape (else computed
+    with ``tol``). See the module docstring for the definition.
+    """
+    if regions is None:
+        regions = (gt_region(null, part1, corr1, tol=tol), gt_region(null, part2, corr2, tol=tol))
+    r1, r2 = regions
+    return transfer_region(corr1, r2), transfer_region(corr2, r1)
+
+
+def overlap_fractions(part1: Mesh, o1: np.ndarray, part2: Mesh, o2: np.ndarray) -> tuple[float, float]:
+    """Area fraction of each shape inside its overlap mask."""
+    a1 = vertex_areas(part1.vertices, part1.faces)
+    a2 = vertex_areas(part2.vertices, part2.faces)
+    return float(a1[o1].sum() / a1.sum()), float(a2[o2].sum() / a2.sum())
+
+
+def _shape_fold(split: dict[str, int] | None, a: str, b: str) -> int | None:
+    """The fold of both shapes when they share one, else ``None``."""
+    if split is None or a not in split or b not in split or split[a] != split[b]:
+        return None
+    return int(split[a])
+
+
+def make_pairs(data_dir=None, seed: int = 0, n_pairs: int = DEFAULT_N_PAIRS,
+               test_fraction: float = DEFAULT_TEST_FRACTION, overlap_range: tuple[float, float] = OVERLAP_RANGE,
+               split: dict[str, int] | None = None, progress: bool = True) -> dict:
+    """CP2P-style pairs from SHREC'16 CUTS.
+
+    All same-class pairs ``(a, b)`` (``a`` before ``b`` in the data set order) whose GT
+    overlap covers a fraction of each shape's area inside ``overlap_range`` are
+    candidates; ``n_pairs`` of them are drawn with ``seed``. The test set
+    (``round(test_fraction · n_pairs)`` pairs) is drawn only from candidates whose two
+    shapes lie in the SAME fold of ``split`` (the CUTS 3-fold split), so that every test
+    pair is fair for one fold checkpoint (the one that held that fold out); the train
+    set is drawn from the remaining candidates.
+
+    Returns ``{"train": [(a, b)...], "test": [...], "fractions": {(a, b): (f1, f2)},
+    "folds": {(a, b): fold or None}, "n_candidates": int, "n_same_class": int}``.
+    """
+    from tqdm import tqdm
+
+    from partialmatch.datasets import load_pairs
+
+    rng = np.random.default_rng([seed, 77])
+    shapes = {}
+    regions = {}
+    for p in tqdm(load_pairs("shrec16-cuts", data_dir), desc="GT regions", disable=not progress, unit="shape"):
+        shapes[p.name] = p
+        regions[p.name] = p.gt_region()
+    names = list(shapes)
+    fractions, folds = {}, {}
+    n_same = 0
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            pa, pb = shapes[a], shapes[b]
+            if pa.cls != pb.cls:
+                continue
+            n_same += 1
+            o1, o2 = overlap_masks(pa.full, pa.part, pa.corr, pb.part, pb.corr, regions=(regions[a], regions[b]))
+            f = overlap_fractions(pa.part, o1, pb.part, o2)
+            if all(overlap_range[0] <= x <= overlap_range[1] for x in f):
+                fractions[(a, b)] = f
+                folds[(a, b)] = _shape_fold(split, a, b)
+    cands = list(fractions)
+    n_total = min(n_pairs, len(cands))
+    n_test = int(round(test_fraction * n_total))
+    same_fold = [c for c in cands if folds[c] is not None]
+    test_idx = rng.permutation(len(same_fold))[: min(n_test, len(same_fold))]
+    test = sorted(same_fold[i] for i in test_idx)
+    rest = [c for c in cands if c not in set(test)]
+    train_idx = rng.permutation(len(rest))[: n_total - len(test)]
+    train = sorted(rest[i] for i in train_idx)
+    order = {n: i for i, n in enumerate(names)}
+    key = lambda ab: (order[ab[0]], order[ab[1]])  # noqa: E731
+    return {"train": sorted(train, key=key), "test": sorted(test, key=key), "fractions": fractions,
+            "folds": folds, "n_candidates": len(cands), "n_same_class": n_same}
+
+
+def write_default_lists(out_dir: str | os.PathLike = SPLITS_DIR, data_dir=None, seed: int = 0,
+                        n_pairs: int = DEFAULT_N_PAIRS, progress: bool = True) -> list[Path]:
+    """Run :func:`make_pairs` and write ``cp2p_seed{seed}_{train,test}.txt`` plus
+    ``cp2p_seed{seed}_test_fold{f}.txt`` (the test pairs with both shapes in fold ``f``)."""
+    from partialmatch.training import default_split_path, read_split
+
+    split = read_split(default_split_path())
+    res = make_pairs(data_dir, seed=seed, n_pairs=n_pairs, split=split, progress=progress)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    head = (f"CP2P-style SHREC'16 CUTS pairs, partialmatch.p2p.make_pairs(seed={seed}, n_pairs={n_pairs})\n"
+            f"overlap in [{OVERLAP_RANGE[0]}, {OVERLAP_RANGE[1]}] of each shape's area; "
+            f"{res['n_candidates']} of {res['n_same_class']} same-class pairs qualify\n"
+            "test pairs: both shapes in one fold of splits/shrec16_cuts_seed0.txt\n"
+            "format: <shape 1> <shape 2>")
+    files = []
+    for s in ("train", "test"):
+        files.append(write_pair_list(out / f"cp2p_seed{seed}_{s}.txt", res[s], f"{s} split; {head}"))
+    for f in sorted({v for v in split.values()}):
+        sub = [ab for ab in res["test"] if res["folds"][ab] == f]
+        files.append(write_pair_list(out / f"cp2p_seed{seed}_test_fold{f}.txt", sub,
+                                     f"test pairs with both shapes in fold {f} (fair for the fold-{f} checkpoint)\n"
+                                     + head))
+    return files
+
+
+# ----------------------------------------------------------------------------- anchors
+
+
+@dataclass(frozen=True)
+class P2PAnchorConfig:
+    """The anchor rule on ``P = F1 F2ᵀ`` (see the module docstring).
+
+    Attributes:
+        threshold: minimum cosine similarity of a mutual pair (``None``: no threshold).
+            Chosen on CP2P-style training pairs (docs/p2p.md).
+        min_anchors: fewest anchors per shape before the threshold is dropped.
+        chunk_bytes: memory bound of one chunk of ``P``.
+    """
+
+    threshold: float | None = 0.5
+    min_anchors: int = 10
+    chunk_bytes: int = 256 * 2 ** 20
+
+
+@dataclass(frozen=True)
+class P2PAnchors:
+    """Anchors on both shapes: ``mask1`` ``(n1,)``, ``mask2`` ``(n2,)`` bool; ``pairs``
+    ``(k, 2)`` the mutual pairs kept; ``similarity`` ``(k,)`` theirs; ``notes``."""
+
+    mask1: np.ndarray
+    mask2: np.ndarray
+    pairs: np.ndarray
+    similarity: np.ndarray
+    notes: tuple[str, ...] = ()
+
+
+def p2p_anchors(F1, F2, config: P2PAnchorConfig = P2PAnchorConfig()) -> P2PAnchors:
+    """Mutual nearest neighbours in cosine similarity, both ends marked.
+
+    Args: ``F1`` ``(n1, d)``, ``F2`` ``(n2, d)`` per-vertex features (any scale).
+    """
+    st = similarity_stats(F1, F2, normalize=True, chunk_bytes=config.chunk_bytes, with_mass=False)
+    # similarity_stats names: "full" = shape 1, "part" = shape 2
+    j = np.arange(len(st["nn_full"]))                  # vertices of shape 2
+    i = st["nn_full"]                                  # their nearest on shape 1
+    mutual = st["nn_part"][i] == j
+    pairs = np.stack([i[mutual], j[mutual]], axis=1)
+    sim = st["nn_full_sim"][mutual].astype(np.float64)
+    notes: list[str] = []
+    keep = np.ones(len(pairs), dtype=bool) if config.threshold is None else sim >= config.threshold
+    n1, n2 = len(st["nn_part"]), len(st["nn_full"])
+    want = min(config.min_anchors, n1, n2)
+    if keep.sum() < want:
+        notes.append(f"only {int(keep.sum())} mutual pairs with similarity >= {config.threshold}; "
+                     f"kept the {min(want, len(pairs))} most similar mutual pairs")
+        keep = np.zeros(len(pairs), dtype=bool)
+        keep[np.argsort(-sim, kind="stable")[:want]] = True
+    pairs, sim = pairs[keep], sim[keep]
+    if len(pairs) < want:
+        # fewer mutual pairs than wanted: add the most similar one-sided nearest neighbours of shape 2
+        order = np.argsort(-st["nn_full_sim"], kind="stable")[:want]
+        extra = np.stack([st["nn_full"][order], order], axis=1)
+        notes.append(f"only {len(pairs)} mutual nearest neighbours; added the {want} most similar "
+                     "one-sided nearest neighbours")
+        pairs = np.concatenate([pairs, extra])
+        sim = np.concatenate([sim, st["nn_full_sim"][order].astype(np.float64)])
+    m1 = np.zeros(n1, dtype=bool)
+    m2 = np.zeros(n2, dtype=bool)
+    m1[pairs[:, 0]] = True
+    m2[pairs[:, 1]] = True
+    return P2PAnchors(m1, m2, pairs.astype(np.int64), sim, tuple(notes))
+
+
+# ----------------------------------------------------------------------------- the matcher
+
+
+@dataclass
+class P2PResult:
+    """What :meth:`P2PMatcher.match` returns (arrays on the meshes as passed, after cleaning).
+
+    Attributes:
+        regions: ``(region1 (n1,), region2 (n2,))`` bool, the predicted overlap on each shape.
+        probabilities: the two fields' values in [0, 1].
+        anchors: the two anchor masks the fields were fitted to.
+        seconds: seconds per stage (operators, features, anchors, field, total).
+        notes: fallbacks worth telling the user.
+    """
+
+    regions: tuple[np.ndarray, np.ndarray]
+    probabilities: tuple[np.ndarray, np.ndarray]
+    anchors: tuple[np.ndarray, np.ndarray]
+    seconds: dict[str, float]
+    notes: list[str] = field(default_factory=list)
+    shapes: tuple[Mesh, Mesh] | None = None
+
+    def save(self, out_dir: str | os.PathLike, png: bool = True) -> dict[str, Path]:
+        """Write ``region1.txt``/``region2.txt`` (one 0/1 per file vertex),
+        ``probabilities1.npy``/``probabilities2.npy``, ``part1_region.ply``/``part2_region.ply``
+        and ``p2p.png``."""
+        from partialmatch.io import write_mesh, write_npy, write_text_lines
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        files: dict[str, Path] = {}
+        for k, (mesh, reg, prob) in enumerate(zip(self.shapes, self.regions, self.probabilities), 1):
+            files[f"region{k}"] = write_text_lines(out / f"region{k}.txt", mesh.to_original(reg.astype(np.uint8), fill=0), "%d")
+            files[f"probabilities{k}"] = write_npy(out / f"probabilities{k}.npy",
+                                                   mesh.to_original(prob.astype(np.float32), fill=0.0))
+            colors = np.where(reg[:, None], [[214, 39, 40, 255]], [[190, 190, 190, 255]]).astype(np.uint8)
+            files[f"ply{k}"] = write_mesh(out / f"part{k}_region.ply", mesh, vertex_colors=colors)
+        if png:
+            from partialmatch.viz import plot_meshes
+
+            s1, s2 = self.shapes
+            files["png"] = plot_meshes(
+                [(s1, self.probabilities[0], "field on shape 1"), (s1, self.regions[0].astype(float), "overlap 1"),
+                 (s2, self.probabilities[1], "field on shape 2"), (s2, self.regions[1].astype(float), "overlap 2")],
+                out / "p2p.png", cmap="coolwarm")
+        return files
+
+
+@dataclass
+class P2PPrepared:
+    """A pair after operators and features (meshes as scaled for the extractor)."""
+
+    shape1: Mesh
+    shape2: Mesh
+    ops1: Operators
+    ops2: Operators
+    F1: np.ndarray
+    F2: np.ndarray
+    seconds: dict[str, float]
+
+
+def normalize_two(shape1: Mesh, shape2: Mesh) -> tuple[Mesh, Mesh, float]:
+    """Scale both shapes by one factor so that the LARGER has area 1 (each centred on
+    its own area centroid). Returns ``(shape1, shape2, scale)``. A stand-in for the
+    unknown full shape's area (the extractors were trained with the full shape at area 1;
+    CUTS parts cover roughly 40–90 % of it)."""
+    s = 1.0 / np.sqrt(max(total_area(shape1), total_area(shape2)))
+    out = []
+    for m in (shape1, shape2):
+        a = vertex_areas(m.vertices, m.faces)
+        c = (a[:, None] * m.vertices).sum(0) / a.sum()
+        out.append(m.with_vertices((m.vertices - c) * s))
+    return out[0], out[1], float(s)
+
+
+class P2PMatcher:
+    """Finds the overlap of two partial shapes (paper sec. 4.4).
+
+    Args:
+        features: a feature extractor ``(mesh, ops) -> (n, d)``
+            (:class:`partialmatch.matching.NetworkFeatures` or ``WKSFeatures``).
+        anchors: the anchor rule's settings.
+        pair: the two-field loss and field settings (:class:`PairConfig`).
+    """
+
+    def __init__(self, features, anchors: P2PAnchorConfig | None = None, pair: PairConfig | None = None,
+                 k_operators: int | None = None, device: str = "cpu", cache=True):
+        self.features = features
+        self.anchor_config = anchors or P2PAnchorConfig()
+        pc = pair or PairConfig()
+        if device != pc.field.device:
+            from dataclasses import replace
+
+            pc = replace(pc, field=pc.field.with_(device=device))
+        self.pair_config = pc
+        need = [int(getattr(features, "k_operators", 0)), pc.field.k if pc.field.embedding == "lbo" else 0]
+        self.k_operators = int(k_operators or max(need))
+        self.cache = cache
+
+    def prepare(self, shape1: Mesh, shape2: Mesh, normalize: bool = True) -> P2PPrepared:
+        """Operators and features (``normalize``: :func:`normalize_two` first)."""
+        sec: dict[str, float] = {}
+        if normalize:
+            shape1, shape2, _ = normalize_two(shape1, shape2)
+        t = time.perf_counter()
+        o1 = get_operators(shape1, k=self.k_operators, cache=self.cache)
+        o2 = get_operators(shape2, k=self.k_operators, cache=self.cache)
+        sec["operators"] = time.perf_counter() - t
+        t = time.perf_counter()
+        F1, F2 = self.features(shape1, o1), self.features(shape2, o2)
+        sec["features"] = time.perf_counter() - t
+        return P2PPrepared(shape1, shape2, o1, o2, np.asarray(F1), np.asarray(F2), sec)
+
+    def fit_fields(self, prep: P2PPrepared, m1: np.ndarray, m2: np.ndarray) -> TwoFields:
+        """:class:`TwoFields` on the prepared pair with anchor masks ``m1`` ``(n1,)``, ``m2`` ``(n2,)``."""
+        fc = self.pair_config.field
+        reuse = fc.embedding == "lbo" and fc.boundary == "neumann" and fc.laplacian_kind == "cotan"
+        s1, s2 = (prep.ops1, prep.ops2) if reuse else (prep.shape1, prep.shape2)
+        return TwoFields(self.pair_config).fit(s1, m1, s2, m2)
+
+    def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
+                       use_field: bool = True) -> P2PResult:
+        """Anchors and the two fields (``use_field=False``: the anchors are the regions)."""
+        sec = dict(prep.seconds)
+        t = time.perf_counter()
+        anc = p2p_anchors(prep.F1, prep.F2, anchors or self.anchor_config)
+        sec["anchors"] = time.perf_counter() - t
+        t = time.perf_counter()
+        if use_field:
+            tf = self.fit_fields(prep, anc.mask1, anc.mask2)
+            regions, probs = tf.regions_, tf.probabilities_
+        else:
+            regions = (anc.mask1.copy(), anc.mask2.copy())
+            probs = (anc.mask1.astype(float), anc.mask2.astype(float))
+        sec["field"] = time.perf_counter() - t
+        sec["total"] = sum(sec.values())
+        return P2PResult(regions=tuple(regions), probabilities=tuple(probs), anchors=(anc.mask1, anc.mask2),
+                         seconds=sec, notes=list(anc.notes), shapes=(prep.shape1, prep.shape2))
+
+    def match(self, shape1: Mesh, shape2: Mesh, normalize: bool = True) -> P2PResult:
+        return self.match_prepared(self.prepare(shape1, shape2, normalize))
+
+
+def _features(kind: str, checkpoint, device: str = "cpu"):
+    from partialmatch.matching import NetworkFeatures, WKSFeatures
+
+    if kind == "wks":
+        return WKSFeatures()
+    if checkpoint is None:
+        raise CheckpointError("no checkpoint given: pass --checkpoint (or use --features wks)")
+    return NetworkFeatures(checkpoint, device=device)
+
+
+# ----------------------------------------------------------------------------- benchmark
+
+METHODS = ("anchors", "fields", "oracle")
+MAIN_METHOD = "fields"
+ORACLE_FRACTION = 0.1
+
+
+@dataclass
+class CP2PConfig:
+    """Benchmark settings. ``methods``: ``anchors`` (the anchors are the regions),
+    ``fields`` (ours: anchors + two fields), ``oracle`` (a random ``oracle_fraction``
+    of the GT overlap on both shapes as anchors + two fields: isolates the field stage)."""
+
+    methods: tuple[str, ...] = METHODS
+    anchors: P2PAnchorConfig = P2PAnchorConfig()
+    pair: PairConfig = field(default_factory=PairConfig)
+    oracle_fraction: float = ORACLE_FRACTION
+    seed: int = 0
+    device: str = "cpu"
+
+
+class ShapeStore:
+    """SHREC'16 CUTS shapes by name (dataset normalisation: the null shape has area 1),
+    with their GT region on the null shape; loaded on first use, one class at a time."""
+
+    def __init__(self, data_dir=None):
+        from partialmatch.datasets import list_pairs
+
+        self.data_dir = data_dir
+        self.names = set(list_pairs("shrec16-cuts", data_dir))
+        self._pairs: dict[str, object] = {}
+
+    def check(self, names: Iterable[str], where: str | os.PathLike | None = None) -> None:
+        unknown = sorted(set(names) - self.names)
+        if unknown:
+            raise DatasetError(f"unknown SHREC'16 CUTS shape name(s): {', '.join(unknown[:5])}", where)
+
+    def load(self, names: Iterable[str]) -> None:
+        from partialmatch.datasets import load_pairs
+
+        todo = sorted(set(names) - set(self._pairs))
+        for p in load_pairs("shrec16-cuts", self.data_dir, names=todo) if todo else []:
+            self._pairs[p.name] = p
+
+    def get(self, name: str):
+        if name not in self._pairs:
+            self.load([name])
+        return self._pairs[name]
+
+    def region(self, name: str) -> np.ndarray:
+        return self.get(name).gt_region()
+
+
+def gt_overlap(store: ShapeStore, a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
+    pa, pb = store.get(a), store.get(b)
+    if pa.cls != pb.cls:
+        raise DatasetError(f"{a} and {b} are of different classes ({pa.cls}, {pb.cls}): no common null shape")
+    return overlap_masks(pa.full, pa.part, pa.corr, pb.part, pb.corr, regions=(store.region(a), store.region(b)))
+
+
+def _scores(regions, gts, areas) -> dict:
+    s1 = region_scores(regions[0], gts[0], areas[0])
+    s2 = region_scores(regions[1], gts[1], areas[1])
+    out = {k: 0.5 * (s1[k] + s2[k]) for k in ("precision", "recall", "iou")}
+    out["shape1"], out["shape2"] = s1, s2
+    return out
+
+
+def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2PConfig) -> dict:
+    """All methods on one pair: ``{name, shape1, shape2, methods: {m: {precision, recall, iou,
+    shape1: {...}, shape2: {...}, seconds, anchors}}}``; scores are means over the two shapes."""
+    pa, pb = store.get(a), store.get(b)
+    o1, o2 = gt_overlap(store, a, b)
+    # the data set's normalisation (null shape area 1, both parts in its frame)
+    prep = matcher.prepare(pa.part, pb.part, normalize=False)
+    areas = (np.asarray(prep.ops1.mass, float), np.asarray(prep.ops2.mass, float))
+    row = {"name": f"{a} {b}", "shape1": a, "shape2": b, "n1": pa.part.n_verts, "n2": pb.part.n_verts,
+           "gt_fraction": [float(areas[0][o1].sum() / areas[0].sum()), float(areas[1][o2].sum() / areas[1].sum())],
+           "methods": {}}
+    base = sum(prep.seconds.values())
+    for method in config.methods:
+        if method == "oracle":
+            t = time.perf_counter()
+            m1 = random_anchors(o1, config.oracle_fraction, seed=config.seed)
+            m2 = random_anchors(o2, config.oracle_fraction, seed=config.seed + 1)
+            tf = matcher.fit_fields(prep, m1, m2)
+            regions, n_anc, sec, notes = tf.regions_, (int(m1.sum()), int(m2.sum())), time.perf_counter() - t, []
+        else:
+            res = matcher.match_prepared(prep, use_field=method == "fields")
+            regions, sec, notes = res.regions, res.seconds["total"], res.notes
+            n_anc = (int(res.anchors[0].sum()), int(res.anchors[1].sum()))
+            if method == "fields":
+                s_anc = _scores(res.anchors, (o1, o2), areas)
+                row["anchor_precision"] = [s_anc["shape1"]["precision"], s_anc["shape2"]["precision"]]
+        s = _scores(regions, (o1, o2), areas)
+        s["seconds"] = float(sec if method != "oracle" else sec + base)
+        s["anchors"] = list(n_anc)
+        if notes:
+            s["notes"] = list(notes)
+        row["methods"][method] = s
+    return row
+
+
+def _means(rows: list[dict], method: str) -> dict:
+    vals = [r["methods"][method] for r in rows if method in r["methods"]]
+    if not vals:
+        return {}
+    out = {k: float(np.mean([v[k] for v in vals])) for k in ("precision", "recall", "iou", "seconds")}
+    for sh in ("shape1", "shape2"):
+        out[sh] = {k: float(np.mean([v[sh][k] for v in vals])) for k in ("precision", "recall", "iou")}
+    return out
+
+
+def _checkpoint_for(a: str, b: str, checkpoint, split) -> str | None:
+    """The given checkpoint, else the shipped fold checkpoint that held out both shapes' fold."""
+    if checkpoint:
+        return str(checkpoint)
+    from partialmatch.bench import fold_checkpoints
+
+    f = _shape_fold(split, a, b)
+    if f is None:
+        raise CheckpointError(f"pair {a} {b}: the shapes are in different folds, so no fold checkpoint is fair; "
+                              "pass --checkpoint to evaluate with one model")
+    path = fold_checkpoints()[f]
+    if not path.exists():
+        raise CheckpointError(f"fold checkpoint for pair {a} {b} (fold {f}) is not shipped; pass --checkpoint", path)
+    return str(path)
+
+
+def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, checkpoint=None,
+                  features: str = "network", limit: int | None = None, config: CP2PConfig | None = None,
+                  json_out=None, plot=None, resume: bool = True, progress: bool = True,
+                  log: Callable[[str], None] = print) -> dict:
+    """The CP2P-style benchmark on the pairs of ``pairs_file`` (default: the shipped
+    seed-0 test list). Prints a table; writes JSON (top-level ``precision``, ``recall``,
+    ``iou``, ``seconds_per_pair`` of the main method ``fields``; ``methods``; per-pair
+    ``pairs``) and the cumulative IoU plot. Finished pairs go to
+    ``<json_out>.partial.jsonl`` and are skipped on a rerun."""
+    from tqdm import tqdm
+
+    from partialmatch.training import default_split_path, read_split
+
+    config = config or CP2PConfig()
+    pairs_file = Path(pairs_file) if pairs_file else default_pair_list("test")
+    pairs = read_pair_list(pairs_file)
+    if limit is not None:
+        pairs = pairs[: max(int(limit), 0)]
+    store = ShapeStore(data_dir)
+    store.check([n for ab in pairs for n in ab], pairs_file)
+    split = read_split(default_split_path()) if default_split_path().exists() else None
+    partial_path = Path(str(json_out) + ".partial.jsonl") if json_out else None
+    done: dict[str, dict] = {}
+    if resume and partial_path and partial_path.exists():
+        for line in partial_path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+                done[row["name"]] = row
+            except (json.JSONDecodeError, KeyError):
+                continue
+        if done:
+            log(f"resuming: {len(done)} pairs already done")
+    names = [f"{a} {b}" for a, b in pairs]
+    todo = [(a, b) for a, b in pairs if f"{a} {b}" not in done]
+    matchers: dict[str, P2PMatcher] = {}
+    rows = [done[n] for n in names if n in done]
+    bar = tqdm(total=len(todo), desc="bench cp2p", disable=not progress, unit="pair")
+    for a, b in todo:
+        ckpt = None if features == "wks" else _checkpoint_for(a, b, checkpoint, split)
+        key = ckpt or "wks"
+        if key not in matchers:
+            matchers[key] = P2PMatcher(_features(features, ckpt, config.device), anchors=config.anchors,
+                                       pair=config.pair, device=config.device)
+        row = run_pair(store, a, b, matchers[key], config)
+        row["checkpoint"] = Path(ckpt).name if ckpt else "wks"
+        row["fold"] = _shape_fold(split, a, b)
+        rows.append(row)
+        if partial_path:
+            partial_path.parent.mkdir(parents=True, exist_ok=True)
+            with open(partial_path, "a") as fh:
+                fh.write(json.dumps(row) + "\n")
+        bar.update(1)
+        bar.set_postfix(iou=f"{row['methods'].get(MAIN_METHOD, {}).get('iou', float('nan')):.3f}")
+        # pairs are grouped by class in the shipped lists: free shapes no later pair needs
+        later = {n for ab in todo[todo.index((a, b)) + 1:] for n in ab}
+        for n in list(store._pairs):
+            if n not in later:
+                del store._pairs[n]
+    bar.close()
+    order = {n: i for i, n in enumerate(names)}
+    rows.sort(key=lambda r: order.get(r["name"], 0))
+    methods = {m: _means(rows, m) for m in config.methods}
+    main = MAIN_METHOD if MAIN_METHOD in methods else next(iter(methods))
+    mm = methods[main]
+    result = {"dataset": "cp2p", "pairs_file": str(pairs_file), "n_pairs": len(rows),
+              "precision": mm.get("precision"), "recall": mm.get("recall"), "iou": mm.get("iou"),
+              "seconds_per_pair": mm.get("seconds"), "main_method": main, "methods": methods,
+              "published": {"paper": PAPER_IOU, "dpfm": DPFM_IOU},
+              "anchor_threshold": config.anchors.threshold, "features": features, "pairs": rows}
+    log(format_table(result))
+    if json_out:
+        with atomic_path(json_out) as tmp:
+            Path(tmp).write_text(json.dumps(result, indent=1))
+        log(f"wrote {json_out}")
+    if plot:
+        from partialmatch.viz import plot_cumulative
+
+        curves = {m: [r["methods"][m]["iou"] for r in rows if m in r["methods"]] for m in config.methods}
+        plot_cumulative(curves, plot, title=f"CP2P-style: cumulative IoU ({len(rows)} pairs)")
+        log(f"wrote {plot}")
+    return result
+
+
+def format_table(result: dict) -> str:
+    lines = [f"cp2p ({result['pairs_file']}): {result['n_pairs']} pairs, area-weighted, mean of both shapes",
+             f"{'method':<10} {'precision':>9} {'recall':>9} {'IoU':>7} {'IoU 1':>7} {'IoU 2':>7} {'s/pair':>8}"]
+    for m, v in result["methods"].items():
+        if v:
+            lines.append(f"{m:<10} {v['precision']:>9.3f} {v['recall']:>9.3f} {v['iou']:>7.3f} "
+                         f"{v['shape1']['iou']:>7.3f} {v['shape2']['iou']:>7.3f} {v['seconds']:>8.2f}")
+    lines.append(f"published CP2P test IoU: paper {PAPER_IOU:.3f}, DPFM {DPFM_IOU:.3f}")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- threshold tuning
+
+
+def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | None], data_dir=None,
+                   checkpoint=None, features: str = "network", limit: int | None = None,
+                   config: CP2PConfig | None = None, progress: bool = True, stride: int = 1) -> dict:
+    """Mean IoU (anchors + two fields) of each anchor ``threshold`` on every
+    ``stride``-th pair of ``pairs_file`` (meant for the TRAINING list), at most ``limit``
+    pairs; features are computed once per pair.
+    Returns ``{"thresholds": [...], "iou": [...], "anchor_precision": [...], "best": t}``."""
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    config = config or CP2PConfig()
+    pairs = read_pair_list(pairs_file)[:: max(int(stride), 1)][:limit]
+    thresholds = list(thresholds)
+    store = ShapeStore(data_dir)
+    store.check([n for ab in pairs for n in ab], pairs_file)
+    matcher = P2PMatcher(_features(features, checkpoint, config.device), pair=config.pair, device=config.device)
+    ious = np.zeros((len(pairs), len(thresholds)))
+    precs = np.zeros_like(ious)
+    for r, (a, b) in enumerate(tqdm(pairs, desc="tune threshold", disable=not progress, unit="pair")):
+        o = gt_overlap(store, a, b)
+        pa, pb = store.get(a), store.get(b)
+        prep = matcher.prepare(pa.part, pb.part, normalize=False)
+        areas = (np.asarray(prep.ops1.mass, float), np.asarray(prep.ops2.mass, float))
+        for c, t in enumerate(thresholds):
+            ac = replace(config.anchors, threshold=t)
+            res = matcher.match_prepared(prep, anchors=ac)
+            ious[r, c] = _scores(res.regions, o, areas)["iou"]
+            precs[r, c] = _scores(res.anchors, o, areas)["precision"]
+    mean = ious.mean(axis=0)
+    best = thresholds[int(np.argmax(mean))] if len(pairs) else None
+    return {"pairs_file": str(pairs_file), "n_pairs": len(pairs), "thresholds": thresholds,
+            "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(), "best": best}
+
+
+# ----------------------------------------------------------------------------- CLI glue
+
+
+def cli_match(args) -> int:
+    """``partialmatch match PART1 PART2 --p2p``: the overlap of two partial shapes."""
+    import warnings
+
+    from partialmatch.errors import MeshError
+    from partialmatch.io import read_mesh
+    from partialmatch.mesh import MeshWarning
+
+    p1, p2 = args.full, args.part
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshWarning)
+        s1, s2 = read_mesh(p1), read_mesh(p2)
+    if args.out:
+        ins = {Path(p).resolve() for p in (p1, p2)}
+        for n in ("region1.txt", "region2.txt", "probabilities1.npy", "probabilities2.npy",
+                  "part1_region.ply", "part2_region.ply", "p2p.png"):
+            if (Path(args.out) / n).resolve() in ins:
+                raise PartialMatchError(f"--out would overwrite the input file {n}; choose another folder",
+                                        Path(args.out) / n)
+    if args.features == "wks":
+        feats = _features("wks", None)
+    else:
+        from partialmatch.training import default_checkpoint_path
+
+        feats = _features("network", args.checkpoint or default_checkpoint_path(), args.device)
+    matcher = P2PMatcher(feats, device=args.device)
+    for mesh, path in ((s1, p1), (s2, p2)):
+        if mesh.n_verts <= matcher.k_operators:
+            raise MeshError(f"mesh has {mesh.n_verts} vertices, fewer than the {matcher.k_operators} + 1 needed "
+                            f"for {matcher.k_operators} eigenpairs", path)
+    res = matcher.match(s1, s2)
+    files = res.save(args.out) if args.out else {}
+    a1 = [vertex_areas(m.vertices, m.faces) for m in res.shapes]
+    summary = {"shape1": str(p1), "shape2": str(p2),
+               "region_vertices": [int(r.sum()) for r in res.regions],
+               "region_area_fraction": [float(a[r].sum() / a.sum()) for a, r in zip(a1, res.regions)],
+               "anchors": [int(m.sum()) for m in res.anchors], "seconds": res.seconds, "notes": res.notes,
+               "files": {k: str(v) for k, v in files.items()}}
+    if getattr(args, "json", False):
+        print(json.dumps(summary))
+        return 0
+    for k in range(2):
+        print(f"overlap on shape {k + 1}: {summary['region_vertices'][k]} of {res.shapes[k].n_verts} vertices "
+              f"({summary['region_area_fraction'][k]:.1%} of its area; {summary['anchors'][k]} anchors)")
+    print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in res.seconds.items()))
+    for n in res.notes:
+        print(f"note: {n}")
+    for v in files.values():
+        print(f"wrote {v}")
+    return 0
+
+
+def cli_bench(args) -> int:
+    """``partialmatch bench cp2p``."""
+    methods = tuple(m.strip() for m in args.methods.split(",")) if getattr(args, "methods", None) else METHODS
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise PartialMatchError(f"unknown cp2p method(s) {', '.join(unknown)} (use {', '.join(METHODS)})")
+    feats = getattr(args, "features", None) or "network"
+    run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=feats,
+                  limit=args.limit, config=CP2PConfig(methods=methods, device=args.device), json_out=args.json,
+                  plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m partialmatch.p2p make-pairs|tune ...``."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m partialmatch.p2p")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("make-pairs", help="write the CP2P-style pair lists")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--n-pairs", type=int, default=DEFAULT_N_PAIRS)
+    s.add_argument("--out", default=str(SPLITS_DIR))
+    s.add_argument("--data-dir", default=None)
+    s = sub.add_parser("tune", help="mean IoU per anchor threshold on a (training) pair list")
+    s.add_argument("--pairs", default=str(default_pair_list("train")))
+    s.add_argument("--thresholds", default="none,0.3,0.5,0.7,0.8")
+    s.add_argument("--checkpoint", default=None)
+    s.add_argument("--features", default="network", choices=["network", "wks"])
+    s.add_argument("--limit", type=int, default=None)
+    s.add_argument("--stride", type=int, default=1, help="every N-th pair of the list")
+    s.add_argument("--data-dir", default=None)
+    s.add_argument("--json", default=None)
+    a = p.parse_args(argv)
+    try:
+        if a.cmd == "make-pairs":
+            for f in write_default_lists(a.out, a.data_dir, seed=a.seed, n_pairs=a.n_pairs):
+                print(f"wrote {f} ({len(read_pair_list(f))} pairs)")
+        else:
+            ts = [None if t.strip().lower() == "none" else float(t) for t in a.thresholds.split(",")]
+            res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, stride=a.stride)
+            for t, i, pr in zip(res["thresholds"], res["iou"], res["anchor_precision"]):
+                print(f"threshold {t}: IoU {i:.3f}, anchor precision {pr:.3f}")
+            print(f"best: {res['best']} ({res['n_pairs']} pairs of {res['pairs_file']})")
+            if a.json:
+                with atomic_path(a.json) as tmp:
+                    Path(tmp).write_text(json.dumps(res, indent=1))
+    except PartialMatchError as e:
+        print(f"error: {e}")
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

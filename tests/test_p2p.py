@@ -1,0 +1,180 @@
+"""Partial-to-partial matching: pair lists, the overlap ground truth, the anchor
+rule, and an end-to-end match on two overlapping parts of a sphere."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from partialmatch.correspondence import Correspondence
+from partialmatch.errors import DatasetError
+from partialmatch.fields import PairConfig
+from partialmatch.metrics import region_scores
+from partialmatch.p2p import (P2PAnchorConfig, P2PMatcher, default_pair_list, overlap_fractions, overlap_masks,
+                              p2p_anchors, read_pair_list, transfer_region, write_pair_list)
+from partialmatch.synthetic import icosphere, submesh
+
+
+# ------------------------------------------------------------------ pair lists
+
+def test_pair_list_comments_blank_lines(tmp_path):
+    f = tmp_path / "pairs.txt"
+    f.write_text("# header\n\ncuts_cat_shape_1 cuts_cat_shape_7   # a comment\n\t\n"
+                 "cuts_dog_shape_2\tcuts_dog_shape_3\n#cuts_x_shape_1 cuts_x_shape_2\n")
+    assert read_pair_list(f) == [("cuts_cat_shape_1", "cuts_cat_shape_7"), ("cuts_dog_shape_2", "cuts_dog_shape_3")]
+
+
+@pytest.mark.parametrize("bad", ["cuts_cat_shape_1\n", "a b c\n", "a a\n"])
+def test_pair_list_bad_line_names_file_and_line(tmp_path, bad):
+    f = tmp_path / "bad.txt"
+    f.write_text("# ok\ncuts_cat_shape_1 cuts_cat_shape_2\n" + bad)
+    with pytest.raises(DatasetError) as e:
+        read_pair_list(f)
+    assert "line 3" in str(e.value) and "bad.txt" in str(e.value)
+
+
+def test_pair_list_missing_file(tmp_path):
+    with pytest.raises(DatasetError, match="not found"):
+        read_pair_list(tmp_path / "nope.txt")
+
+
+def test_pair_list_roundtrip(tmp_path):
+    pairs = [("a1", "b1"), ("a2", "b2")]
+    f = write_pair_list(tmp_path / "p.txt", pairs, header="two lines\nof header")
+    assert read_pair_list(f) == pairs
+    assert f.read_text().startswith("# two lines\n# of header\n")
+
+
+def test_shipped_lists_parse_and_are_disjoint():
+    train, test = read_pair_list(default_pair_list("train")), read_pair_list(default_pair_list("test"))
+    assert len(train) + len(test) == 300 and len(test) == 60
+    assert not set(train) & set(test)
+    folds = [read_pair_list(default_pair_list(f"test_fold{f}")) for f in range(3)]
+    assert sorted(p for f in folds for p in f) == sorted(test)
+
+
+# ------------------------------------------------------------------ overlap ground truth
+
+def _two_caps(level: int = 3, lo: float = -0.3, hi: float = 0.3):
+    """The null shape (a sphere) and two overlapping parts: x > lo and x < hi."""
+    null = icosphere(level)
+    x = null.vertices[:, 0]
+    p1 = submesh(null, x > lo, name="p1")
+    p2 = submesh(null, x < hi, name="p2")
+    c1 = Correspondence.from_vertex_indices(p1.vertex_map, null.n_verts)
+    c2 = Correspondence.from_vertex_indices(p2.vertex_map, null.n_verts)
+    return null, p1, c1, p2, c2
+
+
+def test_overlap_masks_exact_on_submeshes():
+    null, p1, c1, p2, c2 = _two_caps()
+    o1, o2 = overlap_masks(null, p1, c1, p2, c2)
+    np.testing.assert_array_equal(o1, np.isin(p1.vertex_map, p2.vertex_map))
+    np.testing.assert_array_equal(o2, np.isin(p2.vertex_map, p1.vertex_map))
+    f1, f2 = overlap_fractions(p1, o1, p2, o2)
+    assert 0.3 < f1 < 0.6 and 0.3 < f2 < 0.6           # the band |x| < 0.3 of a unit sphere
+
+
+def test_overlap_disjoint_parts_is_empty():
+    null, p1, c1, p2, c2 = _two_caps(lo=0.5, hi=-0.5)
+    o1, o2 = overlap_masks(null, p1, c1, p2, c2)
+    assert not o1.any() and not o2.any()
+
+
+def test_transfer_region_barycentric_and_unmatched():
+    # three partial vertices: on a region vertex, half on it, mostly off; one unmatched
+    corr = Correspondence(np.array([[0, 0, 0], [0, 1, 2], [0, 1, 2], [-1, -1, -1]]),
+                          np.array([[1, 0, 0], [0.5, 0.25, 0.25], [0.2, 0.4, 0.4], [0, 0, 0]]), n_full=3)
+    region = np.array([True, False, False])
+    np.testing.assert_array_equal(transfer_region(corr, region), [True, True, False, False])
+
+
+# ------------------------------------------------------------------ anchor rule
+
+def test_anchors_identical_features_mark_every_vertex():
+    F = np.random.default_rng(0).normal(size=(200, 16))
+    a = p2p_anchors(F, F.copy(), P2PAnchorConfig(threshold=0.9))
+    assert a.mask1.all() and a.mask2.all()
+    np.testing.assert_array_equal(np.sort(a.pairs[:, 0]), np.arange(200))
+    np.testing.assert_array_equal(a.pairs[:, 0], a.pairs[:, 1])
+    np.testing.assert_allclose(a.similarity, 1.0, atol=1e-5)
+
+
+def test_anchors_shared_rows_are_the_overlap():
+    rng = np.random.default_rng(1)
+    F1 = rng.normal(size=(300, 32))
+    idx = rng.choice(300, 80, replace=False)
+    F2 = np.concatenate([F1[idx] * 3.0, rng.normal(size=(120, 32))])   # scale does not matter (cosine)
+    a = p2p_anchors(F1, F2, P2PAnchorConfig(threshold=0.95))
+    np.testing.assert_array_equal(np.flatnonzero(a.mask1), np.sort(idx))
+    np.testing.assert_array_equal(np.flatnonzero(a.mask2), np.arange(80))
+
+
+def test_anchors_threshold_fallback_keeps_most_similar():
+    rng = np.random.default_rng(2)
+    F1, F2 = rng.normal(size=(50, 8)), rng.normal(size=(40, 8))
+    a = p2p_anchors(F1, F2, P2PAnchorConfig(threshold=0.9999, min_anchors=5))
+    assert a.mask1.sum() >= 1 and a.mask2.sum() >= 1 and a.notes
+
+
+# ------------------------------------------------------------------ end to end
+
+class _ParentFeatures:
+    """Features read off the parent sphere's vertex: identical on shared vertices."""
+
+    name = "parent"
+    k_operators = 30
+
+    def __init__(self, n_parent: int, d: int = 24, seed: int = 0):
+        self.F = np.random.default_rng(seed).normal(size=(n_parent, d))
+
+    def __call__(self, mesh, ops):
+        return self.F[mesh.vertex_map]
+
+
+def test_end_to_end_overlap_of_two_caps():
+    null, p1, c1, p2, c2 = _two_caps()
+    o1, o2 = overlap_masks(null, p1, c1, p2, c2)
+    pc = PairConfig()
+    m = P2PMatcher(_ParentFeatures(null.n_verts), anchors=P2PAnchorConfig(threshold=0.9), pair=pc)
+    res = m.match(p1, p2)
+    np.testing.assert_array_equal(res.anchors[0], o1)   # exact features: the anchors are the overlap
+    np.testing.assert_array_equal(res.anchors[1], o2)
+    for k, (o, shape) in enumerate(((o1, res.shapes[0]), (o2, res.shapes[1]))):
+        from partialmatch.mesh import vertex_areas
+
+        s = region_scores(res.regions[k], o, vertex_areas(shape.vertices, shape.faces))
+        assert s["iou"] > 0.8, (k, s)
+    assert set(res.seconds) >= {"operators", "features", "anchors", "field", "total"}
+
+
+def test_cli_match_p2p_wks(tmp_path):
+    from partialmatch.cli import main
+    from partialmatch.io import write_mesh
+
+    null, p1, _, p2, _ = _two_caps()
+    f1, f2 = write_mesh(tmp_path / "a.off", p1), write_mesh(tmp_path / "b.off", p2)
+    out = tmp_path / "out"
+    assert main(["match", str(f1), str(f2), "--p2p", "--features", "wks", "--out", str(out)]) == 0
+    r1 = np.loadtxt(out / "region1.txt")
+    assert r1.shape == (p1.n_verts,) and set(np.unique(r1)) <= {0, 1}
+    assert (out / "region2.txt").exists() and (out / "p2p.png").exists()
+
+
+def test_bench_cp2p_unknown_name(tmp_path, data_root):
+    from partialmatch.p2p import run_benchmark
+
+    f = tmp_path / "p.txt"
+    f.write_text("cuts_cat_shape_1 cuts_nosuch_shape_2\n")
+    with pytest.raises(DatasetError, match="cuts_nosuch_shape_2"):
+        run_benchmark(f, data_dir=data_root, features="wks", progress=False, log=lambda s: None)
+
+
+def test_shipped_pairs_overlap_in_range(data_root):
+    from partialmatch.p2p import ShapeStore, gt_overlap
+
+    store = ShapeStore(data_root)
+    a, b = read_pair_list(default_pair_list("test"))[0]
+    o1, o2 = gt_overlap(store, a, b)
+    f = overlap_fractions(store.get(a).part, o1, store.get(b).part, o2)
+    assert all(0.1 <= x <= 0.9 for x in f)
