@@ -1,10 +1,11 @@
-"""Representation experiments with neural fields (docs/fields.md).
+"""Representation experiments with neural fields (docs/fields.md has the tables and the
+exact commands that produced docs/results/fields_*.json).
 
     python benchmarks/fields_experiments.py variants --json docs/results/fields_variants.json
-    python benchmarks/fields_experiments.py A --dataset shrec16-cuts --json docs/results/fields_A_cuts.json
+    python benchmarks/fields_experiments.py A --dataset shrec16-cuts --per-class 3 --json docs/results/fields_A_cuts.json
     python benchmarks/fields_experiments.py A --dataset shrec16-holes --per-class 2 --json docs/results/fields_A_holes.json
     python benchmarks/fields_experiments.py A --dataset pfarm --json docs/results/fields_A_pfarm.json
-    python benchmarks/fields_experiments.py B --dataset shrec16-cuts --json docs/results/fields_B_cuts.json
+    python benchmarks/fields_experiments.py B --dataset shrec16-cuts --shapes 3 --json docs/results/fields_B_cuts.json
     python benchmarks/fields_experiments.py B --dataset pfarm --json docs/results/fields_B_pfarm.json
     python benchmarks/fields_experiments.py plot-B --json docs/results/fields_B_cuts.json \
         docs/results/fields_B_pfarm.json --out docs/img/fields_fig10.png
@@ -12,15 +13,17 @@
 ``variants`` — loss/threshold/optimiser variants (and RFF σ) fitted to 10% of the GT
 region of the *training* pairs (shapes 1 and 2 of every SHREC'16 CUTS class, 16 pairs):
 the measurement the defaults of :class:`partialmatch.fields.FieldConfig` were chosen by.
+Each variant changes one thing of a base config (the defaults before the measurement,
+150 steps); the current defaults are the row "base, 100 steps".
 
 ``A`` — paper Table 3: each embedding fitted to the complete GT region (every vertex
-labelled, plain BCE, region f ≥ ½); LBO also with k = 30, 50 and Dirichlet boundary.
+labelled, plain BCE, no area term, region f ≥ ½); LBO also with Dirichlet boundary and,
+on HOLES, k = 30, 50. SHREC'16: shapes 1..``--per-class`` of each class (``--all``: all).
 
 ``B`` — paper Fig. 10: anchors = a random fraction r of the GT-region vertices, nothing
-else known, target area = the partial shape's area; default loss. On CUTS every
-embedding runs on shape 1 of each class (8 pairs) for every r, plus LBO on all 120 pairs
-at r = 10%, to keep the run short (2 shared cores). ``A`` uses shapes 1-3 of each
-SHREC'16 class by default (``--per-class``, ``--all``).
+else known, target area = the partial shape's area; the default loss. On SHREC'16 every
+embedding runs on the ``--shapes`` numbers of each class (default 3: 8 pairs outside the
+training pairs) for every r, plus LBO on every pair at r = 10% (the acceptance number).
 
 Every run is single-threaded (torch.set_num_threads(1)); set OMP_NUM_THREADS=1 too.
 """
@@ -35,6 +38,8 @@ from pathlib import Path
 import numpy as np
 
 FRACTIONS = (0.01, 0.02, 0.05, 0.10, 0.20, 0.50, 1.00)
+TRAIN_SHAPES = {1, 2}   # the CUTS shape numbers (of every class) the defaults were chosen on
+BASE = "base (defaults before this measurement: 150 steps)"     # label of the variants' base config
 
 
 def _names(dataset: str, data_dir, shapes: set[int] | None) -> list[str]:
@@ -76,15 +81,13 @@ def _md_row(label: str, r: dict, n: int | None = None) -> str:
     return s + (f" {n} |" if n is not None else "")
 
 
-def variants(args) -> dict:
-    """Loss variants at 10% anchors on the training pairs."""
-    from partialmatch.datasets import load_pairs
-    from partialmatch.fields import FieldConfig, represent_pair
-    from partialmatch.geometry import get_operators
-    from partialmatch.mesh import total_area
-    from tqdm import tqdm
+def variant_configs() -> dict:
+    """Label -> FieldConfig of the ``variants`` measurement."""
+    from partialmatch.fields import FieldConfig
 
-    D = FieldConfig()
+    # the base the variants vary: the defaults before this measurement (150 steps); the
+    # current defaults are FieldConfig() = base with 100 steps (row "base, 100 steps")
+    D = FieldConfig(steps=150, batch=2048, bf16=False)
     P = FieldConfig.paper()
     cfgs = {
         "paper preset (BCE all, printed h, λ=0.1, lr 1e-4, full batch, f ≥ 1/(2α))": P,
@@ -93,29 +96,52 @@ def variants(args) -> dict:
         "paper loss, corrected h, lr 1e-3": P.with_(lr=1e-3, batch=D.batch, h="corrected"),
         "paper loss, corrected h, λ=1 normalised, lr 1e-3": P.with_(lr=1e-3, batch=D.batch, h="corrected",
                                                                     area_norm="target", area_weight=1.0),
+        "paper loss, corrected h, λ=0.1 normalised, area threshold, lr 3e-3": D.with_(loss="paper"),
         "labelled-only BCE, f ≥ ½": D.with_(loss="labelled", threshold="half"),
         "labelled-only BCE, area threshold": D.with_(loss="labelled", threshold="area"),
-        "default: PU (w=0.1), corrected h, λ=0.1 normalised, lr 3e-3, area threshold": D,
-        "PU, f ≥ ½": D.with_(threshold="half"),
-        "PU, λ=10": D.with_(area_weight=10.0),
-        "PU, λ=1": D.with_(area_weight=1.0),
-        "PU, λ=1, lr 1e-3 (first-round default)": D.with_(area_weight=1.0, lr=1e-3),
-        "PU, w=0.3": D.with_(pu_weight=0.3),
-        "PU, w=0.03": D.with_(pu_weight=0.03),
-        "PU, printed h": D.with_(h="printed"),
-        "PU, lr 1e-3": D.with_(lr=1e-3),
-        "PU, 300 steps": D.with_(steps=300),
-        "PU, k=30": D.with_(k=30),
-        "PU, k=50": D.with_(k=50),
+        BASE: D,
+        "base, f ≥ ½ instead of area threshold": D.with_(threshold="half"),
+        "base, no area term (λ=0)": D.with_(area_weight=0.0),
+        "base, area term not normalised": D.with_(area_norm="none"),
+        "base, λ=1": D.with_(area_weight=1.0),
+        "base, λ=10": D.with_(area_weight=10.0),
+        "base, printed h": D.with_(h="printed"),
+        "base, printed h, f ≥ 1/(2α)": D.with_(h="printed", threshold="half"),
+        "base, PU w=0.3": D.with_(pu_weight=0.3),
+        "base, PU w=0.03": D.with_(pu_weight=0.03),
+        "base, lr 1e-3": D.with_(lr=1e-3),
+        "base, lr 1e-2": D.with_(lr=1e-2),
+        "base, 300 steps": D.with_(steps=300),
+        "base, 100 steps": D.with_(steps=100),
+        "base, batch 1024": D.with_(batch=1024),
+        "base, bf16": D.with_(bf16=True),
+        "base, k=30": D.with_(k=30),
+        "base, k=50": D.with_(k=50),
         "RFF σ=0.25": D.with_(embedding="rff", rff_sigma=0.25),
         "RFF σ=0.5": D.with_(embedding="rff", rff_sigma=0.5),
         "RFF σ=1": D.with_(embedding="rff", rff_sigma=1.0),
         "RFF σ=2": D.with_(embedding="rff", rff_sigma=2.0),
-        "RFF σ=4": D.with_(embedding="rff", rff_sigma=4.0),
         "xyz": D.with_(embedding="xyz"),
     }
-    names = _names("shrec16-cuts", args.data_dir, {1, 2})
+    return cfgs
+
+
+def variants(args) -> dict:
+    """Loss variants at 10% anchors on the training pairs."""
+    from partialmatch.datasets import load_pairs
+    from partialmatch.fields import FieldConfig, represent_pair, warm_up
+    from partialmatch.geometry import get_operators
+    from partialmatch.mesh import total_area
+    from tqdm import tqdm
+
+    cfgs = variant_configs()
+    if args.only:
+        cfgs = {k: v for k, v in cfgs.items() if any(o.lower() in k.lower() for o in args.only)}
+    names = _names("shrec16-cuts", args.data_dir, set(range(1, args.per_class + 1)))
+    if args.limit:
+        names = names[: args.limit]
     rows: dict[str, list] = {k: [] for k in cfgs}
+    warm_up()
     for i, pair in enumerate(tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names),
                                   desc="pairs")):
         gt, ta = pair.gt_region(), total_area(pair.part)
@@ -124,16 +150,19 @@ def variants(args) -> dict:
             rows[label].append({"name": pair.name, **represent_pair(pair.full, gt, ta, cfg, args.fraction,
                                                                     args.seed + i, ops)})
     out = {}
-    print(f"\nSHREC'16 CUTS training pairs (shapes 1, 2 of each class: {len(names)}), "
+    print(f"\nSHREC'16 CUTS training pairs (shapes 1..{args.per_class} of each class: {len(names)}), "
           f"{args.fraction:.0%} GT anchors, seed {args.seed}\n")
-    print("| variant | precision | recall | IoU | s / fit |\n|---|---|---|---|---|")
+    print("| variant | precision | recall | IoU | min IoU | s / fit |\n|---|---|---|---|---|---|")
     for label, rs in rows.items():
         r = {m: float(np.mean([x[m] for x in rs])) for m in ("precision", "recall", "iou")}
+        r["min_iou"] = float(np.min([x["iou"] for x in rs]))
         r["seconds_per_fit"] = float(np.mean([x["seconds"] for x in rs]))
-        out[label] = {**r, "pairs": rs}
-        print(_md_row(label, r))
+        out[label] = {**r, "config": repr(cfgs[label]), "pairs": rs}
+        print(f"| {label} | {r['precision']:.3f} | {r['recall']:.3f} | {r['iou']:.3f} | {r['min_iou']:.3f} "
+              f"| {r['seconds_per_fit']:.2f} |")
     return {"experiment": "variants", "fraction": args.fraction, "seed": args.seed, "pairs": names,
-            "default_config": repr(D), "variants": out}
+            "per_class": args.per_class,
+            "base_config": repr(variant_configs()[BASE]), "default_config": repr(FieldConfig()), "variants": out}
 
 
 def experiment_a(args) -> dict:
@@ -164,11 +193,12 @@ def experiment_a(args) -> dict:
 def experiment_b(args) -> dict:
     dataset = args.dataset
     all_names = _names(dataset, args.data_dir, None)
-    sub = _names(dataset, args.data_dir, set(range(1, args.per_class + 1)))
+    sub = _names(dataset, args.data_dir, set(args.shapes))
     if args.limit:
         all_names, sub = all_names[: args.limit], sub[: args.limit]
-    # SHREC'16 CUTS: every embedding on shapes 1..per_class of every class (default 1:
-    # 8 pairs) for each r, and LBO on all pairs at r = 10% (the acceptance number)
+    # SHREC'16: every embedding on the given shape numbers of every class (default 3: 8
+    # pairs, none of the training pairs the defaults were chosen on) for each r, and LBO
+    # on all pairs at r = 10% (the acceptance number)
     plan = {"lbo": sub, "rff": sub, "xyz": sub}
     out: dict = {e: {} for e in plan}
     for e, names in plan.items():
@@ -176,16 +206,24 @@ def experiment_b(args) -> dict:
             res = _run(dataset, args.data_dir, names, [e], fraction=r, seed=args.seed)
             out[e][f"{r:g}"] = res[e]
     all10 = None
-    if dataset != "pfarm":
+    if dataset != "pfarm" and not args.no_all:
         all10 = _run(dataset, args.data_dir, all_names, ["lbo"], fraction=0.10, seed=args.seed)["lbo"]
+        held = [r for r in all10["pairs"] if int(r["name"].rsplit("_", 1)[1]) not in TRAIN_SHAPES]
+        ious = np.array([r["iou"] for r in all10["pairs"]])
+        all10["held_out"] = {m: float(np.mean([r[m] for r in held])) for m in ("precision", "recall", "iou")}
+        all10["held_out"]["pairs"] = len(held)
+        all10["min_iou"] = float(ious.min())
+        all10["pairs_below_0.85"] = int((ious < 0.85).sum())
         print(f"\nLBO, r = 10%, all {len(all_names)} pairs: precision {all10['precision']:.3f} "
-              f"recall {all10['recall']:.3f} IoU {all10['iou']:.3f}")
+              f"recall {all10['recall']:.3f} IoU {all10['iou']:.3f} (min {ious.min():.3f}, "
+              f"{int((ious < 0.85).sum())} pairs below 0.85); the {len(held)} pairs outside the training "
+              f"shapes {sorted(TRAIN_SHAPES)}: IoU {all10['held_out']['iou']:.3f}")
     print(f"\nExperiment B (random fraction r of GT vertices as anchors, target area known), {dataset}\n")
     print("| r | " + " | ".join(f"{e} IoU ({len(plan[e])} pairs)" for e in plan) + " |")
     print("|---|" + "---|" * len(plan))
     for r in FRACTIONS:
         print(f"| {r:.0%} | " + " | ".join(f"{out[e][f'{r:g}']['iou']:.3f}" for e in plan) + " |")
-    return {"experiment": "B", "dataset": dataset, "seed": args.seed, "fractions": list(FRACTIONS),
+    return {"experiment": "B", "dataset": dataset, "seed": args.seed, "fractions": list(FRACTIONS), "shapes": args.shapes,
             "pairs": {e: n for e, n in plan.items()}, "results": out, "lbo_all_pairs_r10": all10}
 
 
@@ -232,9 +270,14 @@ def main(argv=None) -> int:
             s.add_argument("--all", action="store_true", help="every pair, not shapes 1..per-class of each class")
             s.add_argument("--per-class", type=int, default=3, help="SHREC'16: shapes 1..N of each class (default 3)")
         if name == "B":
-            s.add_argument("--per-class", type=int, default=1, help="SHREC'16: shapes 1..N of each class (default 1)")
+            s.add_argument("--shapes", type=int, nargs="+", default=[3],
+                           help="SHREC'16: these shape numbers of each class for the r sweep (default 3)")
+            s.add_argument("--no-all", action="store_true", help="skip LBO at r = 10%% on every pair")
         if name == "variants":
             s.add_argument("--fraction", type=float, default=0.10)
+            s.add_argument("--per-class", type=int, default=2,
+                           help="training pairs: shapes 1..N of each CUTS class (default 2: 16 pairs)")
+            s.add_argument("--only", nargs="+", default=None, help="only variants whose label contains one of these")
         else:
             s.add_argument("--dataset", default="shrec16-cuts", choices=["shrec16-cuts", "shrec16-holes", "pfarm"])
     s = sub.add_parser("plot-B")

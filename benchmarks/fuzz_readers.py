@@ -2,7 +2,8 @@
 either read or raise :class:`~partialmatch.errors.MeshError` -- never another
 exception, a numpy/scipy warning, or a hang.
 
-Seeds: the smallest ``.off`` files of ``shrec16/cuts`` and ``pfarm/shapes`` (found
+Seeds: the smallest ``.off`` files of ``shrec16/cuts``, ``pfarm/shapes`` and
+``faust/shapes`` (found
 with :func:`partialmatch.datasets.data_root`), each also converted to ASCII PLY,
 binary PLY and OBJ with :func:`partialmatch.io.write_mesh`, plus a synthetic
 icosphere in the same four formats (so the fuzz never depends on the data).
@@ -12,10 +13,11 @@ swapped / duplicated / deleted lines, header counts scaled up (up to 10^12).
 
 Usage::
 
-    OMP_NUM_THREADS=1 python benchmarks/fuzz_readers.py --cases 5000 --seed 0
+    OMP_NUM_THREADS=1 python benchmarks/fuzz_readers.py --cases 5000 --seed 0 [--json out.json]
 
-prints the count of each outcome (``ok``, ``MeshError``, failures) and exits 1 if
-any case failed.
+prints the count of each outcome (``ok``, ``MeshError``, failures), the most
+common MeshError messages (numbers replaced by ``N``) and exits 1 if any case
+failed. ``--json`` also writes the counts, the settings and the failures.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ class _Timeout(Exception):
 
 def seed_files(folder: Path, data_dir=None, n_real: int = 2) -> list[Path]:
     """Write the seed files into ``folder``: a synthetic icosphere and the ``n_real``
-    smallest OFF files of each of shrec16/cuts and pfarm/shapes (if the data is
+    smallest OFF files of each of shrec16/cuts, pfarm/shapes and faust/shapes (if the data is
     there), each as .off, ascii .ply, binary .ply and .obj."""
     import trimesh
 
@@ -56,7 +58,7 @@ def seed_files(folder: Path, data_dir=None, n_real: int = 2) -> list[Path]:
     out: list[Path] = []
     root = data_root(data_dir)
     if root is not None:
-        for sub in ("shrec16/cuts", "pfarm/shapes"):
+        for sub in ("shrec16/cuts", "pfarm/shapes", "faust/shapes"):
             d = Path(root) / sub
             if d.is_dir():
                 for p in sorted(d.glob("*.off"), key=lambda q: q.stat().st_size)[:n_real]:
@@ -136,7 +138,7 @@ def mutate(data: bytes, rng: np.random.Generator) -> tuple[str, bytes]:
 
 
 def read_one(path: Path, time_limit: float = 10.0) -> str:
-    """Read ``path``; the outcome: ``ok``, ``MeshError``, ``crash:<type>``,
+    """Read ``path``; the outcome: ``ok``, ``MeshError:<problem>``, ``crash:<type>``,
     ``warning:<category>`` or ``hang`` (over ``time_limit`` seconds)."""
     from partialmatch.errors import MeshError
     from partialmatch.io import read_mesh
@@ -159,7 +161,7 @@ def read_one(path: Path, time_limit: float = 10.0) -> str:
     except MeshError as exc:
         if "\n" in str(exc) or str(path) not in str(exc):
             return f"crash:bad-message:{str(exc)[:80]}"
-        return "MeshError"
+        return f"MeshError:{exc.problem}"
     except _Timeout:
         return "hang"
     except Exception as exc:  # noqa: BLE001 - any other exception is what we hunt for
@@ -169,13 +171,23 @@ def read_one(path: Path, time_limit: float = 10.0) -> str:
         signal.signal(signal.SIGALRM, old)
 
 
+def message_kind(problem: str) -> str:
+    """A MeshError problem with numbers and quoted tokens blanked, to count kinds of message."""
+    import re
+
+    return re.sub(r"-?\d+(\.\d+)?(e[+-]?\d+)?", "N", re.sub(r"'[^']*'|\"[^\"]*\"", "'…'", problem))
+
+
 def run_fuzz(seeds: list[Path], n_cases: int, seed: int, workdir: Path, time_limit: float = 10.0,
-             progress: bool = False) -> tuple[collections.Counter, list[tuple[str, str, str]]]:
+             progress: bool = False, messages: collections.Counter | None = None,
+             mutations: collections.Counter | None = None) -> tuple[collections.Counter, list[tuple[str, str, str]]]:
     """``n_cases`` mutated copies of the ``seeds`` (round robin) read back.
 
-    Returns the outcome counts (``ok``, ``MeshError``, ``crash:...``, ...) and the
-    failures as ``(seed file, mutation, outcome)``; failing inputs are kept in
-    ``workdir/failures``.
+    Returns the outcome counts (``ok``, ``MeshError``, ``crash``, ``hang``,
+    ``warning``) and the failures as ``(seed file, mutation, outcome)``; failing
+    inputs are kept in ``workdir/failures``. ``messages``, if given, counts the
+    MeshError messages by :func:`message_kind`; ``mutations``, if given, counts
+    ``(first mutation, outcome)``.
     """
     rng = np.random.default_rng(seed)
     originals = [(p, p.read_bytes()) for p in seeds]
@@ -196,8 +208,12 @@ def run_fuzz(seeds: list[Path], n_cases: int, seed: int, workdir: Path, time_lim
         case = workdir / f"case{src.suffix}"
         case.write_bytes(mutated)
         outcome = read_one(case, time_limit)
-        key = outcome.split(":")[0]
-        counts[key if key in FAILURES else outcome] += 1
+        key, _, detail = outcome.partition(":")
+        counts[key] += 1
+        if key == "MeshError" and messages is not None:
+            messages[message_kind(detail)] += 1
+        if mutations is not None:
+            mutations[(kind.split("+")[0], key)] += 1
         if key in FAILURES:
             fail_dir.mkdir(exist_ok=True)
             (fail_dir / f"{c:06d}_{src.name}").write_bytes(mutated)
@@ -213,22 +229,46 @@ def main(argv=None) -> int:
     p.add_argument("--n-real", type=int, default=2, help="smallest real files per data folder (default 2)")
     p.add_argument("--time-limit", type=float, default=10.0, help="seconds per case before it counts as a hang")
     p.add_argument("--workdir", default=None, help="keep seeds and failing inputs here (default: a temp dir)")
+    p.add_argument("--json", default=None, help="also write settings, counts and failures here")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
+    messages: collections.Counter = collections.Counter()
+    mutations: collections.Counter = collections.Counter()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(args.workdir or tmp)
         work.mkdir(parents=True, exist_ok=True)
         seeds = seed_files(work / "seeds", args.data_dir, args.n_real)
-        t = time.perf_counter()
-        counts, failures = run_fuzz(seeds, args.cases, args.seed, work, args.time_limit, progress=True)
-        wall = time.perf_counter() - t
+        sizes = {s.name: s.stat().st_size for s in seeds}
+        t, cpu = time.perf_counter(), time.process_time()
+        counts, failures = run_fuzz(seeds, args.cases, args.seed, work, args.time_limit, progress=not args.quiet,
+                                    messages=messages, mutations=mutations)
+        wall, cpu = time.perf_counter() - t, time.process_time() - cpu
     print(f"seed files: {len(seeds)} ({', '.join(s.name for s in seeds)})")
-    print(f"cases: {args.cases}, seed {args.seed}, {wall:.1f} s")
+    print(f"cases: {args.cases}, seed {args.seed}, {wall:.1f} s wall, {cpu:.1f} s CPU")
     for k, v in counts.most_common():
         print(f"  {k:<12} {v}")
+    print(f"MeshError messages: {len(messages)} kinds; most common:")
+    for k, v in messages.most_common(15):
+        print(f"  {v:>6}  {k[:110]}")
     n_fail = sum(v for k, v in counts.items() if k in FAILURES)
     print(f"failures: {n_fail}")
     for f in failures[:30]:
         print("  ", *f)
+    if args.json:
+        import json
+
+        by_mut: dict[str, dict[str, int]] = {}
+        for (m, k), v in sorted(mutations.items()):
+            by_mut.setdefault(m, {})[k] = v
+        out = {"command": "python benchmarks/fuzz_readers.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+               "cases": args.cases, "seed": args.seed, "time_limit_s": args.time_limit, "n_real": args.n_real,
+               "seed_files": sizes, "wall_s": round(wall, 1), "cpu_s": round(cpu, 1),
+               "counts": dict(counts), "failures": n_fail,
+               "failure_cases": [list(f) for f in failures[:100]], "by_mutation": by_mut,
+               "mesh_error_kinds": len(messages), "mesh_error_messages": dict(messages.most_common(40))}
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(out, indent=1, ensure_ascii=False))
+        print(f"wrote {args.json}")
     return 1 if n_fail else 0
 
 

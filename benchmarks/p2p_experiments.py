@@ -1,69 +1,133 @@
 """Which two-field settings to use for partial-to-partial matching, measured with
-ORACLE anchors (a random 10 % of the GT overlap on both shapes) on CP2P-style
+ORACLE anchors (a random ``--fraction`` of the GT overlap on both shapes) on CP2P-style
 TRAINING pairs, so the field stage is judged apart from the features.
 
-    OMP_NUM_THREADS=1 python benchmarks/p2p_experiments.py --stride 60 --limit 4 \
-        --json docs/results/cp2p_field_sweep.json
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/p2p_experiments.py --folds 1,2 \
+        --stride 8 --limit 12 --json docs/results/cp2p_field_sweep.json
 
-Features are not needed (oracle anchors), so this runs without a checkpoint.
+Features are not needed (oracle anchors), so this runs without a checkpoint. Every
+variant sees the same anchors on the same pairs. ``--folds 1,2`` keeps the training
+pairs whose two shapes are both in those CUTS folds (the fold-0 model's training
+shapes), so the settings chosen here are also fair for the fold-0 test pairs.
+
+Variants (name: field settings, λ1, λ2; the λ's are the paper's unless named):
+    * ``default``: :class:`partialmatch.fields.PairConfig` as shipped;
+    * ``paper/printed/*``: the paper's BCE with the printed ``h``;
+    * ``paper/corrected/{area,half}``: the corrected ``h`` with either region rule;
+    * ``pu*``: positive-unlabelled BCE (non-anchors down-weighted);
+    * ``paper-exact``: :meth:`FieldConfig.paper` (lr 1e-4, 150 full-batch steps);
+    * ``... l2=0.05/0.2``, ``... steps=200``: sensitivity of the chosen one.
+
+Each fit is scored under every region rule of ``RULES`` (the fields' own rule, and
+``relative``: ``f ≥ ρ · median f on the anchors``), without refitting.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from partialmatch.fields import FieldConfig, PairConfig, TwoFields, random_anchors
 from partialmatch.geometry import get_operators
+from partialmatch.io import atomic_path
 from partialmatch.metrics import region_scores
-from partialmatch.p2p import ShapeStore, default_pair_list, gt_overlap, read_pair_list
+from partialmatch.p2p import (P2PRegionConfig, ShapeStore, default_pair_list, gt_overlap, read_pair_list,
+                              region_from_fields)
 
-VARIANTS = {
-    # (fields.PairConfig default) paper BCE, printed h, region by mean soft area
-    "paper/printed/area": FieldConfig(loss="paper", h="printed", threshold="area"),
-    "paper/printed/half": FieldConfig(loss="paper", h="printed", threshold="half"),
-    "paper/corrected/area": FieldConfig(loss="paper", h="corrected", threshold="area"),
-    "pu0.1/corrected/half": FieldConfig(loss="pu", pu_weight=0.1, h="corrected", threshold="half"),
-    "pu0.5/corrected/half": FieldConfig(loss="pu", pu_weight=0.5, h="corrected", threshold="half"),
-    "pu1/corrected/half": FieldConfig(loss="pu", pu_weight=1.0, h="corrected", threshold="half"),
-    "pu1/printed/half": FieldConfig(loss="pu", pu_weight=1.0, h="printed", threshold="half"),
+#: name -> (field settings, λ1, λ2); λ1 = 10, λ2 = 0.1 are the paper's (sec. 4.5)
+VARIANTS: dict[str, tuple[FieldConfig, float, float]] = {
+    "default": (PairConfig().field, PairConfig().equal_weight, PairConfig().overlap_weight),
+    "paper/printed/area": (FieldConfig(loss="paper", h="printed", threshold="area"), 10.0, 0.1),
+    "paper/printed/half": (FieldConfig(loss="paper", h="printed", threshold="half"), 10.0, 0.1),
+    "paper/corrected/area": (FieldConfig(loss="paper", h="corrected", threshold="area"), 10.0, 0.1),
+    "paper/corrected/half": (FieldConfig(loss="paper", h="corrected", threshold="half"), 10.0, 0.1),
+    "pu0.1/corrected/half": (FieldConfig(loss="pu", pu_weight=0.1, h="corrected", threshold="half"), 10.0, 0.1),
+    "pu0.5/corrected/half": (FieldConfig(loss="pu", pu_weight=0.5, h="corrected", threshold="half"), 10.0, 0.1),
+    "pu1/corrected/area": (FieldConfig(loss="pu", pu_weight=1.0, h="corrected", threshold="area"), 10.0, 0.1),
+    "paper-exact": (FieldConfig.paper(), 10.0, 0.1),
+    "paper/corrected/area l2=0.05": (FieldConfig(loss="paper", h="corrected", threshold="area"), 10.0, 0.05),
+    "paper/corrected/area l2=0.2": (FieldConfig(loss="paper", h="corrected", threshold="area"), 10.0, 0.2),
+    "paper/corrected/area steps=200": (FieldConfig(loss="paper", h="corrected", threshold="area", steps=200),
+                                       10.0, 0.1),
 }
+
+#: region rules scored on each fit (partialmatch.p2p.P2PRegionConfig)
+RULES = {"field": P2PRegionConfig("field"), "rel0.25": P2PRegionConfig("relative", 0.25),
+         "rel0.5": P2PRegionConfig("relative", 0.5)}
+
+
+def select_pairs(pairs_file: str, folds: str | None, stride: int, limit: int) -> list[tuple[str, str]]:
+    """Every ``stride``-th pair of the list (after keeping only pairs whose two shapes lie
+    in ``folds``, comma-separated, if given), at most ``limit``."""
+    pairs = read_pair_list(pairs_file)
+    if folds:
+        from partialmatch.training import default_split_path, read_split
+
+        split = read_split(default_split_path())
+        keep = {int(f) for f in folds.split(",")}
+        pairs = [(a, b) for a, b in pairs if split.get(a) in keep and split.get(b) in keep]
+    return pairs[:: max(stride, 1)][:limit]
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pairs", default=str(default_pair_list("train")))
-    ap.add_argument("--stride", type=int, default=60)
-    ap.add_argument("--limit", type=int, default=4)
-    ap.add_argument("--fraction", type=float, default=0.1)
+    ap.add_argument("--folds", default=None, help="keep pairs with both shapes in these folds, e.g. 1,2")
+    ap.add_argument("--stride", type=int, default=8)
+    ap.add_argument("--limit", type=int, default=12)
+    ap.add_argument("--fraction", type=float, default=0.1, help="oracle anchors: this fraction of the GT overlap")
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     torch.set_num_threads(1)
-    pairs = read_pair_list(a.pairs)[:: a.stride][: a.limit]
+    pairs = select_pairs(a.pairs, a.folds, a.stride, a.limit)
     store = ShapeStore()
     names = a.variants.split(",")
-    out = {n: [] for n in names}
+    unknown = [n for n in names if n not in VARIANTS]
+    if unknown:
+        raise SystemExit(f"unknown variant(s): {unknown}")
+    out: dict[str, list[dict]] = {}
     for s1, s2 in pairs:
         o1, o2 = gt_overlap(store, s1, s2)
         ops = [get_operators(store.get(s).part, k=15) for s in (s1, s2)]
         m1, m2 = random_anchors(o1, a.fraction, 0), random_anchors(o2, a.fraction, 1)
         for n in names:
-            tf = TwoFields(replace(PairConfig(), field=VARIANTS[n])).fit(ops[0], m1, ops[1], m2)
-            iou = [region_scores(r, o, np.asarray(op.mass))["iou"] for r, o, op in zip(tf.regions_, (o1, o2), ops)]
-            out[n].append(float(np.mean(iou)))
-            print(f"{s1} {s2} {n}: IoU {np.mean(iou):.3f}", flush=True)
-    summary = {n: float(np.mean(v)) for n, v in out.items()}
+            fc, l1, l2 = VARIANTS[n]
+            t = time.perf_counter()
+            tf = TwoFields(PairConfig(field=fc, equal_weight=l1, overlap_weight=l2)).fit(ops[0], m1, ops[1], m2)
+            sec = time.perf_counter() - t
+            for rule in RULES:                   # every region rule scored on the same fit
+                regs = region_from_fields(tf, (m1, m2), RULES[rule])
+                sc = [region_scores(r, o, np.asarray(op.mass)) for r, o, op in zip(regs, (o1, o2), ops)]
+                row = {k: float(np.mean([s[k] for s in sc])) for k in ("precision", "recall", "iou")}
+                row["seconds"] = sec
+                out.setdefault(f"{n} | {rule}", []).append(row)
+                print(f"{s1} {s2} {n} | {rule}: P {row['precision']:.3f} R {row['recall']:.3f} "
+                      f"IoU {row['iou']:.3f} ({sec:.1f} s)", flush=True)
+        for s in (s1, s2):                      # free the shapes (pairs are grouped by class)
+            store._pairs.pop(s, None)
+    summary = {n: {k: float(np.mean([r[k] for r in v])) for k in ("precision", "recall", "iou", "seconds")}
+               for n, v in out.items()}
+    print(f"{len(pairs)} pairs of {a.pairs} (folds {a.folds or 'all'}), oracle anchors {a.fraction:.0%}")
+    print(f"{'variant | region rule':<42} {'P':>6} {'R':>6} {'IoU':>6} {'s/fit':>6}")
     for n, v in summary.items():
-        print(f"{n:<24} mean IoU {v:.3f}")
+        print(f"{n:<42} {v['precision']:6.3f} {v['recall']:6.3f} {v['iou']:6.3f} {v['seconds']:6.2f}")
     if a.json:
-        with open(a.json, "w") as fh:
-            json.dump({"pairs": [f"{x} {y}" for x, y in pairs], "fraction": a.fraction, "per_pair": out,
-                       "mean_iou": summary}, fh, indent=1)
+        doc = {"pairs_file": a.pairs, "folds": a.folds, "stride": a.stride, "limit": a.limit,
+               "pairs": [f"{x} {y}" for x, y in pairs], "fraction": a.fraction,
+               "variants": {n: {"field": VARIANTS[n][0].__dict__, "equal_weight": VARIANTS[n][1],
+                                "overlap_weight": VARIANTS[n][2]} for n in names},
+               "region_rules": {r: RULES[r].__dict__ for r in RULES},
+               "per_pair": out, "mean": summary, "mean_iou": {n: v["iou"] for n, v in summary.items()}}
+        with atomic_path(Path(a.json)) as tmp:
+            Path(tmp).write_text(json.dumps(doc, indent=1))
+        print(f"wrote {a.json}")
 
 
 if __name__ == "__main__":

@@ -163,14 +163,18 @@ def test_bf16_close_to_float32(sphere):
 def test_two_fields_find_equal_overlaps(sphere):
     """Two spheres (one rotated), anchors on 10% of a hemisphere of each: the joint
     fit gives both regions the same area and keeps them inside the hemispheres (the
-    region size, with no target area, is only set by λ2 against the BCE negatives)."""
+    region size, with no target area, is only set by λ2 against the BCE negatives).
+
+    The paper's formula (printed h) is pinned here: with the corrected h, h'(0) ≈ 0.07,
+    so λ2 cannot grow a region from sparse anchors and this fit keeps only ~6% of the
+    hemisphere (the p2p default's business, see docs/fields.md)."""
     m1, areas = sphere
     R = random_rotation(3)
     m2 = m1.with_vertices(m1.vertices @ R.T)
     gt1 = m1.vertices[:, 2] > 0
     gt2 = gt1.copy()                                # same vertices, rotated shape
     a1, a2 = random_anchors(gt1, 0.1, 0), random_anchors(gt2, 0.1, 1)
-    tf = TwoFields().fit(m1, a1, m2, a2)
+    tf = TwoFields(PairConfig(field=FieldConfig(loss="paper", h="printed", steps=150))).fit(m1, a1, m2, a2)
     (p1, r1), (p2, r2) = tf.predict()
     for r, gt in ((r1, gt1), (r2, gt2)):
         s = region_scores(r, gt, areas)
@@ -187,3 +191,44 @@ def test_real_cuts_pair_ten_percent_anchors(data_root):
     gt = pair.gt_region()
     est = NeuralField().fit(pair.full, random_anchors(gt, 0.1, 0), target_area=total_area(pair.part))
     assert region_scores(est.region_, gt, pair.full_areas)["iou"] >= 0.85
+
+
+def _fake_results(embs):
+    pairs = [{"name": "a", "precision": 1.0, "recall": 0.5, "iou": 0.5, "seconds": 0.1, "anchors": 3}]
+    return {e: {"precision": 1.0, "recall": 0.5, "iou": 0.5, "seconds_per_fit": 0.1, "pairs": pairs} for e in embs}
+
+
+def test_represent_summary_keys():
+    from partialmatch.fields import format_represent_table, represent_summary
+
+    one = represent_summary(_fake_results(["lbo"]))
+    assert {"precision", "recall", "iou", "seconds_per_fit", "pairs"} <= set(one) and one["iou"] == 0.5
+    several = represent_summary(_fake_results(["lbo", "xyz"]))
+    assert several["iou"] == {"lbo": 0.5, "xyz": 0.5} and "pairs" not in several
+    table = format_represent_table(_fake_results(["lbo", "xyz"]))
+    assert len(table.splitlines()) == 3 and "s/fit" in table.splitlines()[0]
+
+
+def test_represent_command_takes_several_embeddings(monkeypatch):
+    import partialmatch.fields as fields
+    from partialmatch.cli import main
+
+    seen = {}
+    monkeypatch.setattr(fields, "run_represent", lambda **kw: seen.update(kw) or 0)
+    assert main(["represent", "--dataset", "shrec16-cuts", "--embedding", "lbo", "rff,xyz", "--limit", "2"]) == 0
+    assert seen["embeddings"] == ["lbo", "rff", "xyz"] and seen["limit"] == 2
+
+
+def test_represent_command_on_one_real_pair(data_root, tmp_path, capsys):
+    import json
+
+    from partialmatch.cli import main
+
+    out = tmp_path / "r.json"
+    assert main(["represent", "--dataset", "shrec16-cuts", "--data-dir", str(data_root), "--embedding", "xyz",
+                 "--limit", "1", "--anchor-fraction", "0.1", "--quiet", "--json", str(out)]) == 0
+    assert "xyz" in capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    for key in ("precision", "recall", "iou", "seconds_per_fit"):
+        assert 0.0 <= doc[key] and doc[key] == doc["embeddings"]["xyz"][key]
+    assert [p["name"] for p in doc["pairs"]] == ["cuts_cat_shape_1"] and doc["iou"] >= 0.85

@@ -10,7 +10,7 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
-import pytest
+
 
 _SPEC = importlib.util.spec_from_file_location(
     "fuzz_readers", Path(__file__).resolve().parents[1] / "benchmarks" / "fuzz_readers.py")

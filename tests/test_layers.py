@@ -131,3 +131,18 @@ def test_gradient_operators_cached():
         np.testing.assert_allclose(g.frames, a.frames)
         assert abs(g.grad_x - a.grad_x).max() < 1e-12 and abs(g.grad_y - a.grad_y).max() < 1e-12
     assert list(Path(os.environ["PARTIALMATCH_CACHE"]).glob("gradients-*.npz"))
+
+
+def test_byte_dropout_is_unbiased_and_off_in_eval():
+    from partialmatch.layers import ByteDropout
+
+    torch.manual_seed(0)
+    d = ByteDropout(0.25)
+    x = torch.ones(400, 500)
+    y = d.train()(x)
+    kept = (y != 0).float().mean().item()
+    assert abs(kept - 0.75) < 0.01
+    assert abs(y.mean().item() - 1.0) < 0.02          # inverted scaling keeps the expectation
+    assert torch.equal(d.eval()(x), x)
+    with pytest.raises(ValueError):
+        ByteDropout(1.0)

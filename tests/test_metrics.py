@@ -64,3 +64,40 @@ def test_plot_cumulative_writes_png(tmp_path):
 
     p = plot_cumulative({"a": np.array([0.1, 0.9]), "b": np.array([0.5])}, tmp_path / "c.png")
     assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_geodesic_errors_on_a_sphere():
+    from partialmatch.metrics import geodesic_errors
+    from partialmatch.synthetic import icosphere
+
+    s = icosphere(4)
+    V = s.vertices
+    n = len(V)
+    ident = np.arange(n)
+    assert np.all(geodesic_errors(V, s.faces, ident, ident, max_sources=20) < 1e-9)
+    # every vertex mapped to its antipode: geodesic distance pi on the unit sphere,
+    # divided by sqrt(4 pi)
+    antipode = np.array([np.argmin(V @ v) for v in V])
+    err = geodesic_errors(V, s.faces, antipode, ident, max_sources=20)
+    np.testing.assert_allclose(err, np.pi / np.sqrt(4 * np.pi), rtol=0.03)
+    # no ground truth -> not scored; no prediction -> inf
+    gt = ident.copy()
+    gt[: n - 3] = -1
+    pred = ident.copy()
+    pred[-1] = -1
+    e = geodesic_errors(V, s.faces, pred, gt, max_sources=None)
+    assert e.shape == (3,) and np.isinf(e[-1]) and np.all(e[:2] < 1e-9)
+
+
+def test_cumulative_error_curve_hand_case():
+    from partialmatch.metrics import cumulative_error_curve
+
+    t, f = cumulative_error_curve(np.array([0.0, 0.1, 0.2, np.inf]), np.array([0.0, 0.1, 0.15, 1.0]))
+    np.testing.assert_allclose(f, [0.25, 0.5, 0.5, 0.75])
+
+
+def test_plot_error_curve_writes_png(tmp_path):
+    from partialmatch.viz import plot_cumulative
+
+    p = plot_cumulative({"map": [0.01, 0.05, np.inf]}, tmp_path / "e.png", xlabel="geodesic error", at_most=True)
+    assert p.stat().st_size > 1000

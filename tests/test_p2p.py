@@ -117,6 +117,32 @@ def test_anchors_threshold_fallback_keeps_most_similar():
     assert a.mask1.sum() >= 1 and a.mask2.sum() >= 1 and a.notes
 
 
+def test_anchors_centre_makes_a_common_offset_irrelevant():
+    """A large feature component shared by every vertex makes every raw cosine ~1
+    (as with trained DiffusionNet features); centring removes it, so the threshold
+    separates the shared rows again."""
+    rng = np.random.default_rng(3)
+    F1 = rng.normal(size=(200, 16))
+    idx = rng.choice(200, 50, replace=False)
+    F2 = np.concatenate([F1[idx] + 0.05 * rng.normal(size=(50, 16)), rng.normal(size=(100, 16))])
+    off = np.full(16, 40.0)
+    raw = p2p_anchors(F1 + off, F2 + off, P2PAnchorConfig(threshold=0.95, centre=False))
+    cen = p2p_anchors(F1 + off, F2 + off, P2PAnchorConfig(threshold=0.95, centre=True))
+    assert raw.similarity.min() > 0.99                       # every mutual pair passes: no selection
+    assert set(np.flatnonzero(cen.mask2)) <= set(range(50))  # centred: only the shared rows
+    assert cen.mask2[:50].mean() > 0.9
+
+
+def test_relative_regions_follow_anchor_density():
+    from partialmatch.p2p import relative_regions
+
+    f = np.array([0.1, 0.12, 0.09, 0.02, 0.0, 0.11])
+    m = np.array([True, False, False, False, False, True])
+    r1, r2 = relative_regions((f, 10 * f), (m, m), rho=0.5)
+    np.testing.assert_array_equal(r1, [True, True, True, False, False, True])
+    np.testing.assert_array_equal(r1, r2)                    # scale-free: same level set
+
+
 # ------------------------------------------------------------------ end to end
 
 class _ParentFeatures:

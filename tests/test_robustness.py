@@ -102,7 +102,8 @@ BAD_CASES = [
     ("truncated", "off ply plyb obj", lambda fmt: _truncated(WRITERS[fmt][1](TET_V, TET_F), fmt),
      r"truncat|vertices, expected|coordinates, expected"),
     ("header_more", "off ply plyb", lambda fmt: WRITERS[fmt][1](TET_V, TET_F, nv=7), r"truncat|header"),
-    ("header_fewer", "off ply", lambda fmt: WRITERS[fmt][1](TET_V, TET_F, nf=2), r"disagree|extra|header"),
+    ("header_fewer", "off ply plyb", lambda fmt: WRITERS[fmt][1](TET_V, TET_F, nf=2), r"disagree"),
+    ("header_fewer_vertices", "off ply", lambda fmt: WRITERS[fmt][1](TET_V, TET_F, nv=3), r"disagree"),
     ("header_huge", "off ply plyb", lambda fmt: WRITERS[fmt][1](TET_V, TET_F, nv=10 ** 12), r"truncat"),
     ("non_numeric", "off ply obj", lambda fmt: _bad_token(WRITERS[fmt][1](TET_V, TET_F), fmt), r"non-numeric"),
     ("nan", "off ply plyb obj", lambda fmt: WRITERS[fmt][1](_nan_v(), TET_F), r"NaN or infinite"),
@@ -617,3 +618,204 @@ def test_dataset_with_wrong_length_ground_truth(tmp_path, capsys):
     assert str(gt) in str(ei.value) and "rows" in str(ei.value) and "\n" not in str(ei.value)
     rc = main(["bench", "shrec16-cuts", "--data-dir", str(tmp_path), "--methods", "wks+lbo", "--quiet"])
     _assert_one_line_error(rc, capsys.readouterr().err, gt)
+
+
+def _tiny_train(out: Path, max_epochs: int, resume: bool = False) -> dict:
+    from partialmatch.layers import DiffusionNetConfig
+    from partialmatch.training import TrainConfig, train
+
+    return train(dataset="synthetic", fold="all", seed=3, out=out, max_epochs=max_epochs, resume=resume,
+                 limit_shapes=2, net_cfg=DiffusionNetConfig(width=8, n_blocks=1, out_channels=8, k_eig=16),
+                 train_cfg=TrainConfig(full_verts=400), progress=False)
+
+
+@pytest.fixture
+def _restore_denormals():
+    """`train` calls torch.set_flush_denormal(True), process-wide; undo it so later
+    tests (hypothesis refuses to run in flush-to-zero mode) see the normal FPU state."""
+    import torch
+
+    yield
+    torch.set_flush_denormal(False)
+
+
+def test_interrupted_train_resumes(tmp_path, monkeypatch, _restore_denormals):
+    """`train` killed in the middle of an epoch (KeyboardInterrupt in a loss call) and in
+    the middle of writing its checkpoint keeps the last complete checkpoint; resuming
+    from it gives the same weights as a run that was never interrupted."""
+    import torch
+
+    import partialmatch.datasets.synthetic as syn
+    import partialmatch.training as training
+
+    real_make = syn.make_pair
+    monkeypatch.setattr(syn, "make_pair", lambda pose, cut: real_make(pose, cut, subdivisions=3))
+    a, b = tmp_path / "a.pt", tmp_path / "b.pt"
+    _tiny_train(a, 1)
+    after_one = a.read_bytes()
+
+    real_loss, calls = training.pair_loss, []
+
+    def interrupted_loss(*args, **kw):
+        calls.append(1)
+        if len(calls) == 2:  # the second pair of epoch 2
+            raise KeyboardInterrupt
+        return real_loss(*args, **kw)
+
+    monkeypatch.setattr(training, "pair_loss", interrupted_loss)
+    with pytest.raises(KeyboardInterrupt):
+        _tiny_train(a, 3, resume=True)
+    assert a.read_bytes() == after_one  # epoch 1's checkpoint, untouched
+    monkeypatch.setattr(training, "pair_loss", real_loss)
+
+    real_save = torch.save
+
+    def killed_while_saving(obj, f, *args, **kw):
+        Path(f).write_bytes(b"PK\x03\x04 half a checkpoint")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(torch, "save", killed_while_saving)
+    with pytest.raises(KeyboardInterrupt):
+        _tiny_train(a, 2, resume=True)
+    assert a.read_bytes() == after_one  # a half-written checkpoint never replaces the last one
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".") and ".tmp" in p.name]
+    monkeypatch.setattr(torch, "save", real_save)
+
+    resumed = _tiny_train(a, 2, resume=True)
+    fresh = _tiny_train(b, 2)
+    assert resumed["epoch"] == fresh["epoch"] == 2
+    assert [r["epoch"] for r in resumed["losses"]] == [1, 2]
+    for key in fresh["state_dict"]:
+        torch.testing.assert_close(resumed["state_dict"][key], fresh["state_dict"][key])
+
+
+def test_interrupted_bench_resumes(tmp_path, monkeypatch):
+    """`run_benchmark` interrupted (KeyboardInterrupt) during its third pair keeps the two
+    finished pairs in ``<json>.partial.jsonl``; the rerun computes only the rest and
+    its result equals an uninterrupted run's."""
+    import partialmatch.bench as bench
+    import partialmatch.datasets.synthetic as syn
+    from partialmatch.fields import FieldConfig
+
+    real_make = syn.make_pair
+    monkeypatch.setattr(syn, "make_pair", lambda pose, cut: real_make(pose, cut, subdivisions=3))
+    real_run, computed = bench.run_pair, []
+
+    def spy(pair, matchers, config):
+        computed.append(pair.name)
+        if len(computed) == 3 and interrupt:
+            raise KeyboardInterrupt
+        return real_run(pair, matchers, config)
+
+    monkeypatch.setattr(bench, "run_pair", spy)
+    cfg = bench.BenchConfig(methods=("wks+lbo",), field=FieldConfig(steps=20, batch=None), geodesic_samples=0)
+    out = tmp_path / "bench.json"
+    quiet = dict(config=cfg, progress=False, log=lambda s: None)
+    interrupt = True
+    with pytest.raises(KeyboardInterrupt):
+        bench.run_benchmark("synthetic", limit=4, json_out=out, **quiet)
+    assert not out.exists()
+    done = [json.loads(line)["name"] for line in Path(str(out) + ".partial.jsonl").read_text().splitlines()]
+    assert done == computed[:2]
+    interrupt, computed[:] = False, []
+    resumed = bench.run_benchmark("synthetic", limit=4, json_out=out, **quiet)
+    names = [r["name"] for r in resumed["pairs"]]
+    assert names[:2] == done and computed == names[2:] and len(names) == 4
+    computed[:] = []
+    fresh = bench.run_benchmark("synthetic", limit=4, json_out=tmp_path / "fresh.json", **quiet)
+    assert len(computed) == 4
+    assert [r["methods"]["wks+lbo"]["iou"] for r in resumed["pairs"]] == \
+        pytest.approx([r["methods"]["wks+lbo"]["iou"] for r in fresh["pairs"]])
+
+
+def test_baryc_gt_problems(tmp_path):
+    """read_baryc_gt: wrong row count, triangle index out of range, non-numeric, NaN,
+    wrong column count -- each a one-line CorrespondenceError naming the file."""
+    from partialmatch.correspondence import read_baryc_gt
+
+    full = icosphere(1)
+    p = tmp_path / "part.baryc_gt"
+    good = "".join(f"{i + 1} 0.2 0.3 0.5\n" for i in range(6))
+    p.write_text(good)
+    assert len(read_baryc_gt(p, full, n_part=6)) == 6
+    cases = [(good, dict(n_part=7), r"6 rows but the partial shape has 7"),
+             (good + f"{full.n_faces + 1} 1 0 0\n", {}, r"triangle index \d+ on line 7 out of range"),
+             ("0 1 0 0\n", {}, r"out of range"),
+             (good + "3 a 0 0\n", {}, r"non-numeric"),
+             (good + "3 nan 0 0\n", {}, r"NaN or infinite"),
+             ("3 0.5 0.5\n", {}, r"columns"),
+             ("", {}, r"empty")]
+    for text, kw, pattern in cases:
+        p.write_text(text)
+        with pytest.raises(CorrespondenceError, match=pattern) as ei:
+            read_baryc_gt(p, full, **kw)
+        assert str(p) in str(ei.value) and "\n" not in str(ei.value)
+
+
+def test_pfarm_map_with_wrong_length(tmp_path, capsys):
+    """A PFARM-layout folder whose .map has a row too many: CorrespondenceError from the
+    loader, exit 2 and one line from `partialmatch bench pfarm`."""
+    from partialmatch.datasets import load_pairs
+
+    root = tmp_path / "pfarm"
+    (root / "shapes").mkdir(parents=True)
+    (root / "maps").mkdir()
+    full = icosphere(2)
+    write_mesh(root / "shapes" / "base.off", full)
+    write_mesh(root / "shapes" / "cut-1.off", full)
+    m = root / "maps" / "cut-1_base.map"
+    m.write_text("".join(f"{i}\n" for i in range(full.n_verts + 1)))
+    with pytest.raises(CorrespondenceError, match="rows") as ei:
+        list(load_pairs("pfarm", tmp_path))
+    assert str(m) in str(ei.value)
+    rc = main(["bench", "pfarm", "--data-dir", str(tmp_path), "--methods", "wks+lbo", "--quiet"])
+    _assert_one_line_error(rc, capsys.readouterr().err, m)
+
+
+def test_corrupt_checkpoint_subprocess(tmp_path):
+    """The real process with a corrupt checkpoint: exit 2, one stderr line naming it, no traceback."""
+    mesh = tmp_path / "full.off"
+    write_mesh(mesh, icosphere(2))
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"\x80\x02corrupt" * 50)
+    r = subprocess.run([sys.executable, "-m", "partialmatch", "match", str(mesh), str(mesh), "--checkpoint", str(bad)],
+                       capture_output=True, text=True, timeout=120)
+    line = _assert_one_line_error(r.returncode, r.stderr, bad)
+    assert "checkpoint" in line
+
+
+def test_repaired_faces_are_reported_by_info(tmp_path, capsys):
+    """Faces with a repeated vertex are removed, not an error: `info` exits 0 and lists the repair."""
+    p = tmp_path / "rep.off"
+    p.write_bytes(off_text(TET_V, np.vstack([TET_F, [[0, 1, 1]], [[2, 2, 2]]])))
+    assert main(["info", str(p), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["faces"] == 4 and any("2 faces with a repeated vertex" in s for s in info["problems"])
+
+
+def test_binary_ply_face_lists(tmp_path, capsys):
+    """Binary PLY face lists: a corrupted list length and faces of mixed sizes (which
+    trimesh cannot read in binary) each give a one-line MeshError saying so; a file of
+    quads reads."""
+    m = icosphere(1)
+    data = ply_binary(m.vertices, m.faces)
+    faces_at = len(data) - 13 * m.n_faces
+    cases = []
+    for value, pattern in ((200, r"corrupt face lists from face 7"), (1, r"face 7 has 1 vertices")):
+        bad = bytearray(data)
+        bad[faces_at + 13 * 7] = value
+        cases.append((bytes(bad), pattern))
+    quad = bytes([4]) + np.array([*m.faces[0], m.faces[1][2]], "<i4").tobytes()
+    cases.append((data[:faces_at] + quad + data[faces_at + 13:], r"different sizes .* convert it"))
+    for i, (blob, pattern) in enumerate(cases):
+        p = tmp_path / f"case{i}.ply"
+        p.write_bytes(blob)
+        with pytest.raises(MeshError, match=pattern):
+            read_mesh(p)
+        _assert_one_line_error(main(["info", str(p)]), capsys.readouterr().err, p)
+    head = data[:faces_at].decode("latin-1").replace(f"element face {m.n_faces}", "element face 1").encode("latin-1")
+    p = tmp_path / "quad.ply"
+    p.write_bytes(head + bytes([4]) + np.array([0, 1, 2, 3], "<i4").tobytes())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshWarning)
+        assert read_mesh(p).n_faces == 2

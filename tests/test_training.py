@@ -89,6 +89,33 @@ def test_augment_rotates_about_up_axis_only():
     torch.testing.assert_close(y[:, :2].norm(dim=1), x[:, :2].norm(dim=1))
 
 
+def test_augment_so3_is_a_rotation():
+    cfg = TrainConfig(scale_range=(1.0, 1.0), translate=0.0, noise=0.0, rotation="so3")
+    x = torch.randn(20, 3, dtype=torch.float64)
+    ys = [augment(x, cfg, np.random.default_rng(s)) for s in range(3)]
+    for y in ys:
+        torch.testing.assert_close(torch.cdist(y, y), torch.cdist(x, x))   # rigid
+        assert torch.linalg.det(torch.linalg.lstsq(x, y).solution) > 0     # no reflection
+    assert not torch.allclose(ys[0][:, 2], x[:, 2])                        # tilts the up axis too
+    with pytest.raises(ValueError):
+        augment(x, TrainConfig(rotation="nope"), np.random.default_rng(0))
+
+
+def test_pairs_with_different_full_shapes_keep_their_own(data_root):
+    """Each distinct full shape gets its own decimated copy (FAUST: 100 full shapes of one class)."""
+    from partialmatch.datasets import load_pairs
+    from partialmatch.training import prepare_pair
+
+    if not (data_root / "faust").is_dir():
+        pytest.skip("no faust/ in the data folder")
+    pairs = list(load_pairs("faust-cuts", data_root, names=["faust_000_013", "faust_001_014"]))
+    cache = {}
+    net_cfg = DiffusionNetConfig(k_eig=16, width=8, n_blocks=1, out_channels=8)
+    a, b = (prepare_pair(p, net_cfg, FMapConfig(k_full=8, k_partial=8), TrainConfig(full_verts=800), cache)
+            for p in pairs)
+    assert len(cache) == 2 and not torch.equal(a.full.mass, b.full.mass)
+
+
 @pytest.mark.parametrize("match_weight", [0, 1])
 def test_training_reduces_loss_on_synthetic_pair(match_weight):
     full = icosphere(2)

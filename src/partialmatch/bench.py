@@ -27,7 +27,7 @@ from partialmatch.errors import CheckpointError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
 from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
-from partialmatch.metrics import region_scores
+from partialmatch.metrics import geodesic_errors, region_scores
 
 METHODS = ("anchors", "lbo", "rff", "wks+lbo")
 MAIN_METHOD = "lbo"
@@ -62,6 +62,7 @@ class BenchConfig:
     anchors: AnchorConfig = AnchorConfig()
     field: FieldConfig = FieldConfig()
     device: str = "cpu"
+    geodesic_samples: int | None = 200   # partial vertices per pair whose map error is measured (0: none)
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -84,6 +85,11 @@ def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> 
         s = region_scores(res.region, gt, areas)
         s["seconds"] = float(res.seconds["total"])  # as if this method ran alone, operators included
         s["anchors"] = int(res.anchors.sum())
+        if method == MAIN_METHOD and config.geodesic_samples:
+            err = geodesic_errors(pair.full.vertices, pair.full.faces, res.map, pair.corr.nearest_vertex(),
+                                  max_sources=config.geodesic_samples, seed=0)
+            s["geodesic_errors"] = [round(float(e), 5) for e in err]
+            s["geodesic_error"] = float(np.mean(err))
         if res.notes:
             s["notes"] = res.notes
         out["methods"][method] = s
@@ -94,7 +100,48 @@ def _means(rows: list[dict], method: str) -> dict[str, float]:
     vals = [r["methods"][method] for r in rows if method in r["methods"]]
     if not vals:
         return {}
-    return {k: float(np.mean([v[k] for v in vals])) for k in ("precision", "recall", "iou", "seconds")}
+    out = {k: float(np.mean([v[k] for v in vals])) for k in ("precision", "recall", "iou", "seconds")}
+    errs = [v["geodesic_error"] for v in vals if "geodesic_error" in v]
+    if errs:
+        out["geodesic_error"] = float(np.mean(errs))
+    return out
+
+
+def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callable[[str], None] = print
+                  ) -> tuple[Path | None, dict[str, dict]]:
+    """The resume file ``<json_out>.partial.jsonl`` (``None`` without ``json_out``) and the
+    rows it already holds, by ``name`` (none when ``resume`` is false). A line cut by
+    an interruption is skipped."""
+    partial_path = Path(str(json_out) + ".partial.jsonl") if json_out else None
+    done: dict[str, dict] = {}
+    if resume and partial_path and partial_path.exists():
+        for line in partial_path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+                done[row["name"]] = row
+            except (json.JSONDecodeError, KeyError):
+                continue
+        if done:
+            log(f"resuming: {len(done)} pairs already done")
+    elif partial_path and partial_path.exists():
+        partial_path.unlink()
+    return partial_path, done
+
+
+def append_row(partial_path: Path | None, row: dict) -> None:
+    """Append one finished pair to the resume file (one JSON line)."""
+    if partial_path:
+        partial_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(partial_path, "a") as fh:
+            fh.write(json.dumps(row) + "\n")
+
+
+def write_result(json_out: str | os.PathLike | None, result: dict, log: Callable[[str], None] = print) -> None:
+    """Write the benchmark's JSON atomically."""
+    if json_out:
+        with atomic_path(json_out) as tmp:
+            Path(tmp).write_text(json.dumps(result, indent=1))
+        log(f"wrote {json_out}")
 
 
 def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, limit: int | None = None,
@@ -119,17 +166,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     if limit is not None:
         all_names = all_names[:limit]
     split = read_split(default_split_path()) if default_split_path().exists() else None
-    partial_path = Path(str(json_out) + ".partial.jsonl") if json_out else None
-    done: dict[str, dict] = {}
-    if resume and partial_path and partial_path.exists():
-        for line in partial_path.read_text().splitlines():
-            try:
-                row = json.loads(line)
-                done[row["name"]] = row
-            except (json.JSONDecodeError, KeyError):
-                continue  # a line cut by an interruption
-        if done:
-            log(f"resuming: {len(done)} pairs already done")
+    partial_path, done = finished_rows(json_out, resume, log)
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
     wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device)
@@ -145,10 +182,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = Path(ckpt).name if ckpt else None
         rows.append(row)
-        if partial_path:
-            partial_path.parent.mkdir(parents=True, exist_ok=True)
-            with open(partial_path, "a") as fh:
-                fh.write(json.dumps(row) + "\n")
+        append_row(partial_path, row)
         bar.update(1)
         bar.set_postfix(iou=f"{row['methods'].get(MAIN_METHOD, {}).get('iou', float('nan')):.3f}")
     bar.close()
@@ -161,23 +195,27 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
               "main_method": MAIN_METHOD if MAIN_METHOD in methods else next(iter(methods)),
               "methods": methods, "pairs": rows}
     log(format_table(result))
-    if json_out:
-        with atomic_path(json_out) as tmp:
-            Path(tmp).write_text(json.dumps(result, indent=1))
-        log(f"wrote {json_out}")
+    write_result(json_out, result, log)
     if plot:
         from partialmatch.viz import plot_cumulative
 
         curves = {m: [r["methods"][m]["iou"] for r in rows if m in r["methods"]] for m in config.methods}
         plot_cumulative(curves, plot, title=f"{dataset}: cumulative IoU ({len(rows)} pairs)")
         log(f"wrote {plot}")
+        errs = [e for r in rows for e in r["methods"].get(MAIN_METHOD, {}).get("geodesic_errors", [])]
+        if errs:
+            err_plot = Path(plot).with_name(Path(plot).stem + "_geodesic.png")
+            plot_cumulative({f"{MAIN_METHOD} map": errs}, err_plot, xlabel="geodesic error", at_most=True,
+                            title=f"{dataset}: map error / sqrt(area) ({len(errs)} points)")
+            log(f"wrote {err_plot}")
     return result
 
 
 def format_table(result: dict) -> str:
     lines = [f"{result['dataset']}: {result['n_pairs']} pairs (area-weighted)",
-             f"{'method':<12} {'precision':>9} {'recall':>9} {'IoU':>9} {'s/pair':>8}"]
+             f"{'method':<12} {'precision':>9} {'recall':>9} {'IoU':>9} {'s/pair':>8} {'geo. err':>9}"]
     for m, v in result["methods"].items():
         if v:
-            lines.append(f"{m:<12} {v['precision']:>9.3f} {v['recall']:>9.3f} {v['iou']:>9.3f} {v['seconds']:>8.2f}")
+            g = f"{v['geodesic_error']:>9.4f}" if "geodesic_error" in v else f"{'':>9}"
+            lines.append(f"{m:<12} {v['precision']:>9.3f} {v['recall']:>9.3f} {v['iou']:>9.3f} {v['seconds']:>8.2f} {g}")
     return "\n".join(lines)

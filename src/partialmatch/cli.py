@@ -61,7 +61,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     state = train(dataset=args.dataset, data_dir=args.data_dir, fold=fold, seed=args.seed, out=args.out,
                   max_epochs=args.max_epochs, resume=args.resume, device=args.device, threads=args.workers,
                   limit_shapes=args.limit_shapes, split_path=args.split, net_cfg=net_cfg,
-                  train_cfg=TrainConfig(full_verts=args.full_verts, match_weight=args.match_weight),
+                  train_cfg=TrainConfig(full_verts=args.full_verts, match_weight=args.match_weight,
+                                        rotation=args.rotation, yaw_deg=args.yaw_deg, up_axis=args.up_axis),
                   max_minutes=args.max_minutes,
                   progress=not args.quiet)
     last = state["losses"][-1] if state.get("losses") else {}
@@ -73,7 +74,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_represent(args: argparse.Namespace) -> int:
     from partialmatch.fields import run_represent
 
-    return run_represent(dataset=args.dataset, data_dir=args.data_dir, embeddings=args.embedding, k=args.k,
+    embeddings = [e.strip() for a in args.embedding for e in a.split(",") if e.strip()]
+    return run_represent(dataset=args.dataset, data_dir=args.data_dir, embeddings=embeddings, k=args.k,
                          anchor_fraction=args.anchor_fraction, limit=args.limit, seed=args.seed,
                          boundary=args.boundary, device=args.device, json_out=args.json, progress=not args.quiet)
 
@@ -173,9 +175,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise PartialMatchError(f"unknown method(s) {', '.join(unknown)} (use {', '.join(METHODS)})")
+    names = None
+    if args.fold is not None:
+        if args.dataset != "shrec16-cuts":
+            raise PartialMatchError("--fold applies to shrec16-cuts only (the paper's three-fold split)")
+        from partialmatch.training import default_split_path, fold_names, read_split
+
+        names = fold_names(read_split(default_split_path()), int(args.fold))[1]
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
-                  config=BenchConfig(methods=methods, device=args.device), json_out=args.json, plot=args.plot,
-                  resume=not args.no_resume, progress=not args.quiet)
+                  names=names, config=BenchConfig(methods=methods, device=args.device), json_out=args.json,
+                  plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
     return 0
 
 
@@ -212,12 +221,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--match-weight", type=float, default=0.0,
                    help="weight of the optional feature-matching cross-entropy loss (default 0: the paper's "
                         "spectral loss only)")
+    s.add_argument("--rotation", default="yaw", choices=["yaw", "so3"],
+                   help="xyz augmentation: yaw about the up axis (default) or uniform over all rotations")
+    s.add_argument("--yaw-deg", type=float, default=45.0, help="yaw range ± this (default 45)")
+    s.add_argument("--up-axis", type=int, default=2, choices=[0, 1, 2],
+                   help="up axis of the training shapes (SHREC'16: 2 = z, default; FAUST: 1 = y)")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_cmd_train)
     s = sub.add_parser("represent", help="fit neural fields (lbo/rff/xyz) to GT regions of a benchmark (paper Table 3, Fig. 10)")
     s.add_argument("--dataset", required=True, choices=["shrec16-cuts", "shrec16-holes", "pfarm"])
     s.add_argument("--data-dir", default=None, help="data folder (default: $PARTIAL_DATA_DIR or ../shared/data)")
-    s.add_argument("--embedding", default="lbo", help="comma list of lbo, rff, xyz (default lbo)")
+    s.add_argument("--embedding", nargs="+", default=["lbo"], metavar="EMB",
+                   help="one or more of lbo, rff, xyz, space- or comma-separated (default lbo); one table row each")
     s.add_argument("--k", type=int, default=15, help="LBO eigenvectors (default 15, paper sec. 4.5)")
     s.add_argument("--boundary", default="neumann", choices=["neumann", "dirichlet"])
     s.add_argument("--anchor-fraction", type=float, default=None,
@@ -226,7 +241,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--limit", type=int, default=None, help="only the first N pairs in the fixed order")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
-    s.add_argument("--json", default=None, help="write per-pair results and means to this JSON file")
+    s.add_argument("--json", default=None,
+                   help="write per-pair results and the means (precision, recall, iou, seconds_per_fit) to this file")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_represent)
     def _feature_args(s):
@@ -263,6 +279,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-resume", action="store_true", help="ignore pairs finished by an earlier run")
     s.add_argument("--device", default="cpu")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--fold", default=None, choices=["0", "1", "2"],
+                   help="shrec16-cuts only: just the shapes of this fold of the shipped split (each still "
+                        "evaluated by the checkpoint that did not train on it)")
     s.add_argument("--pairs", default=None,
                    help="cp2p only: pair list (two shape names a line; default: the shipped seed-0 test list)")
     s.add_argument("--features", default=None, choices=["network", "wks"],

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 
 #: the demo pair: pose and cut of :func:`partialmatch.datasets.synthetic.make_pair`
 DEMO_POSE, DEMO_CUT = 0, 0
@@ -52,6 +51,12 @@ def run_demo(out: str | Path = "partialmatch-demo", features: str = "network", c
     print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in res.seconds.items()))
     for n in res.notes:
         print(f"note: {n}")
+    from partialmatch.viz import plot_meshes
+
+    gt_png = plot_meshes([(res.full, gt.astype(float), "ground truth"),
+                          (res.full, res.region.astype(float), f"found region (IoU {s['iou']:.2f})"),
+                          (res.full, res.anchors.astype(float), f"anchors ({int(res.anchors.sum())})")],
+                         out / "ground_truth.png", suptitle="demo: where the part lies on the full shape")
     print(f"wrote {out}/ (full.off, part.off, region.txt, probabilities.npy, map.map, full_region.ply)")
-    print(f"picture: {files['png']}")
+    print(f"pictures: {files['png']} (the match), {gt_png} (against the ground truth)")
     return 0

@@ -77,7 +77,7 @@ class FieldConfig:
     area_norm: AreaNorm = "target"
     threshold: ThresholdKind = "area"
     lr: float = 3e-3                 # paper sec. 4.5: 1e-4 (under-fits)
-    steps: int = 150                 # paper sec. 4.5: 150
+    steps: int = 100                 # paper sec. 4.5: 150 (100 measured as good, docs/fields.md)
     batch: int | None = 2048         # vertices per step (stratified, area-aware); None = full batch
     bf16: bool = False               # bfloat16 autocast for the MLP (CPU with AMX/AVX512-BF16, or CUDA)
     seed: int = 0
@@ -418,7 +418,9 @@ class PairConfig:
     # printed one every soft area carries +0.27 of the shape, which the area-matched
     # threshold turns into regions that are too large (IoU 0.74 instead of 0.99 on
     # the two-caps test in tests/test_p2p.py)
-    field: FieldConfig = field(default_factory=lambda: FieldConfig(loss="paper", h="corrected"))
+    # 150 steps (paper sec. 4.5): the -λ2 term grows the regions step by step, and the
+    # two-caps test in tests/test_fields.py needs them (100 steps: IoU 0.03 there)
+    field: FieldConfig = field(default_factory=lambda: FieldConfig(loss="paper", h="corrected", steps=150))
     equal_weight: float = 10.0       # λ1, paper sec. 4.5
     overlap_weight: float = 0.1      # λ2, paper sec. 4.5
 
@@ -519,6 +521,16 @@ def region_scores(pred: np.ndarray, gt: np.ndarray, areas: np.ndarray) -> dict[s
             "iou": inter / u if u > 0 else 0.0}
 
 
+def warm_up(config: FieldConfig | None = None) -> None:
+    """A 3-step fit on a tiny sphere, so that the one-off start-up of torch (allocator,
+    kernel selection) does not land in the first timed fit."""
+    from partialmatch.synthetic import icosphere
+
+    m = icosphere(1)
+    cfg = (config or FieldConfig()).with_(embedding="xyz", steps=3, batch=None)
+    NeuralField(cfg).fit(m, m.vertices[:, 2] > 0, target_area=None)
+
+
 def represent_config(embedding: str, k: int = 15, complete: bool = True, base: FieldConfig | None = None,
                      **overrides) -> FieldConfig:
     """The config of the representation experiments.
@@ -585,6 +597,7 @@ def represent_dataset(pairs, embeddings: list[str], k: int = 15, anchor_fraction
     rows: dict[str, list[dict]] = {e: [] for e in embeddings}
     last: tuple = (None, None)                            # (full mesh, its operators)
     lbo = next((c for c in cfgs.values() if c.embedding == "lbo"), None)
+    warm_up(next(iter(cfgs.values()), None))
     for i, pair in enumerate(tqdm(pairs, total=total, desc="pairs", unit="pair", disable=not progress)):
         gt = pair.gt_region()
         ta = total_area(pair.part)
@@ -615,6 +628,20 @@ def format_represent_table(results: dict) -> str:
     return "\n".join(lines)
 
 
+MEAN_KEYS = ("precision", "recall", "iou", "seconds_per_fit")
+
+
+def represent_summary(results: dict) -> dict:
+    """The top-level keys of the ``represent`` JSON: with one embedding its means
+    (``precision``, ``recall``, ``iou``, ``seconds_per_fit``, floats) and its per-pair
+    list ``pairs``; with several, each mean key maps embedding → mean (the per-pair
+    lists stay under ``embeddings``)."""
+    if len(results) == 1:
+        (r,) = results.values()
+        return {**{m: r[m] for m in MEAN_KEYS}, "pairs": r["pairs"]}
+    return {m: {e: r[m] for e, r in results.items()} for m in MEAN_KEYS}
+
+
 def run_represent(dataset: str, data_dir=None, embeddings: str | list[str] = "lbo", k: int = 15,
                   anchor_fraction: float | None = None, limit: int | None = None, seed: int = 0,
                   boundary: str = "neumann", device: str = "cpu", json_out=None, progress: bool = True) -> int:
@@ -637,7 +664,7 @@ def run_represent(dataset: str, data_dir=None, embeddings: str | list[str] = "lb
     print(format_represent_table(res))
     if json_out:
         doc = {"dataset": dataset, "k": k, "boundary": boundary, "anchor_fraction": anchor_fraction,
-               "seed": seed, "limit": limit, "embeddings": res}
+               "seed": seed, "limit": limit, **represent_summary(res), "embeddings": res}
         with atomic_path(json_out) as tmp:
             with open(tmp, "w") as fh:
                 json.dump(doc, fh, indent=1)

@@ -71,14 +71,22 @@ def _check_off_header(path: Path) -> None:
     if nf < 0:
         raise MeshError(f"OFF header has {nf} faces", path)
     if len(body) < nv + nf:
-        have_v = min(len(body), nv)
-        if have_v < nv:
-            raise MeshError(f"truncated: header says {nv} vertices but the file holds {have_v}", path)
-        raise MeshError(f"truncated: header says {nf} faces but the file holds {len(body) - nv}", path)
-    if _off_body_ok(body, nv, nf):
-        vrows, frows = [], []  # the usual case, checked vectorised; otherwise line by line:
-    else:
-        vrows, frows = body[:nv], body[nv:nv + nf]
+        raise MeshError(f"truncated: header says {nv} vertices and {nf} faces ({nv + nf} lines) "
+                        f"but the body has {len(body)} lines", path)
+    if not _off_body_ok(body, nv, nf):  # the usual case is checked vectorised; otherwise line by line
+        try:
+            _check_off_rows(body[:nv], body[nv:nv + nf], nv, path)
+        except MeshError as exc:
+            if len(body) != nv + nf:  # the likelier cause: a wrong count shifted the rows
+                raise MeshError(f"header counts ({nv} vertices, {nf} faces) disagree with the body "
+                                f"({len(body)} lines): {exc.problem}", path) from None
+            raise
+    if len(body) > nv + nf and all(_is_float(t) for t in body[nv + nf]):
+        raise MeshError(f"header counts ({nv} vertices, {nf} faces) disagree with the body: {len(body) - nv - nf} extra lines", path)
+
+
+def _check_off_rows(vrows: list[list[str]], frows: list[list[str]], nv: int, path: Path) -> None:
+    """Line-by-line check of OFF vertex and face rows, naming the first bad one."""
     for i, row in enumerate(vrows):
         if len(row) < 3:
             raise MeshError(f"vertex {i} has {len(row)} coordinates, expected 3", path)
@@ -99,8 +107,6 @@ def _check_off_header(path: Path) -> None:
             raise MeshError(f"negative vertex index {min(ints)} in face {f}", path)
         if max(ints) >= nv:
             raise MeshError(f"face {f} has vertex index {max(ints)} out of range for {nv} vertices", path)
-    if len(body) > nv + nf and all(_is_float(t) for t in body[nv + nf]):
-        raise MeshError(f"header counts ({nv} vertices, {nf} faces) disagree with the body: {len(body) - nv - nf} extra lines", path)
 
 
 def _off_body_ok(body: list[list[str]], nv: int, nf: int) -> bool:
@@ -192,6 +198,61 @@ def _ply_face_list(props: list) -> int | None:
     return (named or lists or [None])[0]
 
 
+_PLY_DTYPES = {"char": "i1", "uchar": "u1", "int8": "i1", "uint8": "u1", "short": "i2", "ushort": "u2",
+               "int16": "i2", "uint16": "u2", "int": "i4", "uint": "u4", "int32": "i4", "uint32": "u4",
+               "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+
+
+def _ply_binary_size(body: bytes, fmt: str, elements: list, path: Path) -> int | None:
+    """The exact byte size of a binary PLY body whose only list is the face element's
+    vertex-index list; ``None`` for other layouts (not checked). Triangles are checked
+    vectorised; from the first face that is not a triangle on, row by row, so that a
+    corrupt list length is reported as such. The caller has checked that ``body``
+    holds at least the triangle-only size."""
+    order = "<" if fmt == "binary_little_endian" else ">"
+    offset = 0
+    for name, count, props in elements:
+        lists = [i for i, (_, _, ct) in enumerate(props) if ct is not None]
+        fixed = sum(_PLY_SIZES[typ] for _, typ, ct in props if ct is None)
+        if not lists:
+            offset += count * fixed
+            continue
+        if name != "face" or len(lists) != 1 or lists[0] != _ply_face_list(props):
+            return None
+        i = lists[0]
+        _, typ, ct = props[i]
+        pre = sum(_PLY_SIZES[t] for _, t, c in props[:i])
+        row = fixed + _PLY_SIZES[ct] + 3 * _PLY_SIZES[typ]
+        rows = np.frombuffer(body, dtype=np.uint8, count=count * row, offset=offset).reshape(count, row)
+        n = rows[:, pre:pre + _PLY_SIZES[ct]].copy().view(order + _PLY_DTYPES[ct]).ravel()
+        if (n == 3).all():
+            offset += count * row
+            continue
+        first = int(np.argmax(n != 3))
+        if n[first] < 3:
+            raise MeshError(f"face {first} has {int(n[first])} vertices", path)
+        where = f"from face {first} on (it claims {int(n[first])} vertices)"
+        pos, cs, item = offset + first * row, _PLY_SIZES[ct], _PLY_SIZES[typ]
+        signed = _PLY_DTYPES[ct].startswith("i")
+        sizes = {3} if first else set()
+        for f in range(first, count):  # rows after a non-triangle are shifted: walk them
+            if pos + pre + cs > len(body):
+                raise MeshError(f"truncated or corrupt face lists {where}: they run past the end of the file", path)
+            k = int.from_bytes(body[pos + pre:pos + pre + cs], "little" if order == "<" else "big", signed=signed)
+            if k < 3:
+                raise MeshError(f"corrupt face lists {where}: a later list has length {k}", path)
+            pos += row + (k - 3) * item
+            sizes.add(k)
+        if pos > len(body):
+            raise MeshError(f"truncated or corrupt face lists {where}: they need {pos} bytes, the body has "
+                            f"{len(body)}", path)
+        if len(sizes) > 1:  # trimesh reads binary face lists of one fixed length only
+            raise MeshError(f"binary PLY with faces of {len(sizes)} different sizes ({', '.join(map(str, sorted(sizes)[:4]))}"
+                            " vertices) is not supported: convert it to ASCII PLY, OFF or OBJ", path)
+        offset = pos
+    return offset
+
+
 def _check_ply(path: Path) -> None:
     """Check a PLY file before trimesh parses it: header syntax, header counts against
     the body (without allocating what the header claims), and for ASCII files numeric
@@ -231,6 +292,10 @@ def _check_ply(path: Path) -> None:
         if len(body) < need:
             raise MeshError(f"truncated: header says {nv} vertices and {nf} faces (at least {need} bytes) "
                             f"but the file holds {len(body)} bytes after the header", path)
+        exact = _ply_binary_size(body, fmt, elements, path)
+        if exact is not None and len(body) > exact and body[exact:].strip():
+            raise MeshError(f"header counts ({nv} vertices, {nf} faces) disagree with the body: "
+                            f"{len(body) - exact} bytes after the last element", path)
         return
     try:
         text = body.decode("ascii")
@@ -238,13 +303,20 @@ def _check_ply(path: Path) -> None:
         raise MeshError("ASCII PLY body is not ASCII text", path) from None
     lines = [t for t in (ln.split() for ln in text.splitlines()) if t]
     total = sum(c for _, c, _ in elements)
+    if len(lines) < total:
+        raise MeshError(f"truncated: header says {nv} vertices and {nf} faces ({total} rows in all) "
+                        f"but the body has {len(lines)} lines", path)
     pos = 0
     for name, count, props in elements:
-        if pos + count > len(lines):
-            raise MeshError(f"truncated: header says {count} {name} rows but the file holds {len(lines) - pos}", path)
         fl = _ply_face_list(props) if name == "face" else None
         for r, row in enumerate(lines[pos:pos + count]):
-            _check_ply_row(row, props, name, r, fl, nv, path)
+            try:
+                _check_ply_row(row, props, name, r, fl, nv, path)
+            except MeshError as exc:
+                if len(lines) != total:  # the likelier cause: a wrong count shifted the rows
+                    raise MeshError(f"header counts ({nv} vertices, {nf} faces) disagree with the body "
+                                    f"({len(lines)} lines): {exc.problem}", path) from None
+                raise
         pos += count
     if len(lines) > total:
         raise MeshError(f"header counts ({nv} vertices, {nf} faces) disagree with the body: "

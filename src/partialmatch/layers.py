@@ -136,23 +136,32 @@ class MeshTensors:
 def input_features(mt: MeshTensors, cfg: DiffusionNetConfig) -> torch.Tensor:
     """The network's input ``(n, in_channels)`` for ``cfg.in_kind``.
 
-    ``xyz``: coordinates centred on the mesh's area-weighted centroid (so that a shape's
-    features do not depend on where it sits). ``hks``/``wks``: the spectral
+    ``xyz``: the coordinates as given — for a pair, normalised together
+    (:func:`partialmatch.mesh.normalize_pair`: one scale, the full shape's centroid at
+    the origin). They are deliberately *not* re-centred per shape: a part's own
+    centroid is not where it sits on the full shape, and re-centring every partial
+    shape on its own centroid left the trained features near chance level (docs/features.md).
+    ``hks``/``wks``: the spectral
     descriptors of :mod:`partialmatch.descriptors` from the stored eigenpairs
     (scale-invariant HKS; WKS channels L2-normalised and scaled by sqrt(n) to O(1)).
     """
     if cfg.in_kind == "xyz":
-        w = mt.mass / mt.mass.sum()
-        return mt.vertices - (w[:, None] * mt.vertices).sum(0, keepdim=True)
+        return mt.vertices
     from partialmatch.descriptors import hks, wks
 
-    ev, phi = mt.evals.double().cpu().numpy(), mt.evecs.double().cpu().numpy()
-    if cfg.in_kind == "hks":
-        d = hks(ev, phi, n_times=cfg.n_hks, scale_invariant=True)
-    elif cfg.in_kind == "wks":
-        d = wks(ev, phi, n_descr=cfg.n_wks) * np.sqrt(phi.shape[0])
-    else:
-        raise ValueError(f"unknown input kind {cfg.in_kind!r} (use 'xyz', 'hks' or 'wks')")
+    # the descriptors depend only on the operators: computed once per mesh and kept in
+    # ``mt.extras`` (a training epoch asks for them once per pair)
+    key = ("input", cfg.in_kind, cfg.n_hks if cfg.in_kind == "hks" else cfg.n_wks)
+    d = mt.extras.get(key)
+    if d is None:
+        ev, phi = mt.evals.double().cpu().numpy(), mt.evecs.double().cpu().numpy()
+        if cfg.in_kind == "hks":
+            d = hks(ev, phi, n_times=cfg.n_hks, scale_invariant=True)
+        elif cfg.in_kind == "wks":
+            d = wks(ev, phi, n_descr=cfg.n_wks) * np.sqrt(phi.shape[0])
+        else:
+            raise ValueError(f"unknown input kind {cfg.in_kind!r} (use 'xyz', 'hks' or 'wks')")
+        mt.extras[key] = d
     return torch.from_numpy(d).to(mt.vertices.dtype).to(mt.vertices.device)
 
 
@@ -207,6 +216,31 @@ class GradientFeatures(nn.Module):
         return torch.tanh(gx * b_re + gy * b_im)
 
 
+class ByteDropout(nn.Module):
+    """Inverted dropout whose mask comes from random bytes: the same as
+    ``nn.Dropout(p)`` with ``p`` rounded to a multiple of 1/256, but its mask costs one
+    random int64 per 8 entries (torch's CPU ``bernoulli_`` draws one 32-bit number per
+    entry and took about 20% of a training step here)."""
+
+    def __init__(self, p: float = 0.5):
+        super().__init__()
+        if not 0.0 <= p < 1.0:
+            raise ValueError(f"dropout probability must be in [0, 1), got {p}")
+        self.threshold = int(round(p * 256))
+        self.p = self.threshold / 256
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training or self.threshold == 0:
+            return x
+        n = x.numel()
+        words = torch.randint(-(2 ** 63), 2 ** 63 - 1, ((n + 7) // 8,), dtype=torch.int64, device=x.device)
+        keep = words.view(torch.uint8)[:n].view(x.shape) >= self.threshold
+        return x * keep * (1.0 / (1.0 - self.p))
+
+    def extra_repr(self) -> str:
+        return f"p={self.p}"
+
+
 class MLP(nn.Module):
     """Per-vertex MLP: ``[dropout] linear relu`` ... ``[dropout] linear`` (no final activation)."""
 
@@ -215,7 +249,7 @@ class MLP(nn.Module):
         layers: list[nn.Module] = []
         for i in range(len(sizes) - 1):
             if dropout > 0 and i > 0:
-                layers.append(nn.Dropout(dropout))
+                layers.append(ByteDropout(dropout))
             layers.append(nn.Linear(sizes[i], sizes[i + 1]))
             if i < len(sizes) - 2:
                 layers.append(nn.ReLU())

@@ -23,7 +23,7 @@ import numpy as np
 from partialmatch.anchors import AnchorConfig, Anchors, find_anchors
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.geometry import Operators, get_operators
-from partialmatch.mesh import Mesh, normalize_pair, total_area, vertex_areas
+from partialmatch.mesh import Mesh, normalize_pair, total_area
 
 
 class FeatureExtractor(Protocol):
@@ -216,7 +216,6 @@ class PartialMatcher:
                        field: FieldConfig | None | str = "default") -> MatchResult:
         """Anchors, field, region and map of a prepared pair. ``anchors``/``field``
         override the matcher's settings for this call (``field=None``: no field)."""
-        t_all = time.perf_counter()
         sec = dict(prep.seconds)
         notes: list[str] = []
         full, part = prep.full, prep.part

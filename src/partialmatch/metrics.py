@@ -58,3 +58,44 @@ def cumulative_curve(values: np.ndarray, thresholds: np.ndarray | None = None) -
         return t, np.zeros_like(t)
     frac = 1.0 - np.searchsorted(v, t, side="left") / v.size
     return t, frac
+
+
+def geodesic_errors(vertices: np.ndarray, faces: np.ndarray, pred: np.ndarray, gt: np.ndarray,
+                    max_sources: int | None = 200, seed: int = 0) -> np.ndarray:
+    """Geodesic error of a point-to-point map on the full shape (SHREC'16 protocol).
+
+    ``pred`` and ``gt`` are ``(n,)`` full-shape vertex indices per partial vertex
+    (``gt < 0``: no ground truth; ``pred < 0``: no prediction, error ``inf``). Distances
+    come from the heat method (potpourri3d) on the full mesh ``vertices (n_full, 3)``,
+    ``faces (m, 3)`` and are divided by ``sqrt(total area)``. To bound the cost, at most
+    ``max_sources`` partial vertices with ground truth are scored (a seeded random
+    sample; ``None``: all). Returns the errors ``(n_scored,)``.
+    """
+    import potpourri3d as pp3d
+
+    pred, gt = np.asarray(pred, np.int64).reshape(-1), np.asarray(gt, np.int64).reshape(-1)
+    if pred.shape != gt.shape:
+        raise ValueError(f"prediction has {pred.size} entries, ground truth {gt.size}")
+    idx = np.flatnonzero(gt >= 0)
+    if max_sources is not None and idx.size > max_sources:
+        idx = np.sort(np.random.default_rng(seed).choice(idx, max_sources, replace=False))
+    V, F = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+    tri = V[F]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    solver = pp3d.MeshHeatMethodDistanceSolver(V, F)
+    err = np.full(idx.size, np.inf)
+    for j, i in enumerate(idx):
+        if pred[i] >= 0:
+            err[j] = solver.compute_distance(int(gt[i]))[pred[i]]
+    return err / np.sqrt(area)
+
+
+def cumulative_error_curve(errors: np.ndarray, thresholds: np.ndarray | None = None
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Fraction of ``errors`` ``(n,)`` that are ``<= t`` for each threshold (default
+    ``linspace(0, 0.25, 101)``, the range of SHREC'16's plots). Returns ``(t, fraction)``."""
+    t = np.linspace(0.0, 0.25, 101) if thresholds is None else np.asarray(thresholds, dtype=np.float64)
+    e = np.sort(np.asarray(errors, dtype=np.float64).reshape(-1))
+    if e.size == 0:
+        return t, np.zeros_like(t)
+    return t, np.searchsorted(e, t, side="right") / e.size

@@ -40,14 +40,14 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Literal
 
 import numpy as np
 
 from partialmatch.anchors import similarity_stats
 from partialmatch.correspondence import Correspondence, gt_region
 from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
-from partialmatch.fields import FieldConfig, PairConfig, TwoFields, random_anchors
+from partialmatch.fields import PairConfig, TwoFields, random_anchors
 from partialmatch.geometry import Operators, get_operators
 from partialmatch.io import atomic_path
 from partialmatch.mesh import Mesh, total_area, vertex_areas
@@ -246,11 +246,17 @@ class P2PAnchorConfig:
     Attributes:
         threshold: minimum cosine similarity of a mutual pair (``None``: no threshold).
             Chosen on CP2P-style training pairs (docs/p2p.md).
+        centre: subtract the mean feature of the two shapes (all vertices of both)
+            before normalising. Without it the cosine of trained DiffusionNet features
+            is about 0.95 for RANDOM vertex pairs and about 1.0 for every mutual pair,
+            so no threshold in [0, 1) separates anything (measured, docs/p2p.md);
+            centred, random pairs are near 0.
         min_anchors: fewest anchors per shape before the threshold is dropped.
         chunk_bytes: memory bound of one chunk of ``P``.
     """
 
     threshold: float | None = 0.5
+    centre: bool = True
     min_anchors: int = 10
     chunk_bytes: int = 256 * 2 ** 20
 
@@ -272,6 +278,10 @@ def p2p_anchors(F1, F2, config: P2PAnchorConfig = P2PAnchorConfig()) -> P2PAncho
 
     Args: ``F1`` ``(n1, d)``, ``F2`` ``(n2, d)`` per-vertex features (any scale).
     """
+    F1, F2 = np.asarray(F1, dtype=np.float32), np.asarray(F2, dtype=np.float32)
+    if config.centre and F1.ndim == F2.ndim == 2 and F1.shape[1] == F2.shape[1]:  # else similarity_stats says why
+        mu = np.concatenate([F1, F2]).mean(axis=0, keepdims=True)
+        F1, F2 = F1 - mu, F2 - mu
     st = similarity_stats(F1, F2, normalize=True, chunk_bytes=config.chunk_bytes, with_mass=False)
     # similarity_stats names: "full" = shape 1, "part" = shape 2
     j = np.arange(len(st["nn_full"]))                  # vertices of shape 2
@@ -305,6 +315,48 @@ def p2p_anchors(F1, F2, config: P2PAnchorConfig = P2PAnchorConfig()) -> P2PAncho
 
 
 # ----------------------------------------------------------------------------- the matcher
+
+
+@dataclass(frozen=True)
+class P2PRegionConfig:
+    """How the two fitted fields become the two regions.
+
+    Attributes:
+        rule: ``"field"`` — the fields' own rule (:class:`partialmatch.fields.TwoFields`,
+            ``PairConfig.field.threshold``); ``"relative"`` — on each shape
+            ``{f ≥ rho · median of f over that shape's anchors}``: a level set relative
+            to what the field reaches on its anchors, so it does not depend on how
+            densely the anchors cover the overlap (the paper's BCE fits ``f`` close to
+            the local anchor density, ~0.1 for sparse anchors and ~1 for dense ones,
+            while ``h`` has a fixed step; measured in docs/p2p.md).
+        rho: the fraction for ``"relative"``.
+    """
+
+    rule: Literal["field", "relative"] = "field"
+    rho: float = 0.5
+
+
+def relative_regions(probabilities: tuple[np.ndarray, np.ndarray], anchors: tuple[np.ndarray, np.ndarray],
+                     rho: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """``(region1 (n1,), region2 (n2,))``: ``f_k ≥ rho · median(f_k[anchors_k])`` per shape
+    (the anchors are always inside)."""
+    out = []
+    for f, m in zip(probabilities, anchors):
+        f, m = np.asarray(f, dtype=np.float64), np.asarray(m, dtype=bool)
+        level = rho * float(np.median(f[m])) if m.any() else 0.5
+        out.append((f >= level) | m)
+    return out[0], out[1]
+
+
+def region_from_fields(tf: TwoFields, anchors: tuple[np.ndarray, np.ndarray],
+                       config: P2PRegionConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The two regions of fitted :class:`TwoFields` under ``config``."""
+    if config.rule == "field":
+        return tf.regions_[0].copy(), tf.regions_[1].copy()
+    if config.rule == "relative":
+        return relative_regions(tf.probabilities_, anchors, config.rho)
+    raise ValueError(f"unknown region rule {config.rule!r} (use 'field' or 'relative')")
+
 
 
 @dataclass
@@ -387,12 +439,15 @@ class P2PMatcher:
             (:class:`partialmatch.matching.NetworkFeatures` or ``WKSFeatures``).
         anchors: the anchor rule's settings.
         pair: the two-field loss and field settings (:class:`PairConfig`).
+        region: how the fitted fields become regions (:class:`P2PRegionConfig`).
     """
 
     def __init__(self, features, anchors: P2PAnchorConfig | None = None, pair: PairConfig | None = None,
-                 k_operators: int | None = None, device: str = "cpu", cache=True):
+                 k_operators: int | None = None, device: str = "cpu", cache=True,
+                 region: P2PRegionConfig | None = None):
         self.features = features
         self.anchor_config = anchors or P2PAnchorConfig()
+        self.region_config = region or P2PRegionConfig()
         pc = pair or PairConfig()
         if device != pc.field.device:
             from dataclasses import replace
@@ -434,7 +489,7 @@ class P2PMatcher:
         t = time.perf_counter()
         if use_field:
             tf = self.fit_fields(prep, anc.mask1, anc.mask2)
-            regions, probs = tf.regions_, tf.probabilities_
+            regions, probs = region_from_fields(tf, (anc.mask1, anc.mask2), self.region_config), tf.probabilities_
         else:
             regions = (anc.mask1.copy(), anc.mask2.copy())
             probs = (anc.mask1.astype(float), anc.mask2.astype(float))
@@ -459,7 +514,7 @@ def _features(kind: str, checkpoint, device: str = "cpu"):
 
 # ----------------------------------------------------------------------------- benchmark
 
-METHODS = ("anchors", "fields", "oracle")
+METHODS = ("anchors", "fields", "oracle", "whole")
 MAIN_METHOD = "fields"
 ORACLE_FRACTION = 0.1
 
@@ -468,11 +523,14 @@ ORACLE_FRACTION = 0.1
 class CP2PConfig:
     """Benchmark settings. ``methods``: ``anchors`` (the anchors are the regions),
     ``fields`` (ours: anchors + two fields), ``oracle`` (a random ``oracle_fraction``
-    of the GT overlap on both shapes as anchors + two fields: isolates the field stage)."""
+    of the GT overlap on both shapes as anchors + two fields: isolates the field stage),
+    ``whole`` (each whole shape as its region: the trivial baseline, IoU = the GT
+    overlap's area fraction; no features)."""
 
     methods: tuple[str, ...] = METHODS
     anchors: P2PAnchorConfig = P2PAnchorConfig()
     pair: PairConfig = field(default_factory=PairConfig)
+    region: P2PRegionConfig = P2PRegionConfig()
     oracle_fraction: float = ORACLE_FRACTION
     seed: int = 0
     device: str = "cpu"
@@ -538,12 +596,16 @@ def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2
            "methods": {}}
     base = sum(prep.seconds.values())
     for method in config.methods:
-        if method == "oracle":
+        if method == "whole":
+            regions = (np.ones(len(o1), dtype=bool), np.ones(len(o2), dtype=bool))
+            n_anc, sec, notes = (0, 0), 0.0, []
+        elif method == "oracle":
             t = time.perf_counter()
             m1 = random_anchors(o1, config.oracle_fraction, seed=config.seed)
             m2 = random_anchors(o2, config.oracle_fraction, seed=config.seed + 1)
             tf = matcher.fit_fields(prep, m1, m2)
-            regions, n_anc, sec, notes = tf.regions_, (int(m1.sum()), int(m2.sum())), time.perf_counter() - t, []
+            regions = region_from_fields(tf, (m1, m2), matcher.region_config)
+            n_anc, sec, notes = (int(m1.sum()), int(m2.sum())), time.perf_counter() - t, []
         else:
             res = matcher.match_prepared(prep, use_field=method == "fields")
             regions, sec, notes = res.regions, res.seconds["total"], res.notes
@@ -597,6 +659,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     ``<json_out>.partial.jsonl`` and are skipped on a rerun."""
     from tqdm import tqdm
 
+    from partialmatch.bench import append_row, finished_rows, write_result
     from partialmatch.training import default_split_path, read_split
 
     config = config or CP2PConfig()
@@ -607,17 +670,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     store = ShapeStore(data_dir)
     store.check([n for ab in pairs for n in ab], pairs_file)
     split = read_split(default_split_path()) if default_split_path().exists() else None
-    partial_path = Path(str(json_out) + ".partial.jsonl") if json_out else None
-    done: dict[str, dict] = {}
-    if resume and partial_path and partial_path.exists():
-        for line in partial_path.read_text().splitlines():
-            try:
-                row = json.loads(line)
-                done[row["name"]] = row
-            except (json.JSONDecodeError, KeyError):
-                continue
-        if done:
-            log(f"resuming: {len(done)} pairs already done")
+    partial_path, done = finished_rows(json_out, resume, log)
     names = [f"{a} {b}" for a, b in pairs]
     todo = [(a, b) for a, b in pairs if f"{a} {b}" not in done]
     matchers: dict[str, P2PMatcher] = {}
@@ -628,15 +681,12 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
         key = ckpt or "wks"
         if key not in matchers:
             matchers[key] = P2PMatcher(_features(features, ckpt, config.device), anchors=config.anchors,
-                                       pair=config.pair, device=config.device)
+                                       pair=config.pair, device=config.device, region=config.region)
         row = run_pair(store, a, b, matchers[key], config)
         row["checkpoint"] = Path(ckpt).name if ckpt else "wks"
         row["fold"] = _shape_fold(split, a, b)
         rows.append(row)
-        if partial_path:
-            partial_path.parent.mkdir(parents=True, exist_ok=True)
-            with open(partial_path, "a") as fh:
-                fh.write(json.dumps(row) + "\n")
+        append_row(partial_path, row)
         bar.update(1)
         bar.set_postfix(iou=f"{row['methods'].get(MAIN_METHOD, {}).get('iou', float('nan')):.3f}")
         # pairs are grouped by class in the shipped lists: free shapes no later pair needs
@@ -654,12 +704,11 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
               "precision": mm.get("precision"), "recall": mm.get("recall"), "iou": mm.get("iou"),
               "seconds_per_pair": mm.get("seconds"), "main_method": main, "methods": methods,
               "published": {"paper": PAPER_IOU, "dpfm": DPFM_IOU},
-              "anchor_threshold": config.anchors.threshold, "features": features, "pairs": rows}
+              "anchor_threshold": config.anchors.threshold, "anchor_centre": config.anchors.centre,
+              "region_rule": config.region.__dict__, "features": features,
+              "checkpoint": None if features == "wks" else str(checkpoint or "fold checkpoints"), "pairs": rows}
     log(format_table(result))
-    if json_out:
-        with atomic_path(json_out) as tmp:
-            Path(tmp).write_text(json.dumps(result, indent=1))
-        log(f"wrote {json_out}")
+    write_result(json_out, result, log)
     if plot:
         from partialmatch.viz import plot_cumulative
 
@@ -683,25 +732,44 @@ def format_table(result: dict) -> str:
 # ----------------------------------------------------------------------------- threshold tuning
 
 
+def tune_pairs(pairs_file: str | os.PathLike, folds: Iterable[int] | None = None, stride: int = 1,
+               limit: int | None = None) -> list[tuple[str, str]]:
+    """The pairs of ``pairs_file`` whose two shapes both lie in ``folds`` of the CUTS
+    split (all pairs when ``None``), then every ``stride``-th, at most ``limit``."""
+    pairs = read_pair_list(pairs_file)
+    if folds is not None:
+        from partialmatch.training import default_split_path, read_split
+
+        split = read_split(default_split_path())
+        keep = {int(f) for f in folds}
+        pairs = [(a, b) for a, b in pairs if split.get(a) in keep and split.get(b) in keep]
+    return pairs[:: max(int(stride), 1)][:limit]
+
+
 def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | None], data_dir=None,
                    checkpoint=None, features: str = "network", limit: int | None = None,
-                   config: CP2PConfig | None = None, progress: bool = True, stride: int = 1) -> dict:
-    """Mean IoU (anchors + two fields) of each anchor ``threshold`` on every
-    ``stride``-th pair of ``pairs_file`` (meant for the TRAINING list), at most ``limit``
-    pairs; features are computed once per pair.
-    Returns ``{"thresholds": [...], "iou": [...], "anchor_precision": [...], "best": t}``."""
+                   config: CP2PConfig | None = None, progress: bool = True, stride: int = 1,
+                   folds: Iterable[int] | None = None) -> dict:
+    """Mean IoU (anchors + two fields) of each anchor ``threshold`` on the pairs of
+    :func:`tune_pairs` (meant for the TRAINING list, with ``folds`` = the checkpoint's
+    training folds); features are computed once per pair.
+    Returns ``{"thresholds": [...], "iou": [...], "anchor_precision": [...],
+    "anchors": [...] (mean count per shape), "per_pair": [...], "best": t}``."""
     from dataclasses import replace
 
     from tqdm import tqdm
 
     config = config or CP2PConfig()
-    pairs = read_pair_list(pairs_file)[:: max(int(stride), 1)][:limit]
+    pairs = tune_pairs(pairs_file, folds, stride, limit)
     thresholds = list(thresholds)
     store = ShapeStore(data_dir)
     store.check([n for ab in pairs for n in ab], pairs_file)
-    matcher = P2PMatcher(_features(features, checkpoint, config.device), pair=config.pair, device=config.device)
+    matcher = P2PMatcher(_features(features, checkpoint, config.device), pair=config.pair, device=config.device,
+                         region=config.region)
     ious = np.zeros((len(pairs), len(thresholds)))
     precs = np.zeros_like(ious)
+    counts = np.zeros_like(ious)
+    per_pair = []
     for r, (a, b) in enumerate(tqdm(pairs, desc="tune threshold", disable=not progress, unit="pair")):
         o = gt_overlap(store, a, b)
         pa, pb = store.get(a), store.get(b)
@@ -712,10 +780,17 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
             res = matcher.match_prepared(prep, anchors=ac)
             ious[r, c] = _scores(res.regions, o, areas)["iou"]
             precs[r, c] = _scores(res.anchors, o, areas)["precision"]
-    mean = ious.mean(axis=0)
+            counts[r, c] = 0.5 * (res.anchors[0].sum() + res.anchors[1].sum())
+        per_pair.append({"name": f"{a} {b}", "iou": ious[r].tolist(), "anchor_precision": precs[r].tolist()})
+        for n in (a, b):
+            store._pairs.pop(n, None)
+    mean = ious.mean(axis=0) if len(pairs) else np.full(len(thresholds), np.nan)
     best = thresholds[int(np.argmax(mean))] if len(pairs) else None
-    return {"pairs_file": str(pairs_file), "n_pairs": len(pairs), "thresholds": thresholds,
-            "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(), "best": best}
+    return {"pairs_file": str(pairs_file), "folds": None if folds is None else sorted(int(f) for f in folds),
+            "stride": stride, "limit": limit, "n_pairs": len(pairs), "features": features,
+            "checkpoint": str(checkpoint) if checkpoint else None, "centre": config.anchors.centre,
+            "thresholds": thresholds, "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(),
+            "anchors": counts.mean(axis=0).tolist(), "per_pair": per_pair, "best": best}
 
 
 # ----------------------------------------------------------------------------- CLI glue
@@ -799,11 +874,14 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--data-dir", default=None)
     s = sub.add_parser("tune", help="mean IoU per anchor threshold on a (training) pair list")
     s.add_argument("--pairs", default=str(default_pair_list("train")))
-    s.add_argument("--thresholds", default="none,0.3,0.5,0.7,0.8")
+    s.add_argument("--thresholds", default="none,0.9,0.95,0.98")
     s.add_argument("--checkpoint", default=None)
     s.add_argument("--features", default="network", choices=["network", "wks"])
     s.add_argument("--limit", type=int, default=None)
     s.add_argument("--stride", type=int, default=1, help="every N-th pair of the list")
+    s.add_argument("--folds", default=None,
+                   help="keep pairs with both shapes in these CUTS folds (the checkpoint's training folds), e.g. 1,2")
+    s.add_argument("--no-centre", action="store_true", help="do not centre the features before the cosine")
     s.add_argument("--data-dir", default=None)
     s.add_argument("--json", default=None)
     a = p.parse_args(argv)
@@ -813,9 +891,12 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"wrote {f} ({len(read_pair_list(f))} pairs)")
         else:
             ts = [None if t.strip().lower() == "none" else float(t) for t in a.thresholds.split(",")]
-            res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, stride=a.stride)
-            for t, i, pr in zip(res["thresholds"], res["iou"], res["anchor_precision"]):
-                print(f"threshold {t}: IoU {i:.3f}, anchor precision {pr:.3f}")
+            folds = [int(f) for f in a.folds.split(",")] if a.folds else None
+            cfg = CP2PConfig(anchors=P2PAnchorConfig(centre=not a.no_centre))
+            res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, config=cfg,
+                                 stride=a.stride, folds=folds)
+            for t, i, pr, n in zip(res["thresholds"], res["iou"], res["anchor_precision"], res["anchors"]):
+                print(f"threshold {t}: IoU {i:.3f}, anchor precision {pr:.3f}, anchors per shape {n:.0f}")
             print(f"best: {res['best']} ({res['n_pairs']} pairs of {res['pairs_file']})")
             if a.json:
                 with atomic_path(a.json) as tmp:

@@ -23,6 +23,7 @@ side restricted to the ground-truth overlap (see :mod:`partialmatch.fmaps`).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -138,6 +139,7 @@ class TrainConfig:
     full_verts: int = 3000            # decimate full shapes to about this many vertices
     lr: float = 1e-3
     lr_decay_every: int = 50          # halve lr every this many epochs (0 = never)
+    rotation: str = "yaw"             # "yaw": about the up axis, ± yaw_deg; "so3": uniformly random
     yaw_deg: float = 45.0             # random rotation about the up axis, ± this (shapes are upright)
     up_axis: int = 2                  # SHREC'16 shapes stand along z
     scale_range: tuple[float, float] = (0.9, 1.1)
@@ -175,7 +177,8 @@ def prepare_pair(pair, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig, train_
                  full_cache: dict | None = None, cache=True) -> PreparedPair:
     """Decimate ``pair`` (a :class:`partialmatch.datasets.Pair`), compute operators and the GT map."""
     full_cache = {} if full_cache is None else full_cache
-    key = (pair.cls, pair.full.n_verts)
+    # one decimated copy per distinct full shape (by content: FAUST pairs have 100 full shapes)
+    key = hashlib.sha1(np.ascontiguousarray(pair.full.vertices).tobytes()).hexdigest()
     if key not in full_cache:
         fd = decimate(pair.full, train_cfg.full_verts)
         full_cache[key] = (fd, MeshTensors.from_mesh(fd, k=net_cfg.k_eig, cache=cache), cKDTree(fd.vertices))
@@ -224,12 +227,21 @@ def prepare_pairs(dataset: str, names: Sequence[str], data_dir, net_cfg: Diffusi
 
 
 def augment(x: torch.Tensor, cfg: TrainConfig, rng: np.random.Generator) -> torch.Tensor:
-    """Random yaw rotation (about ``cfg.up_axis``), scale, translation and jitter of xyz inputs ``(n, 3)``."""
-    a = math.radians(rng.uniform(-cfg.yaw_deg, cfg.yaw_deg))
-    c, s = math.cos(a), math.sin(a)
-    i, j = [k for k in range(3) if k != cfg.up_axis]
-    R = np.eye(3)
-    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+    """Random rotation (``cfg.rotation``: yaw about ``cfg.up_axis`` or uniform over SO(3)),
+    scale, translation and jitter of xyz inputs ``(n, 3)``."""
+    if cfg.rotation == "so3":
+        q, r = np.linalg.qr(rng.standard_normal((3, 3)))
+        R = q * np.sign(np.diag(r))
+        if np.linalg.det(R) < 0:
+            R[:, 0] = -R[:, 0]
+    elif cfg.rotation == "yaw":
+        a = math.radians(rng.uniform(-cfg.yaw_deg, cfg.yaw_deg))
+        c, s = math.cos(a), math.sin(a)
+        i, j = [k for k in range(3) if k != cfg.up_axis]
+        R = np.eye(3)
+        R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+    else:
+        raise ValueError(f"rotation must be 'yaw' or 'so3', not {cfg.rotation!r}")
     scale = rng.uniform(*cfg.scale_range)
     shift = rng.uniform(-cfg.translate, cfg.translate, 3)
     noise = rng.standard_normal(tuple(x.shape)) * cfg.noise

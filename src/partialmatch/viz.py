@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from partialmatch.io import atomic_path
-from partialmatch.metrics import cumulative_curve
+from partialmatch.metrics import cumulative_curve, cumulative_error_curve
 
 
 def _pyplot():
@@ -21,31 +21,40 @@ def _pyplot():
     return plt
 
 
-def plot_cumulative(curves: dict[str, np.ndarray], path: str | os.PathLike, xlabel: str = "IoU",
-                    title: str | None = None, thresholds: np.ndarray | None = None) -> Path:
-    """Cumulative curves (paper Fig. 6): for each label the fraction of its values
-    ``(n,)`` that are ``>= x``, over ``x`` in ``thresholds`` (default 0..1)."""
+def _save(fig, path: str | os.PathLike) -> Path:
+    """Write ``fig`` as a PNG atomically and close it."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(4.5, 3.5), dpi=120)
-    for label, values in curves.items():
-        t, f = cumulative_curve(values, thresholds)
-        v = np.asarray(values, dtype=float)
-        ax.plot(t, f, label=f"{label} (mean {v.mean():.2f})" if v.size else label, lw=1.8)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(f"fraction of pairs with {xlabel} ≥ x")
-    ax.set_xlim(0, 1 if thresholds is None else float(np.max(thresholds)))
-    ax.set_ylim(0, 1.02)
-    ax.grid(alpha=0.3)
-    if title:
-        ax.set_title(title)
-    if curves:
-        ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
     return path
+
+
+def plot_cumulative(curves: dict[str, np.ndarray], path: str | os.PathLike, xlabel: str = "IoU",
+                    title: str | None = None, thresholds: np.ndarray | None = None,
+                    at_most: bool = False) -> Path:
+    """Cumulative curves: for each label the fraction of its values ``(n,)`` that are
+    ``>= x`` (paper Fig. 6, IoU; default ``x`` in 0..1) or, with ``at_most=True``, ``<= x``
+    (geodesic error curves; default ``x`` in 0..0.25)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(4.5, 3.5), dpi=120)
+    for label, values in curves.items():
+        t, f = cumulative_error_curve(values, thresholds) if at_most else cumulative_curve(values, thresholds)
+        v = np.asarray(values, dtype=float)
+        v = v[np.isfinite(v)]
+        ax.plot(t, f, label=f"{label} (mean {v.mean():.3f})" if v.size else label, lw=1.8)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(f"fraction with {xlabel} {'≤' if at_most else '≥'} x")
+    ax.set_xlim(0, float(np.max(thresholds)) if thresholds is not None else (0.25 if at_most else 1.0))
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
+    if curves:
+        ax.legend(loc="lower right" if at_most else "lower left", fontsize=8)
+    return _save(fig, path)
 
 
 def _mesh_axes(ax, mesh, vertex_values: np.ndarray, cmap: str, vmin: float = 0.0, vmax: float = 1.0,
@@ -80,19 +89,8 @@ def plot_meshes(panels: list[tuple], path: str | os.PathLike, suptitle: str | No
                 cmap: str = "coolwarm", view: tuple[float, float] = (20.0, -60.0)) -> Path:
     """Several meshes side by side; ``panels`` is a list of ``(mesh, vertex_values (n,),
     title)``; values in [0, 1] are coloured with ``cmap``."""
-    plt = _pyplot()
-    fig = plt.figure(figsize=(3.2 * len(panels), 3.4), dpi=110)
-    for i, (mesh, values, title) in enumerate(panels):
-        ax = fig.add_subplot(1, len(panels), i + 1, projection="3d")
-        _mesh_axes(ax, mesh, values, cmap, title=title, view=view)
-    if suptitle:
-        fig.suptitle(suptitle, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return path
+    return plot_mesh_grid([(m, v, t, 0.0, 1.0) for m, v, t in panels], path, ncols=len(panels),
+                          suptitle=suptitle, cmap=cmap, view=view, panel_size=3.2)
 
 
 def plot_mesh_grid(panels: list[tuple], path: str | os.PathLike, ncols: int, suptitle: str | None = None,
@@ -109,9 +107,4 @@ def plot_mesh_grid(panels: list[tuple], path: str | os.PathLike, ncols: int, sup
         _mesh_axes(ax, mesh, values, cmap, vmin=vmin, vmax=vmax, title=title, view=view)
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return path
+    return _save(fig, path)

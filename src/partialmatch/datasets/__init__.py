@@ -36,7 +36,8 @@ from partialmatch.mesh import Mesh, PairNormalization, vertex_areas
 ENV_VAR = "PARTIAL_DATA_DIR"
 
 #: data set name -> module of this package that loads it
-DATASETS = {"shrec16-cuts": "shrec16", "shrec16-holes": "shrec16", "pfarm": "pfarm", "synthetic": "synthetic"}
+DATASETS = {"shrec16-cuts": "shrec16", "shrec16-holes": "shrec16", "pfarm": "pfarm", "synthetic": "synthetic",
+            "faust-cuts": "faust"}
 ALIASES = {"cuts": "shrec16-cuts", "holes": "shrec16-holes", "shrec16_cuts": "shrec16-cuts",
            "shrec16_holes": "shrec16-holes"}
 

@@ -8,7 +8,7 @@ person in another pose). Ground truth: ``corres/tr_reg_<i>.vts`` row ``r`` ↔
 ``corres/tr_reg_<j>.vts`` row ``r`` (1-based vertex indices, 5000 rows each); a
 vertex that no row names takes the target of the nearest vertex that one names
 (within two mean edge lengths; else no match). 100 pairs, ids 0–99 in order.
-Register as ``DATASETS["faust-cuts"] = "faust"`` in :mod:`partialmatch.datasets`.
+Registered as ``"faust-cuts"`` in :data:`partialmatch.datasets.DATASETS`.
 """
 
 from __future__ import annotations
