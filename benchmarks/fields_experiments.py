@@ -150,19 +150,67 @@ def variants(args) -> dict:
             rows[label].append({"name": pair.name, **represent_pair(pair.full, gt, ta, cfg, args.fraction,
                                                                     args.seed + i, ops)})
     out = {}
-    print(f"\nSHREC'16 CUTS training pairs (shapes 1..{args.per_class} of each class: {len(names)}), "
-          f"{args.fraction:.0%} GT anchors, seed {args.seed}\n")
-    print("| variant | precision | recall | IoU | min IoU | s / fit |\n|---|---|---|---|---|---|")
     for label, rs in rows.items():
         r = {m: float(np.mean([x[m] for x in rs])) for m in ("precision", "recall", "iou")}
         r["min_iou"] = float(np.min([x["iou"] for x in rs]))
         r["seconds_per_fit"] = float(np.mean([x["seconds"] for x in rs]))
         out[label] = {**r, "config": repr(cfgs[label]), "pairs": rs}
-        print(f"| {label} | {r['precision']:.3f} | {r['recall']:.3f} | {r['iou']:.3f} | {r['min_iou']:.3f} "
-              f"| {r['seconds_per_fit']:.2f} |")
-    return {"experiment": "variants", "fraction": args.fraction, "seed": args.seed, "pairs": names,
-            "per_class": args.per_class,
-            "base_config": repr(variant_configs()[BASE]), "default_config": repr(FieldConfig()), "variants": out}
+    doc = {"experiment": "variants", "fraction": args.fraction, "seed": args.seed, "pairs": names,
+           "per_class": args.per_class,
+           "base_config": repr(variant_configs()[BASE]), "default_config": repr(FieldConfig()), "variants": out}
+    print(variants_table(doc))
+    return doc
+
+
+def variants_table(doc: dict) -> str:
+    """The markdown table of a ``variants`` result: means, min IoU, and the paired IoU
+    difference to the base config (mean ± standard error over pairs, pairs where the
+    variant is better)."""
+    v = doc["variants"]
+    base = np.array([x["iou"] for x in v[BASE]["pairs"]]) if BASE in v else None
+    lines = [f"SHREC'16 CUTS training pairs (shapes 1..{doc.get('per_class', 2)} of each class: "
+             f"{len(doc['pairs'])}), {doc['fraction']:.0%} GT anchors, seed {doc['seed']}", "",
+             "| variant | precision | recall | IoU | min IoU | ΔIoU vs base (± s.e.) | better on | s / fit |",
+             "|---|---|---|---|---|---|---|---|"]
+    for label, r in v.items():
+        d = ""
+        if base is not None:
+            x = np.array([p["iou"] for p in r["pairs"]]) - base
+            d = (f"{x.mean():+.4f} ± {x.std(ddof=1) / np.sqrt(len(x)):.4f} | {int((x > 0).sum())}/{len(x)}"
+                 if label != BASE else "— | —")
+        lines.append(f"| {label} | {r['precision']:.3f} | {r['recall']:.3f} | {r['iou']:.3f} | {r['min_iou']:.3f} "
+                     f"| {d} | {r['seconds_per_fit']:.2f} |")
+    return "\n".join(lines)
+
+
+def a_table(doc: dict) -> str:
+    """The markdown table of an ``A`` result."""
+    lines = [f"Experiment A (complete GT labels), {doc['dataset']}", "",
+             "| embedding | precision | recall | IoU | min IoU | s / fit | pairs |", "|---|---|---|---|---|---|---|"]
+    for label, r in doc["results"].items():
+        lo = min(p["iou"] for p in r["pairs"])
+        lines.append(f"| {label} | {r['precision']:.3f} | {r['recall']:.3f} | {r['iou']:.3f} | {lo:.3f} "
+                     f"| {r['seconds_per_fit']:.2f} | {len(r['pairs'])} |")
+    return "\n".join(lines)
+
+
+def b_table(doc: dict) -> str:
+    """The markdown table of a ``B`` result (mean IoU per r and embedding; precision / recall in brackets)."""
+    plan, res = doc["pairs"], doc["results"]
+    lines = [f"Experiment B (random fraction r of GT vertices as anchors, target area known), {doc['dataset']}", "",
+             "| r | " + " | ".join(f"{e.upper()} IoU (P / R), {len(plan[e])} pairs" for e in plan) + " |",
+             "|---|" + "---|" * len(plan)]
+    for r in doc["fractions"]:
+        cells = [res[e][f"{r:g}"] for e in plan]
+        lines.append(f"| {r:.0%} | " + " | ".join(f"{c['iou']:.3f} ({c['precision']:.2f} / {c['recall']:.2f})"
+                                                  for c in cells) + " |")
+    a = doc.get("lbo_all_pairs_r10")
+    if a:
+        lines += ["", f"LBO, r = 10%, all {len(a['pairs'])} pairs: precision {a['precision']:.3f}, recall "
+                      f"{a['recall']:.3f}, IoU {a['iou']:.3f} (min {a['min_iou']:.3f}, {a['pairs_below_0.85']} pairs "
+                      f"below 0.85); the {a['held_out']['pairs']} pairs outside the training shapes: IoU "
+                      f"{a['held_out']['iou']:.3f}"]
+    return "\n".join(lines)
 
 
 def experiment_a(args) -> dict:
@@ -233,6 +281,7 @@ def plot_b(args) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5.0, 3.6), dpi=120)
     styles = {"shrec16-cuts": "-", "pfarm": "--"}
+    lowest = 1.0
     for path in args.json:
         doc = json.loads(Path(path).read_text())
         for e, per_r in doc["results"].items():
@@ -240,6 +289,7 @@ def plot_b(args) -> None:
             x = [100 * float(r) for r in rs]
             y = [per_r[r]["iou"] for r in rs]
             n = len(doc["pairs"][e])
+            lowest = min(lowest, min(y))
             ax.plot(x, y, styles.get(doc["dataset"], "-"), marker="o", ms=3,
                     label=f"{doc['dataset']} {e.upper()} ({n})")
     ax.set_xscale("log")
@@ -247,7 +297,7 @@ def plot_b(args) -> None:
     ax.set_xticklabels(["1", "2", "5", "10", "20", "50", "100"])
     ax.set_xlabel("anchors: % of GT-region vertices (recall on GT)")
     ax.set_ylabel("mean IoU")
-    ax.set_ylim(0.5, 1.0)
+    ax.set_ylim(min(0.5, np.floor(20 * lowest) / 20), 1.0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title("Neural fields from sparse GT anchors (cf. paper Fig. 10)", fontsize=9)
@@ -280,6 +330,8 @@ def main(argv=None) -> int:
             s.add_argument("--only", nargs="+", default=None, help="only variants whose label contains one of these")
         else:
             s.add_argument("--dataset", default="shrec16-cuts", choices=["shrec16-cuts", "shrec16-holes", "pfarm"])
+    s = sub.add_parser("table", help="print the markdown table of saved result JSON files")
+    s.add_argument("json", nargs="+")
     s = sub.add_parser("plot-B")
     s.add_argument("--json", nargs="+", required=True)
     s.add_argument("--out", required=True)
@@ -288,6 +340,11 @@ def main(argv=None) -> int:
     import torch
 
     torch.set_num_threads(1)
+    if args.what == "table":
+        for path in args.json:
+            doc = json.loads(Path(path).read_text())
+            print({"variants": variants_table, "A": a_table, "B": b_table}[doc["experiment"]](doc) + "\n")
+        return 0
     if args.what == "plot-B":
         plot_b(args)
         return 0

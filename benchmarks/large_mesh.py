@@ -144,7 +144,7 @@ def main(argv=None) -> int:
             result["field_target_area"] = round(target, 4)
             print(f"field region: {int(region.sum())} vertices, area fraction {result['field_region_area']:.3f} "
                   f"(target {target:.3f})")
-        del ops
+        ops = None  # release the eigenvectors before the child process runs
         result["stages"] = rows
         result["in_process_seconds"] = round(sum(r["seconds"] for r in rows), 2)
         result["in_process_peak_rss_mib"] = round(_peak_mib())

@@ -5,7 +5,13 @@ TRAINING pairs, so the field stage is judged apart from the features.
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/p2p_experiments.py --folds 1,2 \
         --stride 8 --limit 12 --json docs/results/cp2p_field_sweep.json
 
-Features are not needed (oracle anchors), so this runs without a checkpoint. Every
+Features are not needed (oracle anchors), so this runs without a checkpoint. With
+``--checkpoint`` the anchors are the real ones (``partialmatch.p2p.p2p_anchors``,
+default rule) on that model's features, to choose the region rule on training pairs:
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/p2p_experiments.py --folds 1,2 \
+        --stride 12 --limit 8 --variants default --checkpoint FOLD0_MODEL.pt \
+        --json docs/results/cp2p_region_rule_fold0.json Every
 variant sees the same anchors on the same pairs. ``--folds 1,2`` keeps the training
 pairs whose two shapes are both in those CUTS folds (the fold-0 model's training
 shapes), so the settings chosen here are also fair for the fold-0 test pairs.
@@ -17,6 +23,10 @@ Variants (name: field settings, λ1, λ2; the λ's are the paper's unless named)
     * ``pu*``: positive-unlabelled BCE (non-anchors down-weighted);
     * ``paper-exact``: :meth:`FieldConfig.paper` (lr 1e-4, 150 full-batch steps);
     * ``... l2=0.05/0.2``, ``... steps=200``: sensitivity of the chosen one.
+
+``--diagnose --checkpoint M`` prints (and saves) why the anchors are what they are:
+random and mutual-pair cosines, raw and centred, the ROC AUC of the similarity for
+a mutual pair having both ends in the overlap, the nearest-neighbour error.
 
 Each fit is scored under every region rule of ``RULES`` (the fields' own rule, and
 ``relative``: ``f ≥ ρ · median f on the anchors``), without refitting.
@@ -58,8 +68,9 @@ VARIANTS: dict[str, tuple[FieldConfig, float, float]] = {
 }
 
 #: region rules scored on each fit (partialmatch.p2p.P2PRegionConfig)
-RULES = {"field": P2PRegionConfig("field"), "rel0.25": P2PRegionConfig("relative", 0.25),
-         "rel0.5": P2PRegionConfig("relative", 0.5)}
+RULES = {"field": P2PRegionConfig("field"), "rel0.1": P2PRegionConfig("relative", 0.1),
+         "rel0.25": P2PRegionConfig("relative", 0.25), "rel0.5": P2PRegionConfig("relative", 0.5),
+         "rel0.75": P2PRegionConfig("relative", 0.75)}
 
 
 def select_pairs(pairs_file: str, folds: str | None, stride: int, limit: int) -> list[tuple[str, str]]:
@@ -75,6 +86,73 @@ def select_pairs(pairs_file: str, folds: str | None, stride: int, limit: int) ->
     return pairs[:: max(stride, 1)][:limit]
 
 
+def _auc(score: np.ndarray, positive: np.ndarray) -> float:
+    """ROC AUC of ``score`` ``(k,)`` for the ``positive`` ``(k,)`` bool items (ties: mid-rank)."""
+    from scipy.stats import rankdata
+
+    n1 = int(positive.sum())
+    n0 = len(positive) - n1
+    if n1 == 0 or n0 == 0:
+        return float("nan")
+    r = rankdata(score)
+    return float((r[positive].sum() - n1 * (n1 + 1) / 2) / (n1 * n0))
+
+
+def _gt_points(pair) -> np.ndarray:
+    """``(n_part, 3)``: each partial vertex's ground-truth point on the null shape."""
+    v = np.maximum(pair.corr.vertices, 0)
+    return (pair.full.vertices[v] * pair.corr.weights[..., None]).sum(axis=1)
+
+
+def diagnose(pairs, store, checkpoint: str) -> list[dict]:
+    """Why the anchors are what they are, per pair, raw and centred features: the median
+    cosine of 2000 random vertex pairs, the mutual pairs' similarity quantiles
+    (10/50/90 %), the fraction of mutual pairs with both ends in the GT overlap, the
+    ROC AUC of their similarity for being such a pair, and the median distance on the
+    null shape (units of its √area = 1) between an overlap vertex's GT point and its
+    nearest neighbour's."""
+    from partialmatch.matching import NetworkFeatures
+    from partialmatch.p2p import P2PMatcher
+
+    matcher = P2PMatcher(NetworkFeatures(checkpoint))
+    rows = []
+    for s1, s2 in pairs:
+        o1, o2 = gt_overlap(store, s1, s2)
+        pa, pb = store.get(s1), store.get(s2)
+        prep = matcher.prepare(pa.part, pb.part, normalize=False)
+        X1, X2 = _gt_points(pa), _gt_points(pb)
+        row = {"name": f"{s1} {s2}"}
+        for kind in ("raw", "centred"):
+            F1, F2 = prep.F1.astype(np.float64), prep.F2.astype(np.float64)
+            if kind == "centred":
+                mu = np.concatenate([F1, F2]).mean(axis=0)
+                F1, F2 = F1 - mu, F2 - mu
+            G1 = F1 / np.linalg.norm(F1, axis=1, keepdims=True)
+            G2 = F2 / np.linalg.norm(F2, axis=1, keepdims=True)
+            S = G1 @ G2.T                                   # (n1, n2)
+            j, i = S.argmax(axis=1), S.argmax(axis=0)
+            mut = np.flatnonzero(i[j] == np.arange(len(j)))
+            sim = S[mut, j[mut]]
+            good = o1[mut] & o2[j[mut]]
+            rng = np.random.default_rng(0)
+            rand = S[rng.integers(0, len(G1), 2000), rng.integers(0, len(G2), 2000)]
+            inside = o1 & pa.corr.matched
+            err = np.linalg.norm(X1 - X2[j], axis=1)[inside]
+            row[kind] = {"random_cos_median": float(np.median(rand)), "mutual_pairs": int(len(mut)),
+                         "mutual_sim_q10_50_90": np.quantile(sim, [0.1, 0.5, 0.9]).tolist(),
+                         "mutual_both_in_overlap": float(good.mean()), "auc_similarity": _auc(sim, good),
+                         "nn_error_median_overlap": float(np.median(err))}
+            del S
+            print(f"{s1} {s2} {kind}: random cos {row[kind]['random_cos_median']:.3f}, {len(mut)} mutual, "
+                  f"sim q10/50/90 {np.round(row[kind]['mutual_sim_q10_50_90'], 3)}, both in overlap "
+                  f"{good.mean():.3f}, AUC {row[kind]['auc_similarity']:.3f}, NN error (overlap) "
+                  f"{row[kind]['nn_error_median_overlap']:.3f}", flush=True)
+        rows.append(row)
+        for s in (s1, s2):
+            store._pairs.pop(s, None)
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pairs", default=str(default_pair_list("train")))
@@ -82,21 +160,56 @@ def main() -> None:
     ap.add_argument("--stride", type=int, default=8)
     ap.add_argument("--limit", type=int, default=12)
     ap.add_argument("--fraction", type=float, default=0.1, help="oracle anchors: this fraction of the GT overlap")
+    ap.add_argument("--checkpoint", default=None,
+                    help="instead of oracle anchors, the anchors of p2p_anchors (default rule) on this "
+                         "checkpoint's features (use a checkpoint that TRAINED on the pairs' shapes' folds only "
+                         "for tuning: e.g. fold-0 model with --folds 1,2)")
     ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--diagnose", action="store_true",
+                    help="with --checkpoint: anchor diagnostics (similarities, AUC, NN error) instead of fits")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     torch.set_num_threads(1)
     pairs = select_pairs(a.pairs, a.folds, a.stride, a.limit)
     store = ShapeStore()
+    if a.diagnose:
+        if not a.checkpoint:
+            raise SystemExit("--diagnose needs --checkpoint")
+        rows = diagnose(pairs, store, a.checkpoint)
+        summary = {k: {m: float(np.mean([r[k][m] for r in rows])) for m in
+                       ("random_cos_median", "mutual_both_in_overlap", "auc_similarity", "nn_error_median_overlap")}
+                   for k in ("raw", "centred")}
+        print(json.dumps(summary, indent=1))
+        if a.json:
+            with atomic_path(Path(a.json)) as tmp:
+                Path(tmp).write_text(json.dumps({"checkpoint": a.checkpoint, "pairs_file": a.pairs, "folds": a.folds,
+                                                 "stride": a.stride, "limit": a.limit, "per_pair": rows,
+                                                 "mean": summary}, indent=1))
+            print(f"wrote {a.json}")
+        return
     names = a.variants.split(",")
     unknown = [n for n in names if n not in VARIANTS]
     if unknown:
         raise SystemExit(f"unknown variant(s): {unknown}")
     out: dict[str, list[dict]] = {}
+    matcher = None
+    if a.checkpoint:
+        from partialmatch.matching import NetworkFeatures
+        from partialmatch.p2p import P2PMatcher
+
+        matcher = P2PMatcher(NetworkFeatures(a.checkpoint))
     for s1, s2 in pairs:
         o1, o2 = gt_overlap(store, s1, s2)
-        ops = [get_operators(store.get(s).part, k=15) for s in (s1, s2)]
-        m1, m2 = random_anchors(o1, a.fraction, 0), random_anchors(o2, a.fraction, 1)
+        if matcher is None:
+            ops = [get_operators(store.get(s).part, k=15) for s in (s1, s2)]
+            m1, m2 = random_anchors(o1, a.fraction, 0), random_anchors(o2, a.fraction, 1)
+        else:
+            from partialmatch.p2p import p2p_anchors
+
+            prep = matcher.prepare(store.get(s1).part, store.get(s2).part, normalize=False)
+            ops = [prep.ops1.truncated(15), prep.ops2.truncated(15)]
+            anc = p2p_anchors(prep.F1, prep.F2, matcher.anchor_config)
+            m1, m2 = anc.mask1, anc.mask2
         for n in names:
             fc, l1, l2 = VARIANTS[n]
             t = time.perf_counter()
@@ -114,13 +227,15 @@ def main() -> None:
             store._pairs.pop(s, None)
     summary = {n: {k: float(np.mean([r[k] for r in v])) for k in ("precision", "recall", "iou", "seconds")}
                for n, v in out.items()}
-    print(f"{len(pairs)} pairs of {a.pairs} (folds {a.folds or 'all'}), oracle anchors {a.fraction:.0%}")
+    what = f"anchors of {a.checkpoint}" if a.checkpoint else f"oracle anchors {a.fraction:.0%}"
+    print(f"{len(pairs)} pairs of {a.pairs} (folds {a.folds or 'all'}), {what}")
     print(f"{'variant | region rule':<42} {'P':>6} {'R':>6} {'IoU':>6} {'s/fit':>6}")
     for n, v in summary.items():
         print(f"{n:<42} {v['precision']:6.3f} {v['recall']:6.3f} {v['iou']:6.3f} {v['seconds']:6.2f}")
     if a.json:
         doc = {"pairs_file": a.pairs, "folds": a.folds, "stride": a.stride, "limit": a.limit,
-               "pairs": [f"{x} {y}" for x, y in pairs], "fraction": a.fraction,
+               "pairs": [f"{x} {y}" for x, y in pairs], "fraction": None if a.checkpoint else a.fraction,
+               "anchors": f"p2p_anchors on {a.checkpoint}" if a.checkpoint else "oracle",
                "variants": {n: {"field": VARIANTS[n][0].__dict__, "equal_weight": VARIANTS[n][1],
                                 "overlap_weight": VARIANTS[n][2]} for n in names},
                "region_rules": {r: RULES[r].__dict__ for r in RULES},

@@ -20,7 +20,7 @@ import pytest
 from partialmatch.cache import Cache
 from partialmatch.cli import main
 from partialmatch.correspondence import Correspondence, read_map, read_vts, write_map
-from partialmatch.errors import CheckpointError, CorrespondenceError, MeshError, PartialMatchError
+from partialmatch.errors import CheckpointError, CorrespondenceError, MeshError
 from partialmatch.geometry import compute_operators, get_operators
 from partialmatch.io import read_mesh, write_mesh
 from partialmatch.mesh import Mesh, MeshWarning, edge_counts, n_boundary_loops, non_manifold_edges, normalize_area
@@ -819,3 +819,41 @@ def test_binary_ply_face_lists(tmp_path, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MeshWarning)
         assert read_mesh(p).n_faces == 2
+
+
+def _load_benchmark(name: str):
+    import importlib.util
+
+    key = f"benchmarks_{name}"
+    if key not in sys.modules:  # dataclasses look their module up in sys.modules
+        path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(key, path)
+        sys.modules[key] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules[key])
+    return sys.modules[key]
+
+
+def test_discretisation_variants_and_their_ground_truth():
+    """benchmarks/discretisation.py: every variant of a cap of a sphere keeps the
+    cap's surface (one boundary loop, one component, area within 2%), has about the
+    vertex count asked for, and its transferred ground truth puts each vertex where
+    it is on the full shape (the cap's vertices ARE full-shape vertices here)."""
+    from partialmatch.mesh import total_area, vertex_components
+    from partialmatch.synthetic import submesh
+
+    disc = _load_benchmark("discretisation")
+    full = icosphere(4)
+    cap = submesh(full, full.vertices[:, 2] > 0.2, name="cap")
+    corr = Correspondence.from_vertex_indices(cap.vertex_map, full.n_verts)
+    cap = Mesh(cap.vertices, cap.faces, "cap")
+    want = {"original": 1.0, "decimate_0.25": 0.25, "decimate_0.5": 0.5, "subdivide": 3.9, "remesh": 1.0}
+    for variant, ratio in want.items():
+        m = disc.make_variant(cap, variant)
+        assert m.n_verts / cap.n_verts == pytest.approx(ratio, rel=0.05), variant
+        assert n_boundary_loops(m) == 1 and vertex_components(m)[0] == 1 and not len(non_manifold_edges(m.faces))
+        assert total_area(m) == pytest.approx(total_area(cap), rel=0.02), variant
+        c, max_dist = disc.transfer_correspondence(cap, corr, m, full)
+        assert c.matched.all() and len(c) == m.n_verts
+        err = np.linalg.norm(c.points(full.vertices) - m.vertices, axis=1).max()
+        assert err <= max_dist + 1e-9 and max_dist < 0.02, (variant, err, max_dist)
+    assert disc.edge_cv(disc.make_variant(cap, "remesh")) < 0.35

@@ -76,8 +76,8 @@ class FieldConfig:
     area_weight: float = 0.1         # λ (paper sec. 4.5: 0.1, but on the unnormalised area)
     area_norm: AreaNorm = "target"
     threshold: ThresholdKind = "area"
-    lr: float = 3e-3                 # paper sec. 4.5: 1e-4 (under-fits)
-    steps: int = 100                 # paper sec. 4.5: 150 (100 measured as good, docs/fields.md)
+    lr: float = 3e-3                 # paper sec. 4.5: 1e-4 (under-fits: IoU 0.21 at 10% anchors)
+    steps: int = 100                 # paper sec. 4.5: 150 (100 as good on training pairs, docs/fields.md)
     batch: int | None = 2048         # vertices per step (stratified, area-aware); None = full batch
     bf16: bool = False               # bfloat16 autocast for the MLP (CPU with AMX/AVX512-BF16, or CUDA)
     seed: int = 0
@@ -95,7 +95,8 @@ class FieldConfig:
 
     @classmethod
     def full_batch(cls, **overrides) -> "FieldConfig":
-        """The defaults, but full batch in float32 (the reference the fast default is checked against)."""
+        """The defaults, but full batch in float32 (``benchmarks/fields_speed.py`` checks the
+        sampled default against it with 150 steps)."""
         return cls(**{"batch": None, "bf16": False, **overrides})
 
     def with_(self, **changes) -> "FieldConfig":

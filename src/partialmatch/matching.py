@@ -239,6 +239,8 @@ class PartialMatcher:
             probs, region = NeuralField(fc).fit(shape, anc.mask, target_area=target).predict()
         sec["field"] = time.perf_counter() - t
         t = time.perf_counter()
+        if not region.any():
+            notes.append("the region is empty; the map uses the whole full shape")
         pmap = restricted_nearest(prep.F_full, prep.F_part, region)
         sec["map"] = time.perf_counter() - t
         sec["total"] = sum(sec.values())

@@ -4,8 +4,9 @@ Two partial shapes ``X1``, ``X2`` of one class; the task is the overlap: the par
 ``X1`` that is also in ``X2`` and vice versa. Pipeline:
 
 1. per-vertex features ``F1`` ``(n1, d)``, ``F2`` ``(n2, d)`` (DiffusionNet or WKS);
-2. **anchor rule** (the paper leaves it open; ours): ``P = F1 F2ᵀ`` with L2-normalised
-   rows (cosine similarity); a pair ``(i, j)`` is *mutual* when ``j`` is ``i``'s most
+2. **anchor rule** (the paper leaves it open; ours): ``P = F1 F2ᵀ`` with the features
+   centred (the mean feature of both shapes subtracted) and L2-normalised per vertex
+   (cosine similarity); a pair ``(i, j)`` is *mutual* when ``j`` is ``i``'s most
    similar vertex on ``X2`` and ``i`` is ``j``'s most similar vertex on ``X1``. Both
    ends of every mutual pair whose similarity is ``≥ threshold`` are anchors
    (``m1[i] = m2[j] = True``). ``threshold`` was chosen on CP2P-style TRAINING pairs
@@ -16,7 +17,9 @@ Two partial shapes ``X1``, ``X2`` of one class; the task is the overlap: the par
 3. two intrinsic (LBO) neural fields fitted jointly,
    ``L = BCE₁ + BCE₂ + λ1 (area₁ − area₂)² − λ2 (area₁ + area₂)``, λ1 = 10, λ2 = 0.1,
    α = 5 (:class:`partialmatch.fields.TwoFields`, paper sec. 4.4/4.5);
-4. the two regions (one per shape).
+4. the two regions (one per shape), by :class:`P2PRegionConfig`: by default
+   ``relative`` — ``f ≥ ρ · median(f on the anchors)`` per shape (chosen with oracle
+   anchors on training pairs, ``benchmarks/p2p_experiments.py``, docs/p2p.md).
 
 CP2P-style pairs (Attaiki et al. 2021 use 300 same-class SHREC'16 CUTS pairs with
 10–90 % overlap; their list is not public): :func:`make_pairs` builds them from
@@ -255,7 +258,7 @@ class P2PAnchorConfig:
         chunk_bytes: memory bound of one chunk of ``P``.
     """
 
-    threshold: float | None = 0.5
+    threshold: float | None = 0.9   # best of none/0.9/0.95/0.98 on 8 training pairs (docs/p2p.md)
     centre: bool = True
     min_anchors: int = 10
     chunk_bytes: int = 256 * 2 ** 20
@@ -332,8 +335,8 @@ class P2PRegionConfig:
         rho: the fraction for ``"relative"``.
     """
 
-    rule: Literal["field", "relative"] = "field"
-    rho: float = 0.5
+    rule: Literal["field", "relative"] = "relative"   # docs/p2p.md: the field rule gave IoU 0.03 (oracle)
+    rho: float = 0.1    # docs/p2p.md: best of 0.1/0.25/0.5/0.75 with the real anchors on training pairs
 
 
 def relative_regions(probabilities: tuple[np.ndarray, np.ndarray], anchors: tuple[np.ndarray, np.ndarray],
@@ -397,9 +400,11 @@ class P2PResult:
             from partialmatch.viz import plot_meshes
 
             s1, s2 = self.shapes
+            # the fields sit near the local anchor density (often ~0.1), so each is shown / its maximum
+            f1, f2 = (p / max(float(np.max(p)), 1e-12) for p in self.probabilities)
             files["png"] = plot_meshes(
-                [(s1, self.probabilities[0], "field on shape 1"), (s1, self.regions[0].astype(float), "overlap 1"),
-                 (s2, self.probabilities[1], "field on shape 2"), (s2, self.regions[1].astype(float), "overlap 2")],
+                [(s1, f1, "field on shape 1 (/ max)"), (s1, self.regions[0].astype(float), "overlap 1"),
+                 (s2, f2, "field on shape 2 (/ max)"), (s2, self.regions[1].astype(float), "overlap 2")],
                 out / "p2p.png", cmap="coolwarm")
         return files
 
@@ -789,6 +794,7 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
     return {"pairs_file": str(pairs_file), "folds": None if folds is None else sorted(int(f) for f in folds),
             "stride": stride, "limit": limit, "n_pairs": len(pairs), "features": features,
             "checkpoint": str(checkpoint) if checkpoint else None, "centre": config.anchors.centre,
+            "region_rule": config.region.__dict__, "field": config.pair.field.__dict__,
             "thresholds": thresholds, "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(),
             "anchors": counts.mean(axis=0).tolist(), "per_pair": per_pair, "best": best}
 

@@ -303,7 +303,14 @@ def load_checkpoint(path: str | os.PathLike) -> dict:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for corrupt files
-        raise CheckpointError(f"unreadable checkpoint ({type(exc).__name__}: {exc})", path) from None
+        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
+        if isinstance(exc, EOFError) or path.stat().st_size == 0:
+            why = "the file is empty or cut short"
+        elif "weights only load failed" in first.lower() or "pickle" in type(exc).__name__.lower():
+            why = "not a torch checkpoint (or corrupt)"
+        else:
+            why = f"{type(exc).__name__}: {first}" if first else type(exc).__name__
+        raise CheckpointError(f"unreadable checkpoint ({why})", path) from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"not a {CHECKPOINT_FORMAT} checkpoint", path)
     for k in ("net_config", "state_dict", "epoch"):
@@ -386,14 +393,23 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     keeps the first N training (and N held-out) shapes, for smoke tests.
     ``max_minutes`` stops after the epoch that passes that wall time.
     """
-    from tqdm import tqdm
-
-    from partialmatch.datasets import list_pairs
-
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise PartialMatchError("--device cuda was asked for, but torch finds no CUDA device (use --device cpu)")
     torch.set_num_threads(max(int(threads), 1))
     torch.set_flush_denormal(True)
+    try:
+        return _train(dataset, data_dir, fold, seed, out, max_epochs, resume, device, limit_shapes, split_path,
+                      split_seed, net_cfg, fmap_cfg, train_cfg, max_minutes, progress, threads)
+    finally:
+        torch.set_flush_denormal(False)  # a process-wide switch: leave it as found (off by default)
+
+
+def _train(dataset, data_dir, fold, seed, out, max_epochs, resume, device, limit_shapes, split_path, split_seed,
+           net_cfg, fmap_cfg, train_cfg, max_minutes, progress, threads) -> dict:
+    from tqdm import tqdm
+
+    from partialmatch.datasets import list_pairs
+
     out = Path(out)
     state = None
     if resume and out.exists():
@@ -451,6 +467,10 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     log_path = _log_path(out)
     if state is None and log_path.exists():
         log_path.unlink()
+    elif state is not None and log_path.exists():
+        # an interruption between the log line and the checkpoint leaves a line too many
+        kept = [ln for ln in log_path.read_text().splitlines() if ln.strip()][: start_epoch]
+        log_path.write_text("".join(k + "\n" for k in kept))
 
     def lr_at(epoch: int) -> float:
         if train_cfg.lr_decay_every <= 0:
