@@ -68,7 +68,8 @@ VARIANTS: dict[str, tuple[FieldConfig, float, float]] = {
 }
 
 #: region rules scored on each fit (partialmatch.p2p.P2PRegionConfig)
-RULES = {"field": P2PRegionConfig("field"), "rel0.1": P2PRegionConfig("relative", 0.1),
+RULES = {"field": P2PRegionConfig("field"), "rel0.02": P2PRegionConfig("relative", 0.02),
+         "rel0.05": P2PRegionConfig("relative", 0.05), "rel0.1": P2PRegionConfig("relative", 0.1),
          "rel0.25": P2PRegionConfig("relative", 0.25), "rel0.5": P2PRegionConfig("relative", 0.5),
          "rel0.75": P2PRegionConfig("relative", 0.75)}
 
