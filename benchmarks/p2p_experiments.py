@@ -68,10 +68,12 @@ VARIANTS: dict[str, tuple[FieldConfig, float, float]] = {
 }
 
 #: region rules scored on each fit (partialmatch.p2p.P2PRegionConfig)
-RULES = {"field": P2PRegionConfig("field"), "rel0.02": P2PRegionConfig("relative", 0.02),
+RULES = {"field": P2PRegionConfig("field"), "rel0.005": P2PRegionConfig("relative", 0.005),
+         "rel0.01": P2PRegionConfig("relative", 0.01), "rel0.02": P2PRegionConfig("relative", 0.02),
          "rel0.05": P2PRegionConfig("relative", 0.05), "rel0.1": P2PRegionConfig("relative", 0.1),
          "rel0.25": P2PRegionConfig("relative", 0.25), "rel0.5": P2PRegionConfig("relative", 0.5),
-         "rel0.75": P2PRegionConfig("relative", 0.75)}
+         "rel0.75": P2PRegionConfig("relative", 0.75),
+         "whole": None}                      # each whole shape: the trivial baseline, for reference
 
 
 def select_pairs(pairs_file: str, folds: str | None, stride: int, limit: int) -> list[tuple[str, str]]:
@@ -217,7 +219,10 @@ def main() -> None:
             tf = TwoFields(PairConfig(field=fc, equal_weight=l1, overlap_weight=l2)).fit(ops[0], m1, ops[1], m2)
             sec = time.perf_counter() - t
             for rule in RULES:                   # every region rule scored on the same fit
-                regs = region_from_fields(tf, (m1, m2), RULES[rule])
+                if RULES[rule] is None:
+                    regs = (np.ones(len(o1), dtype=bool), np.ones(len(o2), dtype=bool))
+                else:
+                    regs = region_from_fields(tf, (m1, m2), RULES[rule])
                 sc = [region_scores(r, o, np.asarray(op.mass)) for r, o, op in zip(regs, (o1, o2), ops)]
                 row = {k: float(np.mean([s[k] for s in sc])) for k in ("precision", "recall", "iou")}
                 row["seconds"] = sec
@@ -239,7 +244,7 @@ def main() -> None:
                "anchors": f"p2p_anchors on {a.checkpoint}" if a.checkpoint else "oracle",
                "variants": {n: {"field": VARIANTS[n][0].__dict__, "equal_weight": VARIANTS[n][1],
                                 "overlap_weight": VARIANTS[n][2]} for n in names},
-               "region_rules": {r: RULES[r].__dict__ for r in RULES},
+               "region_rules": {r: (RULES[r].__dict__ if RULES[r] else "whole shape") for r in RULES},
                "per_pair": out, "mean": summary, "mean_iou": {n: v["iou"] for n, v in summary.items()}}
         with atomic_path(Path(a.json)) as tmp:
             Path(tmp).write_text(json.dumps(doc, indent=1))
