@@ -179,7 +179,7 @@ def main() -> None:
         if not a.checkpoint:
             raise SystemExit("--diagnose needs --checkpoint")
         rows = diagnose(pairs, store, a.checkpoint)
-        summary = {k: {m: float(np.mean([r[k][m] for r in rows])) for m in
+        summary = {k: {m: float(np.nanmean([r[k][m] for r in rows])) for m in  # AUC: NaN if all/none good
                        ("random_cos_median", "mutual_both_in_overlap", "auc_similarity", "nn_error_median_overlap")}
                    for k in ("raw", "centred")}
         print(json.dumps(summary, indent=1))

@@ -5,21 +5,22 @@ Two partial shapes ``X1``, ``X2`` of one class; the task is the overlap: the par
 
 1. per-vertex features ``F1`` ``(n1, d)``, ``F2`` ``(n2, d)`` (DiffusionNet or WKS);
 2. **anchor rule** (the paper leaves it open; ours): ``P = F1 F2ᵀ`` with the features
-   centred (the mean feature of both shapes subtracted) and L2-normalised per vertex
-   (cosine similarity); a pair ``(i, j)`` is *mutual* when ``j`` is ``i``'s most
+   L2-normalised per vertex (cosine similarity; optionally centred first,
+   :class:`P2PAnchorConfig`); a pair ``(i, j)`` is *mutual* when ``j`` is ``i``'s most
    similar vertex on ``X2`` and ``i`` is ``j``'s most similar vertex on ``X1``. Both
-   ends of every mutual pair whose similarity is ``≥ threshold`` are anchors
-   (``m1[i] = m2[j] = True``). ``threshold`` was chosen on CP2P-style TRAINING pairs
-   (``docs/p2p.md``). If fewer than ``min_anchors`` mutual pairs pass, the
-   ``min_anchors`` most similar mutual pairs are kept instead (then, if there are not
+   ends of every mutual pair (whose similarity is ``≥ threshold``, if one is set) are
+   anchors (``m1[i] = m2[j] = True``). Centring and threshold were chosen on
+   CP2P-style TRAINING pairs (``docs/p2p.md``): neither by default. If fewer than
+   ``min_anchors`` mutual pairs pass, the ``min_anchors`` most similar mutual pairs
+   are kept instead (then, if there are not
    even that many, the most similar one-sided nearest neighbours are added), and the
    result says so in ``notes``;
 3. two intrinsic (LBO) neural fields fitted jointly,
    ``L = BCE₁ + BCE₂ + λ1 (area₁ − area₂)² − λ2 (area₁ + area₂)``, λ1 = 10, λ2 = 0.1,
    α = 5 (:class:`partialmatch.fields.TwoFields`, paper sec. 4.4/4.5);
 4. the two regions (one per shape), by :class:`P2PRegionConfig`: by default
-   ``relative`` — ``f ≥ ρ · median(f on the anchors)`` per shape (chosen with oracle
-   anchors on training pairs, ``benchmarks/p2p_experiments.py``, docs/p2p.md).
+   ``relative`` — ``f ≥ ρ · median(f on the anchors)`` per shape (chosen on training
+   pairs, ``benchmarks/p2p_experiments.py``, docs/p2p.md).
 
 CP2P-style pairs (Attaiki et al. 2021 use 300 same-class SHREC'16 CUTS pairs with
 10–90 % overlap; their list is not public): :func:`make_pairs` builds them from
@@ -251,15 +252,16 @@ class P2PAnchorConfig:
             Chosen on CP2P-style training pairs (docs/p2p.md).
         centre: subtract the mean feature of the two shapes (all vertices of both)
             before normalising. Without it the cosine of trained DiffusionNet features
-            is about 0.95 for RANDOM vertex pairs and about 1.0 for every mutual pair,
-            so no threshold in [0, 1) separates anything (measured, docs/p2p.md);
-            centred, random pairs are near 0.
+            is about 0.97 for RANDOM vertex pairs and about 1.0 for every mutual pair,
+            so a threshold selects nothing; centred, random pairs are near 0 and a
+            threshold means something, but the mutual pairs (hence the IoU) got worse
+            with the shipped models (docs/p2p.md), so it is off by default.
         min_anchors: fewest anchors per shape before the threshold is dropped.
         chunk_bytes: memory bound of one chunk of ``P``.
     """
 
-    threshold: float | None = 0.9   # best of none/0.9/0.95/0.98 on 8 training pairs (docs/p2p.md)
-    centre: bool = True
+    threshold: float | None = None  # no threshold beat none on training pairs (docs/p2p.md, table C)
+    centre: bool = False            # centring lowered the IoU with the shipped models (docs/p2p.md, table C)
     min_anchors: int = 10
     chunk_bytes: int = 256 * 2 ** 20
 
@@ -887,7 +889,7 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--stride", type=int, default=1, help="every N-th pair of the list")
     s.add_argument("--folds", default=None,
                    help="keep pairs with both shapes in these CUTS folds (the checkpoint's training folds), e.g. 1,2")
-    s.add_argument("--no-centre", action="store_true", help="do not centre the features before the cosine")
+    s.add_argument("--centre", action="store_true", help="centre the features (both shapes' mean) before the cosine")
     s.add_argument("--data-dir", default=None)
     s.add_argument("--json", default=None)
     a = p.parse_args(argv)
@@ -898,7 +900,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             ts = [None if t.strip().lower() == "none" else float(t) for t in a.thresholds.split(",")]
             folds = [int(f) for f in a.folds.split(",")] if a.folds else None
-            cfg = CP2PConfig(anchors=P2PAnchorConfig(centre=not a.no_centre))
+            cfg = CP2PConfig(anchors=P2PAnchorConfig(centre=a.centre))
             res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, config=cfg,
                                  stride=a.stride, folds=folds)
             for t, i, pr, n in zip(res["thresholds"], res["iou"], res["anchor_precision"], res["anchors"]):
