@@ -117,6 +117,16 @@ def test_anchors_threshold_fallback_keeps_most_similar():
     assert a.mask1.sum() >= 1 and a.mask2.sum() >= 1 and a.notes
 
 
+def test_anchors_too_few_mutual_pairs_without_threshold():
+    """Fewer mutual pairs than ``min_anchors`` with no threshold: one-sided nearest
+    neighbours are added, and the one note says so (no "similarity >= None")."""
+    F1 = np.array([[1.0, 0.0], [0.9, 0.1]])
+    F2 = np.array([[1.0, 0.0], [0.95, 0.05], [0.99, 0.01]])
+    a = p2p_anchors(F1, F2, P2PAnchorConfig(threshold=None, min_anchors=2))
+    assert len(a.notes) == 1 and "one-sided" in a.notes[0] and "None" not in a.notes[0]
+    assert a.mask2.sum() >= 2
+
+
 def test_anchors_centre_makes_a_common_offset_irrelevant():
     """A large feature component shared by every vertex makes every raw cosine ~1
     (as with trained DiffusionNet features); centring removes it, so the threshold

@@ -595,9 +595,10 @@ def test_cli_match_rejects_triangle_soup(tmp_path, capsys):
     write_mesh(soup, Mesh(rng.standard_normal((450, 3)), np.arange(450).reshape(-1, 3)))
     full = tmp_path / "full.off"
     write_mesh(full, icosphere(3))
-    line = _assert_one_line_error(main(["match", str(full), str(soup), "--features", "wks"]),
-                                  capsys.readouterr().err, soup)
-    assert "150 connected components" in line
+    for extra in ([], ["--p2p"]):
+        line = _assert_one_line_error(main(["match", str(full), str(soup), "--features", "wks", *extra]),
+                                      capsys.readouterr().err, soup)
+        assert "150 connected components" in line
 
 
 def test_dataset_with_wrong_length_ground_truth(tmp_path, capsys):

@@ -299,8 +299,9 @@ def p2p_anchors(F1, F2, config: P2PAnchorConfig = P2PAnchorConfig()) -> P2PAncho
     n1, n2 = len(st["nn_part"]), len(st["nn_full"])
     want = min(config.min_anchors, n1, n2)
     if keep.sum() < want:
-        notes.append(f"only {int(keep.sum())} mutual pairs with similarity >= {config.threshold}; "
-                     f"kept the {min(want, len(pairs))} most similar mutual pairs")
+        if config.threshold is not None:  # (without one every mutual pair is kept: the note below says it)
+            notes.append(f"only {int(keep.sum())} mutual pairs with similarity >= {config.threshold}; "
+                         f"kept the {min(want, len(pairs))} most similar mutual pairs")
         keep = np.zeros(len(pairs), dtype=bool)
         keep[np.argsort(-sim, kind="stable")[:want]] = True
     pairs, sim = pairs[keep], sim[keep]
@@ -810,7 +811,7 @@ def cli_match(args) -> int:
 
     from partialmatch.errors import MeshError
     from partialmatch.io import read_mesh
-    from partialmatch.mesh import MeshWarning
+    from partialmatch.mesh import MeshWarning, vertex_components
 
     p1, p2 = args.full, args.part
     with warnings.catch_warnings():
@@ -830,10 +831,15 @@ def cli_match(args) -> int:
 
         feats = _features("network", args.checkpoint or default_checkpoint_path(), args.device)
     matcher = P2PMatcher(feats, device=args.device)
+    k = matcher.k_operators
     for mesh, path in ((s1, p1), (s2, p2)):
-        if mesh.n_verts <= matcher.k_operators:
-            raise MeshError(f"mesh has {mesh.n_verts} vertices, fewer than the {matcher.k_operators} + 1 needed "
-                            f"for {matcher.k_operators} eigenpairs", path)
+        if mesh.n_verts <= k:
+            raise MeshError(f"mesh has {mesh.n_verts} vertices, fewer than the {k} + 1 needed "
+                            f"for {k} eigenpairs", path)
+        n_comp = vertex_components(mesh)[0]
+        if n_comp > k - 2:  # one zero eigenvalue per component: no spectrum left for the features
+            raise MeshError(f"mesh has {n_comp} connected components: with {k} eigenpairs too few non-zero "
+                            "eigenvalues are left for spectral features (remove the small pieces)", path)
     res = matcher.match(s1, s2)
     files = res.save(args.out) if args.out else {}
     a1 = [vertex_areas(m.vertices, m.faces) for m in res.shapes]
