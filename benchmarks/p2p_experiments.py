@@ -47,8 +47,8 @@ from partialmatch.fields import FieldConfig, PairConfig, TwoFields, random_ancho
 from partialmatch.geometry import get_operators
 from partialmatch.io import atomic_path
 from partialmatch.metrics import region_scores
-from partialmatch.p2p import (P2PRegionConfig, ShapeStore, default_pair_list, gt_overlap, read_pair_list,
-                              region_from_fields)
+from partialmatch.p2p import (P2PRegionConfig, ShapeStore, default_pair_list, gt_overlap, region_from_fields,
+                              tune_pairs)
 
 #: name -> (field settings, λ1, λ2); λ1 = 10, λ2 = 0.1 are the paper's (sec. 4.5)
 VARIANTS: dict[str, tuple[FieldConfig, float, float]] = {
@@ -74,19 +74,6 @@ RULES = {"field": P2PRegionConfig("field"), "rel0.005": P2PRegionConfig("relativ
          "rel0.25": P2PRegionConfig("relative", 0.25), "rel0.5": P2PRegionConfig("relative", 0.5),
          "rel0.75": P2PRegionConfig("relative", 0.75),
          "whole": None}                      # each whole shape: the trivial baseline, for reference
-
-
-def select_pairs(pairs_file: str, folds: str | None, stride: int, limit: int) -> list[tuple[str, str]]:
-    """Every ``stride``-th pair of the list (after keeping only pairs whose two shapes lie
-    in ``folds``, comma-separated, if given), at most ``limit``."""
-    pairs = read_pair_list(pairs_file)
-    if folds:
-        from partialmatch.training import default_split_path, read_split
-
-        split = read_split(default_split_path())
-        keep = {int(f) for f in folds.split(",")}
-        pairs = [(a, b) for a, b in pairs if split.get(a) in keep and split.get(b) in keep]
-    return pairs[:: max(stride, 1)][:limit]
 
 
 def _auc(score: np.ndarray, positive: np.ndarray) -> float:
@@ -151,8 +138,7 @@ def diagnose(pairs, store, checkpoint: str) -> list[dict]:
                   f"{good.mean():.3f}, AUC {row[kind]['auc_similarity']:.3f}, NN error (overlap) "
                   f"{row[kind]['nn_error_median_overlap']:.3f}", flush=True)
         rows.append(row)
-        for s in (s1, s2):
-            store._pairs.pop(s, None)
+        store.forget((s1, s2))
     return rows
 
 
@@ -173,7 +159,7 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     torch.set_num_threads(1)
-    pairs = select_pairs(a.pairs, a.folds, a.stride, a.limit)
+    pairs = tune_pairs(a.pairs, [int(f) for f in a.folds.split(",")] if a.folds else None, a.stride, a.limit)
     store = ShapeStore()
     if a.diagnose:
         if not a.checkpoint:
@@ -229,8 +215,7 @@ def main() -> None:
                 out.setdefault(f"{n} | {rule}", []).append(row)
                 print(f"{s1} {s2} {n} | {rule}: P {row['precision']:.3f} R {row['recall']:.3f} "
                       f"IoU {row['iou']:.3f} ({sec:.1f} s)", flush=True)
-        for s in (s1, s2):                      # free the shapes (pairs are grouped by class)
-            store._pairs.pop(s, None)
+        store.forget((s1, s2))                  # free the shapes (pairs are grouped by class)
     summary = {n: {k: float(np.mean([r[k] for r in v])) for k in ("precision", "recall", "iou", "seconds")}
                for n, v in out.items()}
     what = f"anchors of {a.checkpoint}" if a.checkpoint else f"oracle anchors {a.fraction:.0%}"

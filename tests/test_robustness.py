@@ -601,11 +601,23 @@ def test_cli_match_rejects_triangle_soup(tmp_path, capsys):
         assert "150 connected components" in line
 
 
+def _assert_loader_and_bench_refuse(dataset: str, data_dir: Path, bad: Path, capsys) -> str:
+    """Loading ``dataset`` from ``data_dir`` raises a CorrespondenceError about rows that
+    names the ``bad`` file, and `partialmatch bench` exits 2 with one line naming it.
+    Returns the loader's message."""
+    from partialmatch.datasets import load_pairs
+
+    with pytest.raises(CorrespondenceError, match="rows") as ei:
+        list(load_pairs(dataset, data_dir))
+    assert str(bad) in str(ei.value)
+    rc = main(["bench", dataset, "--data-dir", str(data_dir), "--methods", "wks+lbo", "--quiet"])
+    _assert_one_line_error(rc, capsys.readouterr().err, bad)
+    return str(ei.value)
+
+
 def test_dataset_with_wrong_length_ground_truth(tmp_path, capsys):
     """A SHREC'16-layout folder whose .baryc_gt has one row too few: CorrespondenceError
     naming the file, from the loader and from `partialmatch bench` (exit 2)."""
-    from partialmatch.datasets import load_pairs
-
     root = tmp_path / "shrec16"
     (root / "null").mkdir(parents=True)
     (root / "cuts").mkdir()
@@ -614,11 +626,8 @@ def test_dataset_with_wrong_length_ground_truth(tmp_path, capsys):
     write_mesh(root / "cuts" / "cuts_cat_shape_1.off", full)
     gt = root / "cuts" / "cuts_cat_shape_1.baryc_gt"
     gt.write_text("".join(f"{i + 1} 1 0 0\n" for i in range(full.n_verts - 1)))
-    with pytest.raises(CorrespondenceError) as ei:
-        list(load_pairs("shrec16-cuts", tmp_path))
-    assert str(gt) in str(ei.value) and "rows" in str(ei.value) and "\n" not in str(ei.value)
-    rc = main(["bench", "shrec16-cuts", "--data-dir", str(tmp_path), "--methods", "wks+lbo", "--quiet"])
-    _assert_one_line_error(rc, capsys.readouterr().err, gt)
+    message = _assert_loader_and_bench_refuse("shrec16-cuts", tmp_path, gt, capsys)
+    assert "\n" not in message
 
 
 def _tiny_train(out: Path, max_epochs: int, resume: bool = False) -> dict:
@@ -756,8 +765,6 @@ def test_baryc_gt_problems(tmp_path):
 def test_pfarm_map_with_wrong_length(tmp_path, capsys):
     """A PFARM-layout folder whose .map has a row too many: CorrespondenceError from the
     loader, exit 2 and one line from `partialmatch bench pfarm`."""
-    from partialmatch.datasets import load_pairs
-
     root = tmp_path / "pfarm"
     (root / "shapes").mkdir(parents=True)
     (root / "maps").mkdir()
@@ -766,11 +773,7 @@ def test_pfarm_map_with_wrong_length(tmp_path, capsys):
     write_mesh(root / "shapes" / "cut-1.off", full)
     m = root / "maps" / "cut-1_base.map"
     m.write_text("".join(f"{i}\n" for i in range(full.n_verts + 1)))
-    with pytest.raises(CorrespondenceError, match="rows") as ei:
-        list(load_pairs("pfarm", tmp_path))
-    assert str(m) in str(ei.value)
-    rc = main(["bench", "pfarm", "--data-dir", str(tmp_path), "--methods", "wks+lbo", "--quiet"])
-    _assert_one_line_error(rc, capsys.readouterr().err, m)
+    _assert_loader_and_bench_refuse("pfarm", tmp_path, m, capsys)
 
 
 def test_corrupt_checkpoint_subprocess(tmp_path):

@@ -18,7 +18,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -96,7 +96,10 @@ def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> 
     return out
 
 
-def _means(rows: list[dict], method: str) -> dict[str, float]:
+def method_means(rows: list[dict], method: str, per_shape: tuple[str, ...] = ()) -> dict:
+    """Means over ``rows`` of ``method``'s precision, recall, IoU and seconds (and its
+    geodesic error where measured); for each key in ``per_shape`` (the partial-to-partial
+    rows' ``shape1``/``shape2``) the means of that sub-dict's scores. ``{}`` without rows."""
     vals = [r["methods"][method] for r in rows if method in r["methods"]]
     if not vals:
         return {}
@@ -104,7 +107,30 @@ def _means(rows: list[dict], method: str) -> dict[str, float]:
     errs = [v["geodesic_error"] for v in vals if "geodesic_error" in v]
     if errs:
         out["geodesic_error"] = float(np.mean(errs))
+    for sh in per_shape:
+        out[sh] = {k: float(np.mean([v[sh][k] for v in vals])) for k in ("precision", "recall", "iou")}
     return out
+
+
+def summarise(rows: list[dict], methods: Iterable[str], main_method: str, per_shape: tuple[str, ...] = ()) -> dict:
+    """The top level of a benchmark's JSON: ``n_pairs``, the main method's means as
+    ``precision``, ``recall``, ``iou``, ``seconds_per_pair``, ``main_method`` (the first
+    method when ``main_method`` did not run) and ``methods`` (method -> :func:`method_means`)."""
+    means = {m: method_means(rows, m, per_shape) for m in methods}
+    main = main_method if main_method in means else next(iter(means))
+    mm = means[main]
+    return {"n_pairs": len(rows), "precision": mm.get("precision"), "recall": mm.get("recall"),
+            "iou": mm.get("iou"), "seconds_per_pair": mm.get("seconds"), "main_method": main, "methods": means}
+
+
+def plot_iou_curves(rows: list[dict], methods: Iterable[str], path: str | os.PathLike, title: str,
+                    log: Callable[[str], None] = print) -> None:
+    """The cumulative IoU plot (paper Fig. 6) of ``methods`` over the per-pair ``rows``."""
+    from partialmatch.viz import plot_cumulative
+
+    curves = {m: [r["methods"][m]["iou"] for r in rows if m in r["methods"]] for m in methods}
+    plot_cumulative(curves, path, title=f"{title}: cumulative IoU ({len(rows)} pairs)")
+    log(f"wrote {path}")
 
 
 def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callable[[str], None] = print
@@ -188,22 +214,15 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     bar.close()
     order = {n: i for i, n in enumerate(all_names)}
     rows.sort(key=lambda r: order.get(r["name"], 0))
-    methods = {m: _means(rows, m) for m in config.methods}
-    main = methods.get(MAIN_METHOD) or next(iter(methods.values()))
-    result = {"dataset": dataset, "n_pairs": len(rows), "precision": main.get("precision"),
-              "recall": main.get("recall"), "iou": main.get("iou"), "seconds_per_pair": main.get("seconds"),
-              "main_method": MAIN_METHOD if MAIN_METHOD in methods else next(iter(methods)),
-              "methods": methods, "pairs": rows}
+    result = {"dataset": dataset, **summarise(rows, config.methods, MAIN_METHOD), "pairs": rows}
     log(format_table(result))
     write_result(json_out, result, log)
     if plot:
-        from partialmatch.viz import plot_cumulative
-
-        curves = {m: [r["methods"][m]["iou"] for r in rows if m in r["methods"]] for m in config.methods}
-        plot_cumulative(curves, plot, title=f"{dataset}: cumulative IoU ({len(rows)} pairs)")
-        log(f"wrote {plot}")
+        plot_iou_curves(rows, config.methods, plot, dataset, log)
         errs = [e for r in rows for e in r["methods"].get(MAIN_METHOD, {}).get("geodesic_errors", [])]
         if errs:
+            from partialmatch.viz import plot_cumulative
+
             err_plot = Path(plot).with_name(Path(plot).stem + "_geodesic.png")
             plot_cumulative({f"{MAIN_METHOD} map": errs}, err_plot, xlabel="geodesic error", at_most=True,
                             title=f"{dataset}: map error / sqrt(area) ({len(errs)} points)")
@@ -211,11 +230,30 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     return result
 
 
+def method_table(methods: dict[str, dict], columns: list[tuple[str, str, int, int]], width: int = 12) -> list[str]:
+    """A header line and one line per method of ``methods`` (method -> means) with
+    ``columns`` ``(header, key, width, decimals)``; ``key`` may name a sub-dict
+    (``"shape1.iou"``); a missing value leaves its cell blank, a method without means
+    has no line."""
+    lines = [f"{'method':<{width}} " + " ".join(f"{h:>{w}}" for h, _, w, _ in columns)]
+    for m, v in methods.items():
+        if not v:
+            continue
+        cells = []
+        for _, key, w, d in columns:
+            x = v
+            for k in key.split("."):
+                x = x.get(k) if isinstance(x, dict) else None
+            cells.append(f"{x:>{w}.{d}f}" if x is not None else " " * w)
+        lines.append(f"{m:<{width}} " + " ".join(cells))
+    return lines
+
+
+#: the columns of :func:`format_table`
+TABLE_COLUMNS = [("precision", "precision", 9, 3), ("recall", "recall", 9, 3), ("IoU", "iou", 9, 3),
+                 ("s/pair", "seconds", 8, 2), ("geo. err", "geodesic_error", 9, 4)]
+
+
 def format_table(result: dict) -> str:
-    lines = [f"{result['dataset']}: {result['n_pairs']} pairs (area-weighted)",
-             f"{'method':<12} {'precision':>9} {'recall':>9} {'IoU':>9} {'s/pair':>8} {'geo. err':>9}"]
-    for m, v in result["methods"].items():
-        if v:
-            g = f"{v['geodesic_error']:>9.4f}" if "geodesic_error" in v else f"{'':>9}"
-            lines.append(f"{m:<12} {v['precision']:>9.3f} {v['recall']:>9.3f} {v['iou']:>9.3f} {v['seconds']:>8.2f} {g}")
-    return "\n".join(lines)
+    return "\n".join([f"{result['dataset']}: {result['n_pairs']} pairs (area-weighted)",
+                      *method_table(result["methods"], TABLE_COLUMNS)])

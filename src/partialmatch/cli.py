@@ -80,56 +80,78 @@ def _cmd_represent(args: argparse.Namespace) -> int:
                          boundary=args.boundary, device=args.device, json_out=args.json, progress=not args.quiet)
 
 
-def _matcher_from_args(args: argparse.Namespace):
-    """The PartialMatcher a command's --features/--checkpoint/--no-field/--device ask for."""
-    from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
-    from partialmatch.fields import FieldConfig
+def _features_from_args(args: argparse.Namespace):
+    """The feature extractor a command's --features/--checkpoint/--device ask for."""
+    from partialmatch.matching import NetworkFeatures, WKSFeatures
 
-    field = None if getattr(args, "no_field", False) else FieldConfig()
     if args.features == "wks":
-        return PartialMatcher(WKSFeatures(), field=field, device=args.device)
+        return WKSFeatures()
     from partialmatch.training import default_checkpoint_path
 
-    ckpt = args.checkpoint or default_checkpoint_path()
-    return PartialMatcher(NetworkFeatures(ckpt, device=args.device), field=field, device=args.device)
+    return NetworkFeatures(args.checkpoint or default_checkpoint_path(), device=args.device)
+
+
+def _matcher_from_args(args: argparse.Namespace):
+    """The PartialMatcher a command's --features/--checkpoint/--no-field/--device ask for."""
+    from partialmatch.fields import FieldConfig
+    from partialmatch.matching import PartialMatcher
+
+    field = None if getattr(args, "no_field", False) else FieldConfig()
+    return PartialMatcher(_features_from_args(args), field=field, device=args.device)
 
 
 def _print_seconds(seconds: dict) -> None:
     print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in seconds.items()))
 
 
+def _print_outcome(seconds: dict, notes: list[str], files: dict) -> None:
+    """The lines a match ends with: seconds per stage, notes, files written."""
+    _print_seconds(seconds)
+    for n in notes:
+        print(f"note: {n}")
+    for v in files.values():
+        print(f"wrote {v}")
+
+
 #: the files :meth:`partialmatch.matching.MatchResult.save` writes
 MATCH_OUTPUTS = ("region.txt", "probabilities.npy", "map.map", "full_region.ply", "match.png")
+#: the files :meth:`partialmatch.p2p.P2PResult.save` writes
+P2P_OUTPUTS = ("region1.txt", "region2.txt", "probabilities1.npy", "probabilities2.npy",
+               "part1_region.ply", "part2_region.ply", "p2p.png")
 
 
-def _refuse_overwriting_inputs(out: str, inputs) -> None:
-    """Raise if writing the match outputs into ``out`` would replace an input file."""
+def _refuse_overwriting_inputs(out: str, inputs, outputs: tuple[str, ...] = MATCH_OUTPUTS) -> None:
+    """Raise if writing ``outputs`` into ``out`` would replace an input file."""
     from pathlib import Path
 
     ins = {Path(p).resolve() for p in inputs}
-    for name in MATCH_OUTPUTS:
+    for name in outputs:
         target = (Path(out) / name).resolve()
         if target in ins:
             raise PartialMatchError(f"--out would overwrite the input file {name}; choose another folder", target)
 
 
-def _cmd_match(args: argparse.Namespace) -> int:
-    if getattr(args, "p2p", False):  # partial-to-partial: FULL and PART are the two partial shapes
-        from partialmatch.p2p import cli_match
-
-        return cli_match(args)
-    from partialmatch.errors import MeshError
+def _read_match_inputs(args: argparse.Namespace, outputs: tuple[str, ...]) -> tuple:
+    """The meshes FULL and PART of ``match`` (their problems are in ``mesh.problems``,
+    not warnings), after checking that ``--out`` would not overwrite them."""
     from partialmatch.io import read_mesh
-    from partialmatch.mesh import MeshWarning, vertex_components
+    from partialmatch.mesh import MeshWarning
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MeshWarning)
-        full, part = read_mesh(args.full), read_mesh(args.part)
+        meshes = read_mesh(args.full), read_mesh(args.part)
     if args.out:
-        _refuse_overwriting_inputs(args.out, (args.full, args.part))
-    matcher = _matcher_from_args(args)
-    k = matcher.k_operators
-    for mesh, path in ((full, args.full), (part, args.part)):  # say which file, before the eigensolver does
+        _refuse_overwriting_inputs(args.out, (args.full, args.part), outputs)
+    return meshes
+
+
+def _check_spectrum(meshes, paths, k: int) -> None:
+    """Refuse, naming the file, a mesh with too few vertices or too many connected
+    components for ``k`` eigenpairs (before the eigensolver fails on it)."""
+    from partialmatch.errors import MeshError
+    from partialmatch.mesh import vertex_components
+
+    for mesh, path in zip(meshes, paths):
         if mesh.n_verts <= k:
             raise MeshError(f"mesh has {mesh.n_verts} vertices, fewer than the {k} + 1 needed "
                             f"for {k} eigenpairs", path)
@@ -137,6 +159,14 @@ def _cmd_match(args: argparse.Namespace) -> int:
         if n_comp > k - 2:  # one zero eigenvalue per component: no spectrum left for the features
             raise MeshError(f"mesh has {n_comp} connected components: with {k} eigenpairs too few non-zero "
                             "eigenvalues are left for spectral features (remove the small pieces)", path)
+
+
+def _cmd_match(args: argparse.Namespace) -> int:
+    if getattr(args, "p2p", False):  # partial-to-partial: FULL and PART are the two partial shapes
+        return _cmd_match_p2p(args)
+    full, part = _read_match_inputs(args, MATCH_OUTPUTS)
+    matcher = _matcher_from_args(args)
+    _check_spectrum((full, part), (args.full, args.part), matcher.k_operators)
     res = matcher.match(full, part)
     files = res.save(args.out) if args.out else {}
     summary = {
@@ -150,11 +180,33 @@ def _cmd_match(args: argparse.Namespace) -> int:
         return 0
     print(f"region: {summary['region_vertices']} of {res.full.n_verts} full-shape vertices "
           f"({summary['anchors']} anchors; part area {res.target_area:.3f} of the full shape's)")
-    _print_seconds(res.seconds)
-    for n in res.notes:
-        print(f"note: {n}")
-    for k, v in files.items():
-        print(f"wrote {v}")
+    _print_outcome(res.seconds, res.notes, files)
+    return 0
+
+
+def _cmd_match_p2p(args: argparse.Namespace) -> int:
+    """``partialmatch match PART1 PART2 --p2p``: the overlap of two partial shapes."""
+    from partialmatch.mesh import vertex_areas
+    from partialmatch.p2p import P2PMatcher
+
+    s1, s2 = _read_match_inputs(args, P2P_OUTPUTS)
+    matcher = P2PMatcher(_features_from_args(args), device=args.device)
+    _check_spectrum((s1, s2), (args.full, args.part), matcher.k_operators)
+    res = matcher.match(s1, s2)
+    files = res.save(args.out) if args.out else {}
+    areas = [vertex_areas(m.vertices, m.faces) for m in res.shapes]
+    summary = {"shape1": str(args.full), "shape2": str(args.part),
+               "region_vertices": [int(r.sum()) for r in res.regions],
+               "region_area_fraction": [float(a[r].sum() / a.sum()) for a, r in zip(areas, res.regions)],
+               "anchors": [int(m.sum()) for m in res.anchors], "seconds": res.seconds, "notes": res.notes,
+               "files": {k: str(v) for k, v in files.items()}}
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    for k in range(2):
+        print(f"overlap on shape {k + 1}: {summary['region_vertices'][k]} of {res.shapes[k].n_verts} vertices "
+              f"({summary['region_area_fraction'][k]:.1%} of its area; {summary['anchors'][k]} anchors)")
+    _print_outcome(res.seconds, res.notes, files)
     return 0
 
 
@@ -164,17 +216,21 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return run_demo(out=args.out, features=args.features, checkpoint=args.checkpoint, device=args.device)
 
 
-def _cmd_bench(args: argparse.Namespace) -> int:
-    if args.dataset.lower() == "cp2p":  # partial-to-partial benchmark (partialmatch.p2p)
-        from partialmatch.p2p import cli_bench
+def _methods_from_args(args: argparse.Namespace, known: tuple[str, ...], what: str = "") -> tuple[str, ...]:
+    """``--methods`` as a tuple (default: all ``known``); unknown names are an error."""
+    methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else known
+    unknown = [m for m in methods if m not in known]
+    if unknown:
+        raise PartialMatchError(f"unknown {what}method(s) {', '.join(unknown)} (use {', '.join(known)})")
+    return methods
 
-        return cli_bench(args)
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.dataset.lower() == "cp2p":  # partial-to-partial benchmark
+        return _cmd_bench_cp2p(args)
     from partialmatch.bench import METHODS, BenchConfig, run_benchmark
 
-    methods = tuple(m.strip() for m in args.methods.split(",")) if args.methods else METHODS
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise PartialMatchError(f"unknown method(s) {', '.join(unknown)} (use {', '.join(METHODS)})")
+    methods = _methods_from_args(args, METHODS)
     names = None
     if args.fold is not None:
         if args.dataset != "shrec16-cuts":
@@ -184,6 +240,17 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         names = fold_names(read_split(default_split_path()), int(args.fold))[1]
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=BenchConfig(methods=methods, device=args.device), json_out=args.json,
+                  plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
+    return 0
+
+
+def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
+    """``partialmatch bench cp2p``: the CP2P-style partial-to-partial benchmark."""
+    from partialmatch.p2p import METHODS, CP2PConfig, run_benchmark
+
+    methods = _methods_from_args(args, METHODS, "cp2p ")
+    run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=args.features or "network",
+                  limit=args.limit, config=CP2PConfig(methods=methods, device=args.device), json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
     return 0
 

@@ -107,6 +107,12 @@ def total_area(mesh: Mesh) -> float:
     return float(face_areas(mesh.vertices, mesh.faces).sum())
 
 
+def area_centroid(mesh: Mesh) -> np.ndarray:
+    """The area-weighted centroid ``(3,)`` (vertex positions weighted by vertex areas)."""
+    a = vertex_areas(mesh.vertices, mesh.faces)
+    return (a[:, None] * mesh.vertices).sum(0) / a.sum()
+
+
 def mean_edge_length(mesh: Mesh) -> float:
     e = edges(mesh.faces)
     return float(np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1).mean())
@@ -303,12 +309,10 @@ def normalize_pair(full: Mesh, part: Mesh) -> tuple[Mesh, Mesh, PairNormalizatio
 
     Returns the two normalised meshes and the transform (so outputs can be mapped back).
     """
-    a = vertex_areas(full.vertices, full.faces)
-    area = float(a.sum())
+    area = total_area(full)
     if not area > 0:
         raise MeshError("full shape has zero area", full.name or None)
-    center = (a[:, None] * full.vertices).sum(0) / area
-    norm = PairNormalization(center=center, scale=1.0 / np.sqrt(area))
+    norm = PairNormalization(center=area_centroid(full), scale=1.0 / np.sqrt(area))
     return full.with_vertices(norm.apply(full.vertices)), part.with_vertices(norm.apply(part.vertices)), norm
 
 

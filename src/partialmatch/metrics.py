@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from partialmatch.mesh import face_areas
+
 
 def region_scores(pred: np.ndarray, gt: np.ndarray, areas: np.ndarray | None = None) -> dict[str, float]:
     """Area-weighted precision, recall and IoU of boolean regions ``(n,)``.
@@ -80,8 +82,7 @@ def geodesic_errors(vertices: np.ndarray, faces: np.ndarray, pred: np.ndarray, g
     if max_sources is not None and idx.size > max_sources:
         idx = np.sort(np.random.default_rng(seed).choice(idx, max_sources, replace=False))
     V, F = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
-    tri = V[F]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    area = float(face_areas(V, F).sum())
     solver = pp3d.MeshHeatMethodDistanceSolver(V, F)
     err = np.full(idx.size, np.inf)
     for j, i in enumerate(idx):

@@ -54,7 +54,7 @@ from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fields import PairConfig, TwoFields, random_anchors
 from partialmatch.geometry import Operators, get_operators
 from partialmatch.io import atomic_path
-from partialmatch.mesh import Mesh, total_area, vertex_areas
+from partialmatch.mesh import Mesh, area_centroid, total_area, vertex_areas
 from partialmatch.metrics import region_scores
 
 #: CP2P (Attaiki et al. 2021): overlap between 10 % and 90 % of each shape's area
@@ -431,12 +431,8 @@ def normalize_two(shape1: Mesh, shape2: Mesh) -> tuple[Mesh, Mesh, float]:
     unknown full shape's area (the extractors were trained with the full shape at area 1;
     CUTS parts cover roughly 40–90 % of it)."""
     s = 1.0 / np.sqrt(max(total_area(shape1), total_area(shape2)))
-    out = []
-    for m in (shape1, shape2):
-        a = vertex_areas(m.vertices, m.faces)
-        c = (a[:, None] * m.vertices).sum(0) / a.sum()
-        out.append(m.with_vertices((m.vertices - c) * s))
-    return out[0], out[1], float(s)
+    m1, m2 = (m.with_vertices((m.vertices - area_centroid(m)) * s) for m in (shape1, shape2))
+    return m1, m2, float(s)
 
 
 class P2PMatcher:
@@ -575,6 +571,15 @@ class ShapeStore:
     def region(self, name: str) -> np.ndarray:
         return self.get(name).gt_region()
 
+    def forget(self, names: Iterable[str]) -> None:
+        """Free the loaded shapes ``names`` (they are loaded again when asked for)."""
+        for n in names:
+            self._pairs.pop(n, None)
+
+    def keep_only(self, names: set[str]) -> None:
+        """Free every loaded shape not in ``names``."""
+        self.forget([n for n in self._pairs if n not in names])
+
 
 def gt_overlap(store: ShapeStore, a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
     pa, pb = store.get(a), store.get(b)
@@ -630,16 +635,6 @@ def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2
     return row
 
 
-def _means(rows: list[dict], method: str) -> dict:
-    vals = [r["methods"][method] for r in rows if method in r["methods"]]
-    if not vals:
-        return {}
-    out = {k: float(np.mean([v[k] for v in vals])) for k in ("precision", "recall", "iou", "seconds")}
-    for sh in ("shape1", "shape2"):
-        out[sh] = {k: float(np.mean([v[sh][k] for v in vals])) for k in ("precision", "recall", "iou")}
-    return out
-
-
 def _checkpoint_for(a: str, b: str, checkpoint, split) -> str | None:
     """The given checkpoint, else the shipped fold checkpoint that held out both shapes' fold."""
     if checkpoint:
@@ -667,7 +662,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     ``<json_out>.partial.jsonl`` and are skipped on a rerun."""
     from tqdm import tqdm
 
-    from partialmatch.bench import append_row, finished_rows, write_result
+    from partialmatch.bench import append_row, finished_rows, plot_iou_curves, summarise, write_result
     from partialmatch.training import default_split_path, read_split
 
     config = config or CP2PConfig()
@@ -684,7 +679,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     matchers: dict[str, P2PMatcher] = {}
     rows = [done[n] for n in names if n in done]
     bar = tqdm(total=len(todo), desc="bench cp2p", disable=not progress, unit="pair")
-    for a, b in todo:
+    for t, (a, b) in enumerate(todo):
         ckpt = None if features == "wks" else _checkpoint_for(a, b, checkpoint, split)
         key = ckpt or "wks"
         if key not in matchers:
@@ -698,19 +693,12 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
         bar.update(1)
         bar.set_postfix(iou=f"{row['methods'].get(MAIN_METHOD, {}).get('iou', float('nan')):.3f}")
         # pairs are grouped by class in the shipped lists: free shapes no later pair needs
-        later = {n for ab in todo[todo.index((a, b)) + 1:] for n in ab}
-        for n in list(store._pairs):
-            if n not in later:
-                del store._pairs[n]
+        store.keep_only({n for ab in todo[t + 1:] for n in ab})
     bar.close()
     order = {n: i for i, n in enumerate(names)}
     rows.sort(key=lambda r: order.get(r["name"], 0))
-    methods = {m: _means(rows, m) for m in config.methods}
-    main = MAIN_METHOD if MAIN_METHOD in methods else next(iter(methods))
-    mm = methods[main]
-    result = {"dataset": "cp2p", "pairs_file": str(pairs_file), "n_pairs": len(rows),
-              "precision": mm.get("precision"), "recall": mm.get("recall"), "iou": mm.get("iou"),
-              "seconds_per_pair": mm.get("seconds"), "main_method": main, "methods": methods,
+    result = {"dataset": "cp2p", "pairs_file": str(pairs_file),
+              **summarise(rows, config.methods, MAIN_METHOD, per_shape=("shape1", "shape2")),
               "published": {"paper": PAPER_IOU, "dpfm": DPFM_IOU},
               "anchor_threshold": config.anchors.threshold, "anchor_centre": config.anchors.centre,
               "region_rule": config.region.__dict__, "features": features,
@@ -718,23 +706,21 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     log(format_table(result))
     write_result(json_out, result, log)
     if plot:
-        from partialmatch.viz import plot_cumulative
-
-        curves = {m: [r["methods"][m]["iou"] for r in rows if m in r["methods"]] for m in config.methods}
-        plot_cumulative(curves, plot, title=f"CP2P-style: cumulative IoU ({len(rows)} pairs)")
-        log(f"wrote {plot}")
+        plot_iou_curves(rows, config.methods, plot, "CP2P-style", log)
     return result
 
 
+#: the columns of :func:`format_table`
+TABLE_COLUMNS = [("precision", "precision", 9, 3), ("recall", "recall", 9, 3), ("IoU", "iou", 7, 3),
+                 ("IoU 1", "shape1.iou", 7, 3), ("IoU 2", "shape2.iou", 7, 3), ("s/pair", "seconds", 8, 2)]
+
+
 def format_table(result: dict) -> str:
-    lines = [f"cp2p ({result['pairs_file']}): {result['n_pairs']} pairs, area-weighted, mean of both shapes",
-             f"{'method':<10} {'precision':>9} {'recall':>9} {'IoU':>7} {'IoU 1':>7} {'IoU 2':>7} {'s/pair':>8}"]
-    for m, v in result["methods"].items():
-        if v:
-            lines.append(f"{m:<10} {v['precision']:>9.3f} {v['recall']:>9.3f} {v['iou']:>7.3f} "
-                         f"{v['shape1']['iou']:>7.3f} {v['shape2']['iou']:>7.3f} {v['seconds']:>8.2f}")
-    lines.append(f"published CP2P test IoU: paper {PAPER_IOU:.3f}, DPFM {DPFM_IOU:.3f}")
-    return "\n".join(lines)
+    from partialmatch.bench import method_table
+
+    return "\n".join([f"cp2p ({result['pairs_file']}): {result['n_pairs']} pairs, area-weighted, mean of both shapes",
+                      *method_table(result["methods"], TABLE_COLUMNS, width=10),
+                      f"published CP2P test IoU: paper {PAPER_IOU:.3f}, DPFM {DPFM_IOU:.3f}"])
 
 
 # ----------------------------------------------------------------------------- threshold tuning
@@ -790,8 +776,7 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
             precs[r, c] = _scores(res.anchors, o, areas)["precision"]
             counts[r, c] = 0.5 * (res.anchors[0].sum() + res.anchors[1].sum())
         per_pair.append({"name": f"{a} {b}", "iou": ious[r].tolist(), "anchor_precision": precs[r].tolist()})
-        for n in (a, b):
-            store._pairs.pop(n, None)
+        store.forget((a, b))
     mean = ious.mean(axis=0) if len(pairs) else np.full(len(thresholds), np.nan)
     best = thresholds[int(np.argmax(mean))] if len(pairs) else None
     return {"pairs_file": str(pairs_file), "folds": None if folds is None else sorted(int(f) for f in folds),
@@ -802,77 +787,7 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
             "anchors": counts.mean(axis=0).tolist(), "per_pair": per_pair, "best": best}
 
 
-# ----------------------------------------------------------------------------- CLI glue
-
-
-def cli_match(args) -> int:
-    """``partialmatch match PART1 PART2 --p2p``: the overlap of two partial shapes."""
-    import warnings
-
-    from partialmatch.errors import MeshError
-    from partialmatch.io import read_mesh
-    from partialmatch.mesh import MeshWarning, vertex_components
-
-    p1, p2 = args.full, args.part
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", MeshWarning)
-        s1, s2 = read_mesh(p1), read_mesh(p2)
-    if args.out:
-        ins = {Path(p).resolve() for p in (p1, p2)}
-        for n in ("region1.txt", "region2.txt", "probabilities1.npy", "probabilities2.npy",
-                  "part1_region.ply", "part2_region.ply", "p2p.png"):
-            if (Path(args.out) / n).resolve() in ins:
-                raise PartialMatchError(f"--out would overwrite the input file {n}; choose another folder",
-                                        Path(args.out) / n)
-    if args.features == "wks":
-        feats = _features("wks", None)
-    else:
-        from partialmatch.training import default_checkpoint_path
-
-        feats = _features("network", args.checkpoint or default_checkpoint_path(), args.device)
-    matcher = P2PMatcher(feats, device=args.device)
-    k = matcher.k_operators
-    for mesh, path in ((s1, p1), (s2, p2)):
-        if mesh.n_verts <= k:
-            raise MeshError(f"mesh has {mesh.n_verts} vertices, fewer than the {k} + 1 needed "
-                            f"for {k} eigenpairs", path)
-        n_comp = vertex_components(mesh)[0]
-        if n_comp > k - 2:  # one zero eigenvalue per component: no spectrum left for the features
-            raise MeshError(f"mesh has {n_comp} connected components: with {k} eigenpairs too few non-zero "
-                            "eigenvalues are left for spectral features (remove the small pieces)", path)
-    res = matcher.match(s1, s2)
-    files = res.save(args.out) if args.out else {}
-    a1 = [vertex_areas(m.vertices, m.faces) for m in res.shapes]
-    summary = {"shape1": str(p1), "shape2": str(p2),
-               "region_vertices": [int(r.sum()) for r in res.regions],
-               "region_area_fraction": [float(a[r].sum() / a.sum()) for a, r in zip(a1, res.regions)],
-               "anchors": [int(m.sum()) for m in res.anchors], "seconds": res.seconds, "notes": res.notes,
-               "files": {k: str(v) for k, v in files.items()}}
-    if getattr(args, "json", False):
-        print(json.dumps(summary))
-        return 0
-    for k in range(2):
-        print(f"overlap on shape {k + 1}: {summary['region_vertices'][k]} of {res.shapes[k].n_verts} vertices "
-              f"({summary['region_area_fraction'][k]:.1%} of its area; {summary['anchors'][k]} anchors)")
-    print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in res.seconds.items()))
-    for n in res.notes:
-        print(f"note: {n}")
-    for v in files.values():
-        print(f"wrote {v}")
-    return 0
-
-
-def cli_bench(args) -> int:
-    """``partialmatch bench cp2p``."""
-    methods = tuple(m.strip() for m in args.methods.split(",")) if getattr(args, "methods", None) else METHODS
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise PartialMatchError(f"unknown cp2p method(s) {', '.join(unknown)} (use {', '.join(METHODS)})")
-    feats = getattr(args, "features", None) or "network"
-    run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=feats,
-                  limit=args.limit, config=CP2PConfig(methods=methods, device=args.device), json_out=args.json,
-                  plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
-    return 0
+# ----------------------------------------------------------------------------- script
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -23,6 +23,7 @@ side restricted to the ground-truth overlap (see :mod:`partialmatch.fmaps`).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -379,6 +380,22 @@ def _log_path(ckpt: Path) -> Path:
     return ckpt.with_name(ckpt.name + ".log.jsonl")
 
 
+def _flushing_denormals(fn):
+    """Run ``fn`` with denormals flushed to zero (faster CPU training), then switch it
+    off again: ``torch.set_flush_denormal`` is process-wide and off by default."""
+
+    @functools.wraps(fn)
+    def wrapped(*args, **kwargs):
+        torch.set_flush_denormal(True)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            torch.set_flush_denormal(False)
+
+    return wrapped
+
+
+@_flushing_denormals
 def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, seed: int = 0,
           out: str | os.PathLike = "model.pt", max_epochs: int = 100, resume: bool = False,
           device: str = "cpu", threads: int = 1, limit_shapes: int | None = None,
@@ -396,16 +413,6 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise PartialMatchError("--device cuda was asked for, but torch finds no CUDA device (use --device cpu)")
     torch.set_num_threads(max(int(threads), 1))
-    torch.set_flush_denormal(True)
-    try:
-        return _train(dataset, data_dir, fold, seed, out, max_epochs, resume, device, limit_shapes, split_path,
-                      split_seed, net_cfg, fmap_cfg, train_cfg, max_minutes, progress, threads)
-    finally:
-        torch.set_flush_denormal(False)  # a process-wide switch: leave it as found (off by default)
-
-
-def _train(dataset, data_dir, fold, seed, out, max_epochs, resume, device, limit_shapes, split_path, split_seed,
-           net_cfg, fmap_cfg, train_cfg, max_minutes, progress, threads) -> dict:
     from tqdm import tqdm
 
     from partialmatch.datasets import list_pairs
