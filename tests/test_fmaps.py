@@ -83,6 +83,24 @@ def test_layer_recovers_known_map_on_isometry(isometry):
     assert float(spectral_loss(C, t(C_gt))) < 1e-5
 
 
+def test_normalized_features_make_the_map_scale_free(isometry):
+    """With ``normalize_features`` the map does not change when the features of some
+    vertices are scaled up (without it, it does: growing features silence ``lam``)."""
+    ops, opp, perm = isometry
+    rng = np.random.default_rng(2)
+    F_full = ops.evecs @ rng.standard_normal((K, 40))
+    F_part = F_full[perm]
+    scale = np.where(np.arange(len(F_part)) % 3 == 0, 1e4, 1.0)[:, None]
+    t = lambda a: torch.tensor(a, dtype=torch.float64)  # noqa: E731
+    args = (t(ops.evecs), t(ops.mass), t(ops.evals), t(opp.evecs), t(opp.mass), t(opp.evals))
+    maps = {}
+    for norm in (False, True):
+        layer = FMapLayer(FMapConfig(k_full=K, k_partial=K, normalize_features=norm))
+        maps[norm] = (layer(t(F_full), t(F_part), *args), layer(t(F_full), t(F_part * scale), *args))
+    torch.testing.assert_close(maps[True][0], maps[True][1], atol=1e-8, rtol=0)
+    assert float((maps[False][0] - maps[False][1]).abs().max()) > 1e-3
+
+
 def test_regularisation_prefers_commuting_maps():
     """With too few features the problem is underdetermined; the mask picks the
     solution that does not mix distant frequencies."""

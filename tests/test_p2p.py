@@ -81,6 +81,50 @@ def test_overlap_disjoint_parts_is_empty():
     assert not o1.any() and not o2.any()
 
 
+def test_partial_to_partial_ground_truth_exact_on_submeshes():
+    """Two submeshes of one sphere: every overlap vertex of part 1 maps to the part-2
+    vertex that is the same sphere vertex; the rest is unmatched."""
+    from partialmatch.correspondence import partial_to_partial
+
+    null, p1, c1, p2, c2 = _two_caps()
+    o1, _ = overlap_masks(null, p1, c1, p2, c2)
+    corr = partial_to_partial(null, c1, c2, o1)
+    assert corr.n_full == p2.n_verts
+    np.testing.assert_array_equal(corr.matched, o1)
+    idx = corr.vertices[o1, 0]
+    np.testing.assert_array_equal(p2.vertex_map[idx], p1.vertex_map[o1])
+    with pytest.raises(ValueError, match="shape"):
+        partial_to_partial(null, c1, c2, o1[:-1])
+
+
+def test_cp2p_training_pairs(data_root):
+    """The `cp2p` data set: same-fold pairs of the shipped training list, one fold per
+    pair, and a ground truth whose matched points agree on the null shape."""
+    from partialmatch.datasets import default_split, list_pairs, load_pairs
+    from partialmatch.training import default_split_path, read_split
+
+    names = list_pairs("cp2p", data_root)
+    train = {f"{a}+{b}" for a, b in read_pair_list(default_pair_list("train"))}
+    assert names and set(names) <= train
+    cuts = read_split(default_split_path())
+    split = default_split("cp2p", names)
+    assert all(split[n] == cuts[a] == cuts[b] for n in names for a, b in [n.split("+")])
+    from partialmatch.datasets import load_pair
+
+    pair = next(iter(load_pairs("cp2p", data_root, names=names[:1])))
+    a, b = names[0].split("+")
+    pa, pb = load_pair("shrec16-cuts", a, data_root), load_pair("shrec16-cuts", b, data_root)
+    np.testing.assert_array_equal(pair.part.vertices, pa.part.vertices)   # part = shape a, full = shape b
+    np.testing.assert_array_equal(pair.full.vertices, pb.part.vertices)
+    m = pair.corr.matched
+    assert 0.05 < m.mean() < 0.95
+    xa = pa.corr.points(pa.full.vertices)[m]
+    xb = pb.corr.points(pb.full.vertices)[pair.corr.vertices[m, 0]]
+    from partialmatch.mesh import mean_edge_length
+
+    assert np.median(np.linalg.norm(xa - xb, axis=1)) < 2 * mean_edge_length(pa.full)
+
+
 def test_transfer_region_barycentric_and_unmatched():
     # three partial vertices: on a region vertex, half on it, mostly off; one unmatched
     corr = Correspondence(np.array([[0, 0, 0], [0, 1, 2], [0, 1, 2], [-1, -1, -1]]),

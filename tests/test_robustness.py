@@ -649,6 +649,23 @@ def _restore_denormals():
     torch.set_flush_denormal(False)
 
 
+def test_train_init_starts_from_the_given_weights(tmp_path, _restore_denormals):
+    """``init`` (fine-tuning) takes the checkpoint's network configuration and weights,
+    and records where it started."""
+    import torch
+
+    from partialmatch.layers import DiffusionNetConfig
+    from partialmatch.training import TrainConfig, load_checkpoint, train
+
+    base = _tiny_train(tmp_path / "base.pt", 1)
+    tuned = train(dataset="synthetic", fold="all", seed=4, out=tmp_path / "tuned.pt", max_epochs=1, limit_shapes=2,
+                  net_cfg=DiffusionNetConfig(width=32), train_cfg=TrainConfig(full_verts=400, lr=1e-12),
+                  progress=False, init=tmp_path / "base.pt")
+    assert tuned["net_config"] == base["net_config"] and tuned["init"] == str(tmp_path / "base.pt")
+    for k, v in load_checkpoint(tmp_path / "base.pt")["state_dict"].items():   # lr 1e-12: barely moved
+        torch.testing.assert_close(tuned["state_dict"][k], v, atol=1e-6, rtol=0)
+
+
 def test_interrupted_train_resumes(tmp_path, monkeypatch, _restore_denormals):
     """`train` killed in the middle of an epoch (KeyboardInterrupt in a loss call) and in
     the middle of writing its checkpoint keeps the last complete checkpoint; resuming

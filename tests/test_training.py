@@ -1,6 +1,7 @@
 """Split files, checkpoints, the training loop and the ``train`` command (partialmatch.training)."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,8 @@ from partialmatch.fmaps import FMapConfig, FMapLayer, gt_fmap
 from partialmatch.layers import DiffusionNet, DiffusionNetConfig, MeshTensors
 from partialmatch.mesh import normalize_area
 from partialmatch.synthetic import icosphere, submesh
-from partialmatch.training import (PreparedPair, TrainConfig, augment, default_split_path, extract_features,
+from partialmatch.training import (PreparedPair, TrainConfig, augment, default_checkpoint_path, default_split_path,
+                                   extract_features,
                                    fold_names, load_checkpoint, load_feature_extractor, make_split, pair_loss,
                                    read_split, save_checkpoint, write_split)
 
@@ -66,6 +68,25 @@ def test_checkpoint_errors(tmp_path):
     save_checkpoint(tmp_path / "mismatch.pt", state)
     with pytest.raises(CheckpointError, match="do not fit"):
         load_feature_extractor(tmp_path / "mismatch.pt")
+
+
+def test_shipped_checkpoints_by_name(tmp_path, monkeypatch):
+    """Every shipped name resolves to a loadable checkpoint with its JSON card; no
+    name means the default; an existing file wins over a name."""
+    from partialmatch.training import DEFAULT_CHECKPOINT, SHIPPED_CHECKPOINTS, checkpoint_path
+
+    for name, file in SHIPPED_CHECKPOINTS.items():
+        path = checkpoint_path(name)
+        assert path.name == file and path.is_file(), name
+        assert path.with_suffix(".json").is_file(), name
+        assert load_checkpoint(path)["format"] == "partialmatch-diffusionnet"
+    assert checkpoint_path(None) == checkpoint_path(DEFAULT_CHECKPOINT)
+    assert checkpoint_path("cuts-fold1") == default_checkpoint_path(1)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "humans").write_bytes(b"x")
+    assert checkpoint_path("humans") == Path("humans")
+    with pytest.raises(CheckpointError, match="shipped name"):
+        load_feature_extractor("no-such-model")
 
 
 def test_checkpoint_roundtrip(tmp_path):

@@ -33,27 +33,31 @@ METHODS = ("anchors", "lbo", "rff", "wks+lbo")
 MAIN_METHOD = "lbo"
 
 
-def fold_checkpoints(folder: str | os.PathLike | None = None) -> dict[int, Path]:
-    """The shipped per-fold CUTS checkpoints ``diffusionnet_shrec16_cuts_fold{0,1,2}.pt``."""
-    folder = Path(folder) if folder else Path(__file__).parent / "checkpoints"
-    return {f: folder / f"diffusionnet_shrec16_cuts_fold{f}.pt" for f in range(3)}
+def fold_checkpoints(dataset: str = "shrec16-cuts") -> dict[int, Path]:
+    """The shipped per-fold checkpoints ``diffusionnet_<dataset>_fold{0,1,2}.pt`` (CUTS;
+    ``"cp2p"``: the same fine-tuned on partial-to-partial pairs)."""
+    from partialmatch.training import default_checkpoint_path
+
+    return {f: default_checkpoint_path(f, dataset) for f in range(3)}
 
 
 def checkpoint_for_pair(dataset: str, name: str, checkpoint: str | None,
                         split: dict[str, int] | None) -> str:
-    """Which checkpoint evaluates ``name``: the given one, else for SHREC'16 CUTS the
-    fold checkpoint that did not train on it (the paper's protocol), else the default."""
-    from partialmatch.training import default_checkpoint_path
+    """Which checkpoint evaluates ``name``: the given one (path or shipped name), else for
+    SHREC'16 CUTS the fold checkpoint that did not train on it (the paper's protocol),
+    else the default (``"cuts"``; on PFARM it scores as the fold models do, and better
+    than the ``"humans"`` model: docs/status.md)."""
+    from partialmatch.training import checkpoint_path
 
     if checkpoint:
-        return str(checkpoint)
+        return str(checkpoint_path(checkpoint))
     if dataset == "shrec16-cuts" and split is not None and name in split:
         path = fold_checkpoints()[split[name]]
         if not path.exists():
             raise CheckpointError(f"fold checkpoint for {name} (fold {split[name]}) is not shipped; "
                                   "pass --checkpoint to evaluate with one model", path)
         return str(path)
-    return str(default_checkpoint_path())
+    return str(checkpoint_path(None))
 
 
 @dataclass

@@ -52,6 +52,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
+    from partialmatch.fmaps import FMapConfig
     from partialmatch.layers import DiffusionNetConfig
     from partialmatch.training import TrainConfig, train
 
@@ -61,9 +62,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
     state = train(dataset=args.dataset, data_dir=args.data_dir, fold=fold, seed=args.seed, out=args.out,
                   max_epochs=args.max_epochs, resume=args.resume, device=args.device, threads=args.workers,
                   limit_shapes=args.limit_shapes, split_path=args.split, net_cfg=net_cfg,
+                  fmap_cfg=FMapConfig(normalize_features=args.fmap_normalize),
                   train_cfg=TrainConfig(full_verts=args.full_verts, match_weight=args.match_weight,
-                                        rotation=args.rotation, yaw_deg=args.yaw_deg, up_axis=args.up_axis),
-                  max_minutes=args.max_minutes,
+                                        rotation=args.rotation, yaw_deg=args.yaw_deg, up_axis=args.up_axis,
+                                        lr=args.lr),
+                  max_minutes=args.max_minutes, init=args.init,
                   progress=not args.quiet)
     last = state["losses"][-1] if state.get("losses") else {}
     print(json.dumps({"checkpoint": str(args.out), "epoch": state["epoch"], "train_loss": last.get("train_loss"),
@@ -86,9 +89,7 @@ def _features_from_args(args: argparse.Namespace):
 
     if args.features == "wks":
         return WKSFeatures()
-    from partialmatch.training import default_checkpoint_path
-
-    return NetworkFeatures(args.checkpoint or default_checkpoint_path(), device=args.device)
+    return NetworkFeatures(args.checkpoint, device=args.device)
 
 
 def _matcher_from_args(args: argparse.Namespace):
@@ -250,7 +251,8 @@ def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
 
     methods = _methods_from_args(args, METHODS, "cp2p ")
     run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=args.features or "network",
-                  limit=args.limit, config=CP2PConfig(methods=methods, device=args.device), json_out=args.json,
+                  limit=args.limit, config=CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models),
+                  json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
     return 0
 
@@ -288,6 +290,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--match-weight", type=float, default=0.0,
                    help="weight of the optional feature-matching cross-entropy loss (default 0: the paper's "
                         "spectral loss only)")
+    s.add_argument("--fmap-normalize", action="store_true",
+                   help="L2-normalise per-vertex features before the functional-map solve (keeps it well "
+                        "conditioned when features grow; used for the human model)")
+    s.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3), halved every 50 epochs")
+    s.add_argument("--init", default=None,
+                   help="start from this checkpoint's weights (a .pt file or shipped name, e.g. cuts-fold0): "
+                        "fine-tuning, e.g. on --dataset cp2p; its network configuration is kept")
     s.add_argument("--rotation", default="yaw", choices=["yaw", "so3"],
                    help="xyz augmentation: yaw about the up axis (default) or uniform over all rotations")
     s.add_argument("--yaw-deg", type=float, default=45.0, help="yaw range ± this (default 45)")
@@ -315,7 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
     def _feature_args(s):
         s.add_argument("--features", choices=["network", "wks"], default="network",
                        help="per-vertex features: the trained DiffusionNet (default) or WKS (no training)")
-        s.add_argument("--checkpoint", default=None, help="a DiffusionNet checkpoint (default: the shipped one)")
+        s.add_argument("--checkpoint", default=None,
+                       help="a DiffusionNet checkpoint: a .pt file or a shipped name (cuts, cuts-fold0..2, humans, "
+                            "cp2p-fold0..2, synthetic; default: cuts, trained on all SHREC'16 CUTS shapes; demo: synthetic)")
         s.add_argument("--device", default="cpu", help="cpu (default) or cuda")
 
     s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
@@ -337,8 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("dataset", help="shrec16-cuts, shrec16-holes, pfarm, synthetic, or cp2p (partial-to-partial)")
     s.add_argument("--data-dir", default=None, help="data folder (default: $PARTIAL_DATA_DIR or ../shared/data)")
     s.add_argument("--checkpoint", default=None,
-                   help="one checkpoint for every pair (default: for shrec16-cuts the fold checkpoint that did not "
-                        "train on the pair; otherwise the shipped default)")
+                   help="one checkpoint (file or shipped name) for every pair (default: for shrec16-cuts the fold "
+                        "checkpoint that did not train on the pair; cp2p: see --fold-models; otherwise cuts)")
     s.add_argument("--methods", default=None, help="comma list of anchors,lbo,rff,wks+lbo (default: all)")
     s.add_argument("--limit", type=int, default=None, help="the first N pairs in the fixed order")
     s.add_argument("--json", default=None, help="write results here (finished pairs are kept beside it for resuming)")
@@ -351,6 +362,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "evaluated by the checkpoint that did not train on it)")
     s.add_argument("--pairs", default=None,
                    help="cp2p only: pair list (two shape names a line; default: the shipped seed-0 test list)")
+    s.add_argument("--fold-models", default="cp2p", choices=["cp2p", "shrec16-cuts"],
+                   help="cp2p only, without --checkpoint: per-fold models fine-tuned on partial-to-partial pairs "
+                        "(default) or the CUTS fold models")
     s.add_argument("--features", default=None, choices=["network", "wks"],
                    help="cp2p only: per-vertex features (default network, needs --checkpoint or fold checkpoints)")
     s.set_defaults(func=_cmd_bench)

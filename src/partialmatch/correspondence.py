@@ -342,3 +342,52 @@ def gt_region(full: Mesh, part: Mesh, corr: Correspondence, method: Literal["geo
     d = point_triangle_distance(full.vertices[vi], A[fi], B[fi], C[fi])
     region[vi[d <= tol]] = True
     return region
+
+
+# ----------------------------------------------------------------------------- two partial shapes
+
+
+def transfer_region(corr: Correspondence, region: np.ndarray) -> np.ndarray:
+    """``(n_part,)`` bool: partial vertices whose GT point lies in ``region`` ``(n_full,)``
+    bool of the null shape: the weights on region vertices sum to ``≥ ½``."""
+    region = np.asarray(region, dtype=bool)
+    if len(region) != corr.n_full:
+        raise ValueError(f"region has {len(region)} entries, the correspondence is into {corr.n_full} vertices")
+    m = corr.matched
+    v = np.maximum(corr.vertices, 0)
+    w = np.where(region[v] & m[:, None], corr.weights, 0.0).sum(axis=1)
+    tot = np.where(m[:, None], corr.weights, 0.0).sum(axis=1)
+    return m & (w >= 0.5 * np.maximum(tot, 1e-12))
+
+
+def overlap_masks(null: Mesh, part1: Mesh, corr1: Correspondence, part2: Mesh, corr2: Correspondence,
+                  tol: float | None = None, regions: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Ground-truth overlap of two partial shapes of one null shape: ``(o1 (n1,), o2 (n2,))`` bool.
+
+    ``corr1``/``corr2``: GT correspondences part -> null on the cleaned meshes.
+    ``regions``: their precomputed :func:`gt_region` on the null shape (else computed
+    with ``tol``). See :func:`transfer_region`; the definition in full is in :mod:`partialmatch.p2p`.
+    """
+    if regions is None:
+        regions = (gt_region(null, part1, corr1, tol=tol), gt_region(null, part2, corr2, tol=tol))
+    r1, r2 = regions
+    return transfer_region(corr1, r2), transfer_region(corr2, r1)
+
+
+def partial_to_partial(full: Mesh, corr1: Correspondence, corr2: Correspondence, mask1: np.ndarray) -> Correspondence:
+    """Ground truth from partial shape 1 to partial shape 2 of one ``full`` (null) shape:
+    each vertex of shape 1 in ``mask1`` ``(n1,)`` bool (its overlap with shape 2) maps to
+    the vertex of shape 2 whose ground-truth point on ``full`` is nearest its own; the
+    others are unmatched. ``corr1``/``corr2``: shape 1/2 -> ``full``. Returns a vertex
+    correspondence into shape 2's ``len(corr2)`` vertices."""
+    mask1 = np.asarray(mask1, dtype=bool)
+    if mask1.shape != (len(corr1),):
+        raise ValueError(f"mask1 has shape {mask1.shape}, shape 1 has {len(corr1)} vertices")
+    mask1 = mask1 & corr1.matched
+    to2 = np.full(len(corr1), -1, dtype=np.int64)
+    have2 = np.flatnonzero(corr2.matched)
+    if len(have2) and mask1.any():
+        x1, x2 = corr1.points(full.vertices), corr2.points(full.vertices)
+        to2[mask1] = have2[cKDTree(x2[have2]).query(x1[mask1])[1]]
+    return Correspondence.from_vertex_indices(to2, len(corr2))

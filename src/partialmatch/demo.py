@@ -15,9 +15,8 @@ from pathlib import Path
 DEMO_POSE, DEMO_CUT = 0, 0
 
 
-def demo_checkpoint_path() -> Path:
-    """The shipped DiffusionNet trained on the ``synthetic`` data set (docs/features.md)."""
-    return Path(__file__).parent / "checkpoints" / "diffusionnet_synthetic.pt"
+#: the shipped DiffusionNet trained on the ``synthetic`` data set (docs/features.md)
+DEMO_CHECKPOINT = "synthetic"
 
 
 def run_demo(out: str | Path = "partialmatch-demo", features: str = "network", checkpoint=None,
@@ -33,7 +32,9 @@ def run_demo(out: str | Path = "partialmatch-demo", features: str = "network", c
     if features == "wks":
         extractor = WKSFeatures()
     else:
-        ckpt = checkpoint or demo_checkpoint_path()
+        from partialmatch.training import checkpoint_path
+
+        ckpt = checkpoint_path(checkpoint or DEMO_CHECKPOINT)
         extractor = NetworkFeatures(ckpt, device=device)
         print(f"features: DiffusionNet checkpoint {ckpt}")
     matcher = PartialMatcher(extractor, device=device)

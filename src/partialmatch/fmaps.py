@@ -37,13 +37,21 @@ class FMapConfig:
 
     ``lam``: weight of the Laplacian-commutativity term (Donati et al. 2020 use 1e-3);
     ``gamma``: resolvent exponent (Donati et al. 2020: 0.5); ``k_full``/``k_partial``:
-    basis sizes (DPFM on SHREC'16 CUTS: 50 and 50, Attaiki et al. 2021).
+    basis sizes (DPFM on SHREC'16 CUTS: 50 and 50, Attaiki et al. 2021);
+    ``normalize_features``: L2-normalise each vertex's features before the solve. The
+    regularised solve is not scale invariant: features that grow make ``lam``
+    negligible and the solve ill-conditioned. Measured on faust-cuts (HKS input,
+    epoch 6): features of magnitude ~10⁴ (CUTS models: ~10⁻²) and spectral losses up
+    to 1.5·10⁷ on single pairs, after which training diverged; normalised features
+    bound the scale (the anchors use the cosine anyway). Off by default, as the
+    shipped CUTS models were trained without it.
     """
 
     k_full: int = 50
     k_partial: int = 50
     lam: float = 1e-3
     gamma: float = 0.5
+    normalize_features: bool = False
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -104,6 +112,9 @@ class FMapLayer(nn.Module):
         """``full_weights (n_f,)``: optional weights (e.g. the ground-truth overlap indicator)
         multiplying the full shape's mass in ``Φᵀ M_f F_f``."""
         kf, kp = self.cfg.k_full, self.cfg.k_partial
+        if self.cfg.normalize_features:
+            feat_full = nn.functional.normalize(feat_full, dim=1)
+            feat_partial = nn.functional.normalize(feat_partial, dim=1)
         mf = mass_full if full_weights is None else mass_full * full_weights
         A = spectral_coefficients(evecs_full[:, :kf], mf, feat_full)
         B = spectral_coefficients(evecs_partial[:, :kp], mass_partial, feat_partial)

@@ -57,9 +57,10 @@ class WKSFeatures:
 
 @dataclass
 class NetworkFeatures:
-    """Features from a trained DiffusionNet checkpoint (see :mod:`partialmatch.training`)."""
+    """Features from a trained DiffusionNet checkpoint: a path or a shipped name
+    (:func:`partialmatch.training.checkpoint_path`; ``None``: the default)."""
 
-    checkpoint: str | Path
+    checkpoint: str | Path | None = None
     device: str = "cpu"
     name: str = "diffusionnet"
 
@@ -188,11 +189,10 @@ class PartialMatcher:
 
     @classmethod
     def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu", **kw) -> "PartialMatcher":
-        """A matcher with a shipped (or given) DiffusionNet checkpoint."""
-        from partialmatch.training import default_checkpoint_path
-
-        path = checkpoint or default_checkpoint_path()
-        return cls(NetworkFeatures(path, device=device), device=device, **kw)
+        """A matcher with a DiffusionNet checkpoint: a path or a shipped name
+        (:data:`partialmatch.training.SHIPPED_CHECKPOINTS`; default ``"cuts"``, the model
+        trained on all SHREC'16 CUTS shapes)."""
+        return cls(NetworkFeatures(checkpoint, device=device), device=device, **kw)
 
     def operators(self, mesh: Mesh) -> Operators:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)

@@ -34,7 +34,8 @@ are never in the overlap.
 
 Pair lists are text files, one pair a line: two shape names separated by
 whitespace; ``#`` starts a comment; blank lines are skipped
-(:func:`read_pair_list`).
+(:func:`partialmatch.datasets.cp2p.read_pair_list`, re-exported here). The overlap
+ground truth itself lives in :mod:`partialmatch.correspondence`.
 """
 
 from __future__ import annotations
@@ -49,7 +50,9 @@ from typing import Callable, Iterable, Literal
 import numpy as np
 
 from partialmatch.anchors import similarity_stats
-from partialmatch.correspondence import Correspondence, gt_region
+from partialmatch.correspondence import overlap_masks, transfer_region  # noqa: F401 (transfer_region re-exported)
+from partialmatch.datasets.cp2p import (SPLITS_DIR, default_pair_list, read_pair_list,  # noqa: F401 (re-exported)
+                                        write_pair_list)
 from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fields import PairConfig, TwoFields, random_anchors
 from partialmatch.geometry import Operators, get_operators
@@ -66,83 +69,8 @@ DEFAULT_TEST_FRACTION = 0.2
 PAPER_IOU = 0.643
 DPFM_IOU = 0.430
 
-SPLITS_DIR = Path(__file__).parent / "splits"
-
-
-# ----------------------------------------------------------------------------- pair lists
-
-
-def read_pair_list(path: str | os.PathLike) -> list[tuple[str, str]]:
-    """Read a pair list: ``[(name1, name2), ...]`` in file order.
-
-    Raises:
-        DatasetError: the file is missing, or a line (after removing a ``#`` comment)
-            is neither blank nor exactly two names; the message names the file and line.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise DatasetError("pair list not found", path)
-    try:
-        text = path.read_text()
-    except UnicodeDecodeError:
-        raise DatasetError("pair list is not text", path) from None
-    out: list[tuple[str, str]] = []
-    for i, line in enumerate(text.splitlines(), 1):
-        tok = line.split("#", 1)[0].split()
-        if not tok:
-            continue
-        if len(tok) != 2:
-            raise DatasetError(f"line {i}: expected two shape names separated by whitespace, got {line.strip()!r}",
-                               path)
-        if tok[0] == tok[1]:
-            raise DatasetError(f"line {i}: a shape paired with itself ({tok[0]})", path)
-        out.append((tok[0], tok[1]))
-    return out
-
-
-def write_pair_list(path: str | os.PathLike, pairs: Iterable[tuple[str, str]], header: str = "") -> Path:
-    """Write a pair list (atomically); ``header`` lines become ``#`` comments."""
-    path = Path(path)
-    lines = [f"# {h}" for h in header.splitlines()] + [f"{a} {b}" for a, b in pairs]
-    with atomic_path(path) as tmp:
-        Path(tmp).write_text("\n".join(lines) + "\n")
-    return path
-
-
-def default_pair_list(split: str = "test", seed: int = 0) -> Path:
-    """The shipped list ``splits/cp2p_seed{seed}_{split}.txt`` (``split``: train, test, test_fold0, ...)."""
-    return SPLITS_DIR / f"cp2p_seed{seed}_{split}.txt"
-
 
 # ----------------------------------------------------------------------------- overlap ground truth
-
-
-def transfer_region(corr: Correspondence, region: np.ndarray) -> np.ndarray:
-    """``(n_part,)`` bool: partial vertices whose GT point lies in ``region`` ``(n_full,)``
-    bool of the null shape: the weights on region vertices sum to ``≥ ½``."""
-    region = np.asarray(region, dtype=bool)
-    if len(region) != corr.n_full:
-        raise ValueError(f"region has {len(region)} entries, the correspondence is into {corr.n_full} vertices")
-    m = corr.matched
-    v = np.maximum(corr.vertices, 0)
-    w = np.where(region[v] & m[:, None], corr.weights, 0.0).sum(axis=1)
-    tot = np.where(m[:, None], corr.weights, 0.0).sum(axis=1)
-    return m & (w >= 0.5 * np.maximum(tot, 1e-12))
-
-
-def overlap_masks(null: Mesh, part1: Mesh, corr1: Correspondence, part2: Mesh, corr2: Correspondence,
-                  tol: float | None = None, regions: tuple[np.ndarray, np.ndarray] | None = None
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Ground-truth overlap of two partial shapes of one null shape: ``(o1 (n1,), o2 (n2,))`` bool.
-
-    ``corr1``/``corr2``: GT correspondences part -> null on the cleaned meshes.
-    ``regions``: their precomputed :func:`gt_region` on the null shape (else computed
-    with ``tol``). See the module docstring for the definition.
-    """
-    if regions is None:
-        regions = (gt_region(null, part1, corr1, tol=tol), gt_region(null, part2, corr2, tol=tol))
-    r1, r2 = regions
-    return transfer_region(corr1, r2), transfer_region(corr2, r1)
 
 
 def overlap_fractions(part1: Mesh, o1: np.ndarray, part2: Mesh, o2: np.ndarray) -> tuple[float, float]:
@@ -538,6 +466,7 @@ class CP2PConfig:
     oracle_fraction: float = ORACLE_FRACTION
     seed: int = 0
     device: str = "cpu"
+    fold_models: str = "cp2p"   # without a checkpoint: per-fold models fine-tuned on p2p pairs, or "shrec16-cuts"
 
 
 class ShapeStore:
@@ -635,8 +564,10 @@ def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2
     return row
 
 
-def _checkpoint_for(a: str, b: str, checkpoint, split) -> str | None:
-    """The given checkpoint, else the shipped fold checkpoint that held out both shapes' fold."""
+def _checkpoint_for(a: str, b: str, checkpoint, split, fold_models: str = "cp2p") -> str | None:
+    """The given checkpoint, else the shipped fold checkpoint that held out both shapes'
+    fold: by default fine-tuned on partial-to-partial pairs (``cp2p-fold{F}``;
+    ``fold_models="shrec16-cuts"``: the CUTS ones, ``cuts-fold{F}``; docs/p2p.md)."""
     if checkpoint:
         return str(checkpoint)
     from partialmatch.bench import fold_checkpoints
@@ -645,7 +576,7 @@ def _checkpoint_for(a: str, b: str, checkpoint, split) -> str | None:
     if f is None:
         raise CheckpointError(f"pair {a} {b}: the shapes are in different folds, so no fold checkpoint is fair; "
                               "pass --checkpoint to evaluate with one model")
-    path = fold_checkpoints()[f]
+    path = fold_checkpoints(fold_models)[f]
     if not path.exists():
         raise CheckpointError(f"fold checkpoint for pair {a} {b} (fold {f}) is not shipped; pass --checkpoint", path)
     return str(path)
@@ -680,7 +611,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     rows = [done[n] for n in names if n in done]
     bar = tqdm(total=len(todo), desc="bench cp2p", disable=not progress, unit="pair")
     for t, (a, b) in enumerate(todo):
-        ckpt = None if features == "wks" else _checkpoint_for(a, b, checkpoint, split)
+        ckpt = None if features == "wks" else _checkpoint_for(a, b, checkpoint, split, config.fold_models)
         key = ckpt or "wks"
         if key not in matchers:
             matchers[key] = P2PMatcher(_features(features, ckpt, config.device), anchors=config.anchors,
@@ -702,7 +633,8 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
               "published": {"paper": PAPER_IOU, "dpfm": DPFM_IOU},
               "anchor_threshold": config.anchors.threshold, "anchor_centre": config.anchors.centre,
               "region_rule": config.region.__dict__, "features": features,
-              "checkpoint": None if features == "wks" else str(checkpoint or "fold checkpoints"), "pairs": rows}
+              "checkpoint": None if features == "wks" else str(checkpoint or f"{config.fold_models} fold checkpoints"),
+              "pairs": rows}
     log(format_table(result))
     write_result(json_out, result, log)
     if plot:

@@ -300,7 +300,8 @@ def load_checkpoint(path: str | os.PathLike) -> dict:
     """Read a checkpoint; raises :class:`CheckpointError` if missing, unreadable or not ours."""
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError("checkpoint not found", path)
+        raise CheckpointError("checkpoint not found (give a .pt file or a shipped name: "
+                              f"{', '.join(SHIPPED_CHECKPOINTS)})", path)
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for corrupt files
@@ -329,16 +330,50 @@ def _model_from_state(state: dict, path) -> DiffusionNet:
     return net.eval()
 
 
-def default_checkpoint_path(fold: int | str = 0) -> Path:
-    """The shipped checkpoint trained with ``fold`` held out (may be absent: see
-    ``partialmatch/checkpoints/`` and docs/features.md for which folds ship)."""
-    return Path(__file__).parent / "checkpoints" / f"diffusionnet_shrec16_cuts_fold{fold}.pt"
+CHECKPOINTS_DIR = Path(__file__).parent / "checkpoints"
+
+#: the shipped checkpoints by name (``--checkpoint NAME``); their JSON cards beside
+#: them and docs/features.md give each one's training command, data and time
+SHIPPED_CHECKPOINTS = {
+    "cuts": "diffusionnet_shrec16_cuts_all.pt",          # all 120 SHREC'16 CUTS shapes, xyz input
+    "cuts-fold0": "diffusionnet_shrec16_cuts_fold0.pt",  # folds 1 and 2 (fold 0 held out)
+    "cuts-fold1": "diffusionnet_shrec16_cuts_fold1.pt",
+    "cuts-fold2": "diffusionnet_shrec16_cuts_fold2.pt",
+    "humans": "diffusionnet_faust_cuts_so3.pt",          # FAUST cuts, xyz over all rotations (any rigid pose)
+    "cp2p-fold0": "diffusionnet_cp2p_fold0.pt",          # cuts-foldF fine-tuned on partial-to-partial pairs
+    "cp2p-fold1": "diffusionnet_cp2p_fold1.pt",
+    "cp2p-fold2": "diffusionnet_cp2p_fold2.pt",
+    "synthetic": "diffusionnet_synthetic.pt",            # the demo's procedural shapes
+}
+#: what ``match`` uses without ``--checkpoint``
+DEFAULT_CHECKPOINT = "cuts"
 
 
-def load_feature_extractor(path: str | os.PathLike | None = None, fold: int | str = 0) -> DiffusionNet:
-    """A trained :class:`DiffusionNet` in eval mode, from ``path`` (default: the shipped
-    checkpoint for ``fold``); raises :class:`CheckpointError` if missing or corrupt."""
-    path = default_checkpoint_path(fold) if path is None else Path(path)
+def default_checkpoint_path(fold: int | str = 0, dataset: str = "shrec16-cuts") -> Path:
+    """The shipped checkpoint trained on ``dataset`` (``"shrec16-cuts"``, or ``"cp2p"``:
+    fine-tuned on partial-to-partial pairs) with the CUTS ``fold`` held out (``"all"``,
+    CUTS only: trained on every shape)."""
+    if str(fold) == "all" and dataset == "shrec16-cuts":
+        return CHECKPOINTS_DIR / SHIPPED_CHECKPOINTS["cuts"]
+    return CHECKPOINTS_DIR / f"diffusionnet_{dataset.replace('-', '_')}_fold{fold}.pt"
+
+
+def checkpoint_path(checkpoint: str | os.PathLike | None = None) -> Path:
+    """A checkpoint file from a shipped name (:data:`SHIPPED_CHECKPOINTS`) or a path;
+    ``None``: :data:`DEFAULT_CHECKPOINT`. An existing file wins over a name."""
+    if checkpoint is None:
+        checkpoint = DEFAULT_CHECKPOINT
+    p = Path(checkpoint)
+    if not p.exists() and str(checkpoint) in SHIPPED_CHECKPOINTS:
+        return CHECKPOINTS_DIR / SHIPPED_CHECKPOINTS[str(checkpoint)]
+    return p
+
+
+def load_feature_extractor(path: str | os.PathLike | None = None) -> DiffusionNet:
+    """A trained :class:`DiffusionNet` in eval mode, from a path or shipped name
+    (:func:`checkpoint_path`; default :data:`DEFAULT_CHECKPOINT`); raises
+    :class:`CheckpointError` if missing or corrupt."""
+    path = checkpoint_path(path)
     return _model_from_state(load_checkpoint(path), path)
 
 
@@ -401,21 +436,24 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
           device: str = "cpu", threads: int = 1, limit_shapes: int | None = None,
           split_path: str | os.PathLike | None = None, split_seed: int = DEFAULT_SPLIT_SEED,
           net_cfg: DiffusionNetConfig | None = None, fmap_cfg: FMapConfig | None = None,
-          train_cfg: TrainConfig | None = None, max_minutes: float | None = None, progress: bool = True) -> dict:
+          train_cfg: TrainConfig | None = None, max_minutes: float | None = None, progress: bool = True,
+          init: str | os.PathLike | None = None) -> dict:
     """Train a feature extractor; returns the final checkpoint state.
 
     Writes ``out`` (checkpoint, every epoch, atomically), ``out.log.jsonl`` (one JSON
     line per epoch) and ``out.split.txt`` (the split used). ``resume`` continues from
     ``out`` (its configuration and split win over the arguments). ``limit_shapes``
     keeps the first N training (and N held-out) shapes, for smoke tests.
-    ``max_minutes`` stops after the epoch that passes that wall time.
+    ``max_minutes`` stops after the epoch that passes that wall time. ``init``: start
+    from the weights of this checkpoint (a path or shipped name: fine-tuning); its
+    network configuration replaces ``net_cfg``.
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise PartialMatchError("--device cuda was asked for, but torch finds no CUDA device (use --device cpu)")
     torch.set_num_threads(max(int(threads), 1))
     from tqdm import tqdm
 
-    from partialmatch.datasets import list_pairs
+    from partialmatch.datasets import default_split, list_pairs
 
     out = Path(out)
     state = None
@@ -428,12 +466,15 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
         split = {k: int(v) for k, v in state["split"].items()}
         fold, seed = state["fold"], state["seed"]
     else:
-        net_cfg = net_cfg or DiffusionNetConfig()
+        init_state = load_checkpoint(checkpoint_path(init)) if init is not None else None
+        net_cfg = DiffusionNetConfig.from_dict(init_state["net_config"]) if init_state else net_cfg or DiffusionNetConfig()
         fmap_cfg = fmap_cfg or FMapConfig()
         train_cfg = train_cfg or TrainConfig()
         names = list_pairs(dataset, data_dir)
         if split_path is not None:
             split = read_split(split_path)
+        elif (own := default_split(dataset, names)) is not None:
+            split = own
         elif split_seed == DEFAULT_SPLIT_SEED and default_split_path().is_file() and \
                 set(read_split(default_split_path())) == set(names):
             split = read_split(default_split_path())
@@ -464,7 +505,10 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     losses: list[dict] = []
     start_epoch = 0
     wall = 0.0
+    if state is None and init is not None:
+        net.load_state_dict(init_state["state_dict"])
     if state is not None:
+        init = state.get("init")
         net.load_state_dict(state["state_dict"])
         if state.get("optimizer"):
             opt.load_state_dict(state["optimizer"])
@@ -525,7 +569,7 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
             "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
             "optimizer": opt.state_dict(), "epoch": epoch + 1, "split": split, "fold": fold, "seed": seed,
             "dataset": dataset, "train_names": train_names, "losses": losses, "wall_s": wall, "prep_s": t_prep,
-            "threads": threads, "limit_shapes": limit_shapes,
+            "threads": threads, "limit_shapes": limit_shapes, "init": None if init is None else str(init),
         }
         save_checkpoint(out, state)
         if max_minutes is not None and (time.time() - t_start) / 60 >= max_minutes:
@@ -548,6 +592,7 @@ def export_checkpoint(src: str | os.PathLike, dst: str | os.PathLike, notes: dic
         "file": dst.name, "format": CHECKPOINT_FORMAT, "version": state.get("version"),
         "dataset": state.get("dataset"), "fold_held_out": state.get("fold"), "seed": state.get("seed"),
         "epochs": state.get("epoch"), "train_wall_s": state.get("wall_s"), "threads": state.get("threads"),
+        "init": state.get("init"),
         "final_train_loss": last.get("train_loss"), "final_val_loss": last.get("val_loss"),
         "net_config": state.get("net_config"), "fmap_config": state.get("fmap_config"),
         "train_config": state.get("train_config"),

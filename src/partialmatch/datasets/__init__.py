@@ -10,6 +10,9 @@ Data sets (``dataset`` argument; aliases in brackets):
     * ``"pfarm"``: PFARM partial humans against the SMPL shape (:mod:`.pfarm`).
     * ``"synthetic"``: cuts of re-posed articulated shapes the code builds itself
       (:mod:`.synthetic`; needs no data folder).
+    * ``"faust-cuts"``: plane cuts of FAUST humans against another FAUST human (:mod:`.faust`).
+    * ``"cp2p"``: two partial SHREC'16 CUTS shapes of the CP2P-style training list, for
+      fine-tuning on partial-to-partial pairs (:mod:`.cp2p`).
 
 ``data_dir`` may be the data root (holding ``shrec16/`` or ``pfarm/``) or a folder
 laid out like one data set (``null/ cuts/ holes/`` or ``shapes/ maps/``).
@@ -37,7 +40,7 @@ ENV_VAR = "PARTIAL_DATA_DIR"
 
 #: data set name -> module of this package that loads it
 DATASETS = {"shrec16-cuts": "shrec16", "shrec16-holes": "shrec16", "pfarm": "pfarm", "synthetic": "synthetic",
-            "faust-cuts": "faust"}
+            "faust-cuts": "faust", "cp2p": "cp2p"}
 ALIASES = {"cuts": "shrec16-cuts", "holes": "shrec16-holes", "shrec16_cuts": "shrec16-cuts",
            "shrec16_holes": "shrec16-holes"}
 
@@ -153,6 +156,14 @@ def load_pairs(dataset: str, data_dir: str | os.PathLike | None = None, names: l
     if limit is not None:
         all_names = all_names[: max(int(limit), 0)]
     return mod.iter_pairs(d, folder, all_names, normalize)
+
+
+def default_split(dataset: str, names: list[str]) -> dict[str, int] | None:
+    """The data set's own fold per pair name where it defines one (``cp2p``: the CUTS
+    fold of the pair's shapes), else ``None``."""
+    _, mod = _module(dataset)
+    own = getattr(mod, "default_split", None)
+    return own(names) if own else None
 
 
 def load_pair(dataset: str, name: str, data_dir: str | os.PathLike | None = None, normalize: bool = True) -> Pair:

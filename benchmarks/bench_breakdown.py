@@ -1,0 +1,67 @@
+"""Break a benchmark JSON down by fold and by class (and the map's geodesic errors).
+
+    python benchmarks/bench_breakdown.py docs/results/bench_shrec16_cuts.json
+    python benchmarks/bench_breakdown.py docs/results/cp2p_test.json
+
+For `partialmatch bench` JSON (partial-to-full or cp2p): the main method's mean IoU
+per fold (the CUTS split; a cp2p pair's fold is its rows' ``fold``) and per class,
+and, where the JSON holds them, the median geodesic error of the map and the
+fractions of points within 0.05 and 0.10 of sqrt(area).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+
+import numpy as np
+
+
+def breakdown(result: dict) -> dict:
+    from partialmatch.datasets.shrec16 import parse_name
+    from partialmatch.training import default_split_path, read_split
+
+    split = read_split(default_split_path())
+    main = result["main_method"]
+    by_fold, by_class, errs = defaultdict(list), defaultdict(list), []
+    for row in result["pairs"]:
+        s = row["methods"].get(main)
+        if s is None:
+            continue
+        first = row["name"].split()[0]
+        fold = row.get("fold", split.get(first))
+        by_fold[fold].append(s["iou"])
+        try:
+            by_class[parse_name(first)[1]].append(s["iou"])
+        except Exception:  # noqa: BLE001 - not a SHREC'16 name (PFARM, synthetic)
+            by_class["-"].append(s["iou"])
+        errs.extend(s.get("geodesic_errors", []))
+    out = {"main_method": main,
+           "fold": {str(k): (float(np.mean(v)), len(v)) for k, v in sorted(by_fold.items(), key=lambda kv: str(kv[0]))},
+           "class": {k: (float(np.mean(v)), len(v)) for k, v in sorted(by_class.items())}}
+    if errs:
+        e = np.asarray(errs, dtype=float)
+        out["geodesic"] = {"median": float(np.median(e)), "within_0.05": float(np.mean(e <= 0.05)),
+                           "within_0.10": float(np.mean(e <= 0.10)), "points": int(e.size)}
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("json")
+    a = ap.parse_args(argv)
+    with open(a.json) as fh:
+        b = breakdown(json.load(fh))
+    print(f"{a.json}: {b['main_method']}")
+    print("per fold:  " + ", ".join(f"{k} {v:.3f} ({n})" for k, (v, n) in b["fold"].items()))
+    print("per class: " + ", ".join(f"{k} {v:.3f} ({n})" for k, (v, n) in b["class"].items()))
+    if "geodesic" in b:
+        g = b["geodesic"]
+        print(f"geodesic error: median {g['median']:.3f}, {g['within_0.05']:.0%} within 0.05, "
+              f"{g['within_0.10']:.0%} within 0.10 ({g['points']} points)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

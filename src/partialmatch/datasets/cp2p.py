@@ -1,0 +1,113 @@
+"""Partial-to-partial pairs of SHREC'16 CUTS shapes (CP2P-style): pair lists, and the
+``"cp2p"`` training data set for fine-tuning a feature extractor on two partial shapes.
+
+Pair lists are text files, one pair a line: two shape names separated by whitespace;
+``#`` starts a comment; blank lines are skipped (:func:`read_pair_list`). The shipped
+lists (``partialmatch/splits/cp2p_seed0_{train,test}.txt``) are made by
+:func:`partialmatch.p2p.make_pairs`.
+
+Data set ``"cp2p"``: pair ``<a>+<b>`` for every line ``a b`` of the shipped TRAINING list
+whose two shapes lie in one fold of the CUTS split (``splits/shrec16_cuts_seed0.txt``;
+that fold is the pair's, :func:`default_split`, so a model fine-tuned with ``--fold F``
+never sees a shape of fold F). ``part`` is shape ``a``, ``full`` is shape ``b`` (itself
+partial), both in the SHREC'16 normalisation (the null shape centred, of area 1; the
+two in one frame). Ground truth ``a -> b``
+(:func:`partialmatch.correspondence.partial_to_partial`): the vertices of ``a`` in the
+overlap (:func:`partialmatch.correspondence.overlap_masks`) map to the vertex of ``b``
+whose ground-truth point on the null shape is nearest; the others are unmatched, and
+the training loss ignores them.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterable, Iterator
+
+from partialmatch.errors import DatasetError
+from partialmatch.io import atomic_path
+
+SPLITS_DIR = Path(__file__).resolve().parent.parent / "splits"
+TRAIN_LIST = "cp2p_seed0_train.txt"
+
+
+def read_pair_list(path: str | os.PathLike) -> list[tuple[str, str]]:
+    """Read a pair list: ``[(name1, name2), ...]`` in file order.
+
+    Raises:
+        DatasetError: the file is missing, or a line (after removing a ``#`` comment)
+            is neither blank nor exactly two names; the message names the file and line.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError("pair list not found", path)
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise DatasetError("pair list is not text", path) from None
+    out: list[tuple[str, str]] = []
+    for i, line in enumerate(text.splitlines(), 1):
+        tok = line.split("#", 1)[0].split()
+        if not tok:
+            continue
+        if len(tok) != 2:
+            raise DatasetError(f"line {i}: expected two shape names separated by whitespace, got {line.strip()!r}",
+                               path)
+        if tok[0] == tok[1]:
+            raise DatasetError(f"line {i}: a shape paired with itself ({tok[0]})", path)
+        out.append((tok[0], tok[1]))
+    return out
+
+
+def write_pair_list(path: str | os.PathLike, pairs: Iterable[tuple[str, str]], header: str = "") -> Path:
+    """Write a pair list (atomically); ``header`` lines become ``#`` comments."""
+    path = Path(path)
+    lines = [f"# {h}" for h in header.splitlines()] + [f"{a} {b}" for a, b in pairs]
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text("\n".join(lines) + "\n")
+    return path
+
+
+def default_pair_list(split: str = "test", seed: int = 0) -> Path:
+    """The shipped list ``splits/cp2p_seed{seed}_{split}.txt`` (``split``: train, test, test_fold0, ...)."""
+    return SPLITS_DIR / f"cp2p_seed{seed}_{split}.txt"
+
+
+def resolve_data_dir(dataset: str, data_dir) -> Path:
+    from partialmatch.datasets import shrec16
+
+    return shrec16.resolve_data_dir("shrec16-cuts", data_dir)
+
+
+def _cuts_split() -> dict[str, int]:
+    from partialmatch.training import default_split_path, read_split
+
+    return read_split(default_split_path())
+
+
+def list_pairs(dataset: str, folder: Path) -> list[str]:
+    split = _cuts_split()
+    return [f"{a}+{b}" for a, b in read_pair_list(SPLITS_DIR / TRAIN_LIST)
+            if a in split and b in split and split[a] == split[b]]
+
+
+def default_split(names: list[str]) -> dict[str, int]:
+    """Each pair's fold: the CUTS fold both its shapes lie in."""
+    split = _cuts_split()
+    return {n: split[n.split("+", 1)[0]] for n in names}
+
+
+def iter_pairs(dataset: str, folder: Path, names: list[str], normalize: bool) -> Iterator:
+    from partialmatch.correspondence import overlap_masks, partial_to_partial
+    from partialmatch.datasets import Pair, shrec16
+
+    for name in names:
+        a, sep, b = name.partition("+")
+        if not sep:
+            raise DatasetError(f"not a cp2p pair name: {name!r} (expected <shape a>+<shape b>)")
+        pa, pb = shrec16.iter_pairs("shrec16-cuts", folder, [a, b], normalize)
+        if pa.cls != pb.cls:
+            raise DatasetError(f"{a} and {b} are of different classes: no common null shape")
+        o1, _ = overlap_masks(pa.full, pa.part, pa.corr, pb.part, pb.corr, regions=(pa.gt_region(), pb.gt_region()))
+        corr = partial_to_partial(pa.full, pa.corr, pb.corr, o1)
+        yield Pair(name=name, dataset=dataset, cls=pa.cls, full=pb.part, part=pa.part, corr=corr, norm=pa.norm)
