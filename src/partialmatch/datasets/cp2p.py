@@ -101,11 +101,19 @@ def iter_pairs(dataset: str, folder: Path, names: list[str], normalize: bool) ->
     from partialmatch.correspondence import overlap_masks, partial_to_partial
     from partialmatch.datasets import Pair, shrec16
 
-    for name in names:
-        a, sep, b = name.partition("+")
-        if not sep:
-            raise DatasetError(f"not a cp2p pair name: {name!r} (expected <shape a>+<shape b>)")
-        pa, pb = shrec16.iter_pairs("shrec16-cuts", folder, [a, b], normalize)
+    halves = [name.partition("+") for name in names]
+    bad = [n for n, (_, sep, _) in zip(names, halves) if not sep]
+    if bad:
+        raise DatasetError(f"not a cp2p pair name: {bad[0]!r} (expected <shape a>+<shape b>)")
+    # every shape read once (a shape is in several pairs), in the SHREC'16 order
+    wanted = {s for a, _, b in halves for s in (a, b)}
+    order = shrec16.list_pairs("shrec16-cuts", folder)
+    shapes = {p.name: p for p in shrec16.iter_pairs("shrec16-cuts", folder, [n for n in order if n in wanted], normalize)}
+    missing = sorted(wanted - set(shapes))
+    if missing:
+        raise DatasetError(f"unknown SHREC'16 CUTS shape name(s): {', '.join(missing[:5])}", folder)
+    for name, (a, _, b) in zip(names, halves):
+        pa, pb = shapes[a], shapes[b]
         if pa.cls != pb.cls:
             raise DatasetError(f"{a} and {b} are of different classes: no common null shape")
         o1, _ = overlap_masks(pa.full, pa.part, pa.corr, pb.part, pb.corr, regions=(pa.gt_region(), pb.gt_region()))
