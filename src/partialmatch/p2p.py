@@ -267,7 +267,7 @@ class P2PRegionConfig:
     """
 
     rule: Literal["field", "relative"] = "relative"   # docs/p2p.md: the field rule gave IoU 0.03 (oracle)
-    rho: float = 0.01   # docs/p2p.md: best mean IoU over the 3 fold models, each on its own training pairs
+    rho: float = 0.02   # docs/p2p.md: best mean IoU over the 3 fine-tuned fold models, each on its own training pairs
 
 
 def relative_regions(probabilities: tuple[np.ndarray, np.ndarray], anchors: tuple[np.ndarray, np.ndarray],
