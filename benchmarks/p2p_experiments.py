@@ -88,9 +88,9 @@ def _auc(score: np.ndarray, positive: np.ndarray) -> float:
 
 
 def _gt_points(pair) -> np.ndarray:
-    """``(n_part, 3)``: each partial vertex's ground-truth point on the null shape."""
-    v = np.maximum(pair.corr.vertices, 0)
-    return (pair.full.vertices[v] * pair.corr.weights[..., None]).sum(axis=1)
+    """``(n_part, 3)``: each partial vertex's ground-truth point on the null shape (the
+    origin where it has none)."""
+    return np.nan_to_num(pair.corr.points(pair.full.vertices))
 
 
 def diagnose(pairs, store, checkpoint: str) -> list[dict]:
@@ -100,8 +100,9 @@ def diagnose(pairs, store, checkpoint: str) -> list[dict]:
     ROC AUC of their similarity for being such a pair, and the median distance on the
     null shape (units of its √area = 1) between an overlap vertex's GT point and its
     nearest neighbour's."""
+    from partialmatch.anchors import similarity_stats
     from partialmatch.matching import NetworkFeatures
-    from partialmatch.p2p import P2PMatcher
+    from partialmatch.p2p import P2PMatcher, centre_features, mutual_neighbours
 
     matcher = P2PMatcher(NetworkFeatures(checkpoint))
     rows = []
@@ -114,24 +115,22 @@ def diagnose(pairs, store, checkpoint: str) -> list[dict]:
         for kind in ("raw", "centred"):
             F1, F2 = prep.F1.astype(np.float64), prep.F2.astype(np.float64)
             if kind == "centred":
-                mu = np.concatenate([F1, F2]).mean(axis=0)
-                F1, F2 = F1 - mu, F2 - mu
-            G1 = F1 / np.linalg.norm(F1, axis=1, keepdims=True)
-            G2 = F2 / np.linalg.norm(F2, axis=1, keepdims=True)
-            S = G1 @ G2.T                                   # (n1, n2)
-            j, i = S.argmax(axis=1), S.argmax(axis=0)
-            mut = np.flatnonzero(i[j] == np.arange(len(j)))
-            sim = S[mut, j[mut]]
-            good = o1[mut] & o2[j[mut]]
+                F1, F2 = centre_features(F1, F2)
+            # chunked, as the anchors are computed: "full" = shape 1, "part" = shape 2
+            st = similarity_stats(F1, F2, normalize=True, with_mass=False)
+            mut = mutual_neighbours(st)
+            sim = st["nn_full_sim"][mut[:, 1]].astype(np.float64)
+            good = o1[mut[:, 0]] & o2[mut[:, 1]]
             rng = np.random.default_rng(0)
-            rand = S[rng.integers(0, len(G1), 2000), rng.integers(0, len(G2), 2000)]
+            r1, r2 = rng.integers(0, len(F1), 2000), rng.integers(0, len(F2), 2000)
+            G1, G2 = (F / np.linalg.norm(F, axis=1, keepdims=True) for F in (F1[r1], F2[r2]))
+            rand = (G1 * G2).sum(axis=1)                    # cosines of 2000 random vertex pairs
             inside = o1 & pa.corr.matched
-            err = np.linalg.norm(X1 - X2[j], axis=1)[inside]
+            err = np.linalg.norm(X1 - X2[st["nn_part"]], axis=1)[inside]
             row[kind] = {"random_cos_median": float(np.median(rand)), "mutual_pairs": int(len(mut)),
                          "mutual_sim_q10_50_90": np.quantile(sim, [0.1, 0.5, 0.9]).tolist(),
                          "mutual_both_in_overlap": float(good.mean()), "auc_similarity": _auc(sim, good),
                          "nn_error_median_overlap": float(np.median(err))}
-            del S
             print(f"{s1} {s2} {kind}: random cos {row[kind]['random_cos_median']:.3f}, {len(mut)} mutual, "
                   f"sim q10/50/90 {np.round(row[kind]['mutual_sim_q10_50_90'], 3)}, both in overlap "
                   f"{good.mean():.3f}, AUC {row[kind]['auc_similarity']:.3f}, NN error (overlap) "

@@ -33,12 +33,17 @@ METHODS = ("anchors", "lbo", "rff", "wks+lbo")
 MAIN_METHOD = "lbo"
 
 
-def fold_checkpoints(dataset: str = "shrec16-cuts") -> dict[int, Path]:
-    """The shipped per-fold checkpoints ``diffusionnet_<dataset>_fold{0,1,2}.pt`` (CUTS;
-    ``"cp2p"``: the same fine-tuned on partial-to-partial pairs)."""
+def fold_checkpoint(fold: int, what: str, dataset: str = "shrec16-cuts") -> str:
+    """The shipped checkpoint that held out CUTS ``fold`` (``dataset="cp2p"``: the one
+    fine-tuned on partial-to-partial pairs), for evaluating ``what`` (named in the
+    error); raises :class:`CheckpointError` if it is not shipped."""
     from partialmatch.training import default_checkpoint_path
 
-    return {f: default_checkpoint_path(f, dataset) for f in range(3)}
+    path = default_checkpoint_path(fold, dataset)
+    if not path.exists():
+        raise CheckpointError(f"fold checkpoint for {what} (fold {fold}) is not shipped; "
+                              "pass --checkpoint to evaluate with one model", path)
+    return str(path)
 
 
 def checkpoint_for_pair(dataset: str, name: str, checkpoint: str | None,
@@ -52,11 +57,7 @@ def checkpoint_for_pair(dataset: str, name: str, checkpoint: str | None,
     if checkpoint:
         return str(checkpoint_path(checkpoint))
     if dataset == "shrec16-cuts" and split is not None and name in split:
-        path = fold_checkpoints()[split[name]]
-        if not path.exists():
-            raise CheckpointError(f"fold checkpoint for {name} (fold {split[name]}) is not shipped; "
-                                  "pass --checkpoint to evaluate with one model", path)
-        return str(path)
+        return fold_checkpoint(split[name], name)
     return str(checkpoint_path(None))
 
 

@@ -206,6 +206,23 @@ class P2PAnchors:
     notes: tuple[str, ...] = ()
 
 
+def centre_features(F1: np.ndarray, F2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both shapes' features ``(n1, d)``, ``(n2, d)`` minus their common mean feature
+    (over all vertices of both): ``P2PAnchorConfig.centre``."""
+    mu = np.concatenate([F1, F2]).mean(axis=0, keepdims=True)
+    return F1 - mu, F2 - mu
+
+
+def mutual_neighbours(st: dict) -> np.ndarray:
+    """The mutual nearest-neighbour pairs ``(k, 2)`` (shape-1 vertex, shape-2 vertex) of
+    :func:`partialmatch.anchors.similarity_stats` run with shape 1 as its "full" and
+    shape 2 as its "part" argument, in shape-2 vertex order."""
+    j = np.arange(len(st["nn_full"]))                  # vertices of shape 2
+    i = st["nn_full"]                                  # their nearest on shape 1
+    mutual = st["nn_part"][i] == j
+    return np.stack([i[mutual], j[mutual]], axis=1)
+
+
 def p2p_anchors(F1, F2, config: P2PAnchorConfig = P2PAnchorConfig()) -> P2PAnchors:
     """Mutual nearest neighbours in cosine similarity, both ends marked.
 
@@ -213,15 +230,11 @@ def p2p_anchors(F1, F2, config: P2PAnchorConfig = P2PAnchorConfig()) -> P2PAncho
     """
     F1, F2 = np.asarray(F1, dtype=np.float32), np.asarray(F2, dtype=np.float32)
     if config.centre and F1.ndim == F2.ndim == 2 and F1.shape[1] == F2.shape[1]:  # else similarity_stats says why
-        mu = np.concatenate([F1, F2]).mean(axis=0, keepdims=True)
-        F1, F2 = F1 - mu, F2 - mu
+        F1, F2 = centre_features(F1, F2)
     st = similarity_stats(F1, F2, normalize=True, chunk_bytes=config.chunk_bytes, with_mass=False)
     # similarity_stats names: "full" = shape 1, "part" = shape 2
-    j = np.arange(len(st["nn_full"]))                  # vertices of shape 2
-    i = st["nn_full"]                                  # their nearest on shape 1
-    mutual = st["nn_part"][i] == j
-    pairs = np.stack([i[mutual], j[mutual]], axis=1)
-    sim = st["nn_full_sim"][mutual].astype(np.float64)
+    pairs = mutual_neighbours(st)
+    sim = st["nn_full_sim"][pairs[:, 1]].astype(np.float64)
     notes: list[str] = []
     keep = np.ones(len(pairs), dtype=bool) if config.threshold is None else sim >= config.threshold
     n1, n2 = len(st["nn_part"]), len(st["nn_full"])
@@ -570,16 +583,13 @@ def _checkpoint_for(a: str, b: str, checkpoint, split, fold_models: str = "cp2p"
     ``fold_models="shrec16-cuts"``: the CUTS ones, ``cuts-fold{F}``; docs/p2p.md)."""
     if checkpoint:
         return str(checkpoint)
-    from partialmatch.bench import fold_checkpoints
+    from partialmatch.bench import fold_checkpoint
 
     f = _shape_fold(split, a, b)
     if f is None:
         raise CheckpointError(f"pair {a} {b}: the shapes are in different folds, so no fold checkpoint is fair; "
                               "pass --checkpoint to evaluate with one model")
-    path = fold_checkpoints(fold_models)[f]
-    if not path.exists():
-        raise CheckpointError(f"fold checkpoint for pair {a} {b} (fold {f}) is not shipped; pass --checkpoint", path)
-    return str(path)
+    return fold_checkpoint(f, f"pair {a} {b}", fold_models)
 
 
 def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, checkpoint=None,

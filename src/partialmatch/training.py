@@ -353,9 +353,11 @@ def default_checkpoint_path(fold: int | str = 0, dataset: str = "shrec16-cuts") 
     """The shipped checkpoint trained on ``dataset`` (``"shrec16-cuts"``, or ``"cp2p"``:
     fine-tuned on partial-to-partial pairs) with the CUTS ``fold`` held out (``"all"``,
     CUTS only: trained on every shape)."""
-    if str(fold) == "all" and dataset == "shrec16-cuts":
-        return CHECKPOINTS_DIR / SHIPPED_CHECKPOINTS["cuts"]
-    return CHECKPOINTS_DIR / f"diffusionnet_{dataset.replace('-', '_')}_fold{fold}.pt"
+    prefix = {"shrec16-cuts": "cuts", "cp2p": "cp2p"}.get(dataset)
+    name = prefix if str(fold) == "all" else f"{prefix}-fold{fold}"
+    if name not in SHIPPED_CHECKPOINTS:
+        raise ValueError(f"no shipped checkpoint for data set {dataset!r}, fold {fold!r}")
+    return CHECKPOINTS_DIR / SHIPPED_CHECKPOINTS[name]
 
 
 def checkpoint_path(checkpoint: str | os.PathLike | None = None) -> Path:
