@@ -331,14 +331,16 @@ def variant_pair(pair, variant: str, remesh: RemeshConfig = RemeshConfig()):
 
 
 def _matchers(features: str, checkpoint: str | None, device: str, cache: dict):
+    from partialmatch.anchors import ConsistencyConfig
     from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
 
+    kw = dict(device=device, consistency=None if cache.get("all_anchors") else ConsistencyConfig())
     if features == "wks":
         if "wks" not in cache:
-            cache["wks"] = PartialMatcher(WKSFeatures(), device=device)
+            cache["wks"] = PartialMatcher(WKSFeatures(), **kw)
         return {"wks": cache["wks"], "net": None}
     if checkpoint not in cache:
-        cache[checkpoint] = PartialMatcher(NetworkFeatures(checkpoint, device=device), device=device)
+        cache[checkpoint] = PartialMatcher(NetworkFeatures(checkpoint, device=device), **kw)
     return {"net": cache[checkpoint], "wks": None}
 
 
@@ -428,6 +430,8 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--json", default=None, help="write settings, per-pair rows and the summary here")
     p.add_argument("--no-resume", action="store_true", help="recompute pairs finished by an earlier run")
+    p.add_argument("--all-anchors", action="store_true",
+                   help="keep every anchor (no geometric-consistency filter: the pipeline before it existed)")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
 
@@ -449,7 +453,8 @@ def main(argv=None) -> int:
     if "original" not in variants:
         variants = ("original",) + variants
     settings = {"features": args.features, "checkpoint": args.checkpoint, "variants": list(variants),
-                "geodesic_samples": args.geodesic_samples, "remesh": RemeshConfig().__dict__}
+                "geodesic_samples": args.geodesic_samples, "remesh": RemeshConfig().__dict__,
+                "anchor_filter": "none" if args.all_anchors else "consistency"}
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         names = list_pairs("shrec16-cuts", args.data_dir)[:args.limit]
@@ -467,7 +472,7 @@ def main(argv=None) -> int:
             if done:
                 print(f"resuming: {len(done)} pairs already done", file=sys.stderr)
         todo = [n for n in names if n not in done]
-        cache: dict = {}
+        cache: dict = {"all_anchors": args.all_anchors}
         bar = tqdm(total=len(todo), desc="discretisation", unit="pair", disable=args.quiet, file=sys.stderr)
         for pair in load_pairs("shrec16-cuts", args.data_dir, names=todo) if todo else []:
             ckpt = None if args.features == "wks" else checkpoint_for_pair("shrec16-cuts", pair.name,

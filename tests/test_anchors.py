@@ -49,3 +49,53 @@ def test_no_anchors_lowers_c_and_says_so():
 def test_feature_size_mismatch_is_reported():
     with pytest.raises(ValueError, match="feature sizes"):
         find_anchors(_features(d=8), _features(d=16))
+
+
+def _cut_pair():
+    """A bent half of a sphere-like body (near-isometric to the half of the full body)."""
+    from partialmatch.mesh import normalize_area
+    from partialmatch.synthetic import articulated, bend, plane_cut, submesh
+
+    full, _ = articulated(3)
+    full = normalize_area(full)[0]
+    part = submesh(full, plane_cut(full, [1.0, 0.2, 0.1], 0.1))
+    return full, bend(part, 0.4, axis=1)
+
+
+def test_geometric_consistency_drops_wrong_anchors():
+    """Correct pairs (a part vertex and where it came from) plus 15 % pairs to random
+    far-away full vertices: the filter keeps most correct anchors and drops most wrong ones."""
+    from partialmatch.anchors import Anchors, ConsistencyConfig, consistent_anchors
+
+    full, part = _cut_pair()
+    rng = np.random.default_rng(0)
+    part_idx = rng.choice(part.n_verts, 150, replace=False)
+    true_full = part.vertex_map[part_idx]
+    outside = np.setdiff1d(np.arange(full.n_verts), part.vertex_map)
+    wrong_full = rng.choice(outside, 25, replace=False)
+    wrong_part = rng.choice(part.n_verts, 25, replace=False)
+    mask = np.zeros(full.n_verts, bool)
+    mask[true_full] = mask[wrong_full] = True
+    partner = np.zeros(full.n_verts, np.int64)
+    partner[true_full], partner[wrong_full] = part_idx, wrong_part
+    anc = Anchors(mask, mask.astype(float), np.zeros(part.n_verts, np.int64), np.zeros(part.n_verts), None,
+                  partner=partner)
+    out = consistent_anchors(full, part, anc, ConsistencyConfig())
+    assert out.mask[true_full].mean() > 0.8
+    assert out.mask[wrong_full].mean() < 0.2
+    assert not (out.mask & ~mask).any()          # only removes
+
+
+def test_geometric_consistency_keeps_a_floor_and_says_so():
+    from partialmatch.anchors import Anchors, ConsistencyConfig, consistent_anchors
+
+    full, part = _cut_pair()
+    rng = np.random.default_rng(1)
+    idx = rng.choice(full.n_verts, 30, replace=False)
+    mask = np.zeros(full.n_verts, bool)
+    mask[idx] = True
+    partner = rng.integers(0, part.n_verts, full.n_verts)      # all pairs random
+    anc = Anchors(mask, mask.astype(float), np.zeros(part.n_verts, np.int64), np.zeros(part.n_verts), None,
+                  partner=partner)
+    out = consistent_anchors(full, part, anc, ConsistencyConfig(keep=50.0, min_anchors=12))
+    assert out.mask.sum() == 12 and any("most consistent" in n for n in out.notes)

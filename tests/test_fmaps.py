@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from partialmatch.fmaps import (FMapConfig, FMapLayer, gt_fmap, interpolate_rows, resolvent_mask, solve_fmap,
-                                spectral_loss)
+from partialmatch.fmaps import (FMapConfig, FMapLayer, ZoomOutConfig, fmap_to_pointwise, gt_fmap, interpolate_rows,
+                                nearest_rows, resolvent_mask, solve_fmap, spectral_loss, zoomout)
 from partialmatch.geometry import compute_operators
 from partialmatch.mesh import Mesh, normalize_area
 from partialmatch.synthetic import icosphere
@@ -126,3 +126,51 @@ def test_spectral_loss():
     C = torch.eye(3)
     assert float(spectral_loss(C, C)) == 0.0
     assert float(spectral_loss(C, torch.zeros(3, 3))) == pytest.approx(3.0)
+
+
+def test_nearest_rows_matches_brute_force():
+    rng = np.random.default_rng(0)
+    X, Q = rng.standard_normal((300, 7)), rng.standard_normal((50, 7))
+    brute = ((Q[:, None, :] - X[None]) ** 2).sum(-1).argmin(1)
+    np.testing.assert_array_equal(nearest_rows(Q, X, chunk=16), brute)
+
+
+def test_pointwise_map_of_the_true_fmap_is_the_true_map(isometry):
+    ops, opp, perm = isometry
+    C = gt_fmap(ops.evecs, opp.evecs, opp.mass, perm)
+    assert np.mean(fmap_to_pointwise(C, ops.evecs, opp.evecs) == perm) > 0.95
+
+
+@pytest.fixture(scope="module")
+def isometry_fine():
+    """As ``isometry``, on a finer mesh (642 vertices) with 40 eigenpairs."""
+    fine = icosphere(3)
+    v = fine.vertices
+    r = 1 + 0.15 * np.sin(3 * v[:, 0] + 1) * np.cos(2 * v[:, 1]) + 0.1 * v[:, 2] ** 3
+    m = normalize_area(fine.with_vertices(v * r[:, None] * np.array([1.4, 1.0, 0.7])))[0]
+    perm = np.random.default_rng(1).permutation(m.n_verts)
+    mp = Mesh(m.vertices[perm], np.argsort(perm)[m.faces], name="perm")
+    return m, compute_operators(m, 40), compute_operators(mp, 40), perm
+
+
+def test_zoomout_repairs_a_noisy_map(isometry_fine):
+    """30 % of a true map replaced by random vertices: ZoomOut brings it back near the
+    truth (mean Euclidean error a fraction of the noisy map's)."""
+    m, ops, opp, perm = isometry_fine
+    rng = np.random.default_rng(2)
+    noisy = perm.copy()
+    bad = rng.random(len(perm)) < 0.3
+    noisy[bad] = rng.integers(0, m.n_verts, bad.sum())
+
+    def err(T):
+        return float(np.linalg.norm(m.vertices[T] - m.vertices[perm], axis=1).mean())
+
+    cfg = ZoomOutConfig(k_start=5, k_end=40, step=5, sample=None)
+    fixed = zoomout(noisy, ops.evecs, opp.evecs, opp.mass, cfg)
+    assert fixed.shape == perm.shape and fixed.dtype == np.int64
+    assert err(fixed) < 0.2 * err(noisy)
+    # a sample of the partial vertices in the iterations still repairs it
+    sampled = zoomout(noisy, ops.evecs, opp.evecs, opp.mass, ZoomOutConfig(5, 40, 5, sample=300, seed=0))
+    assert err(sampled) < 0.3 * err(noisy)
+    # the schedule is clipped to the eigenpairs available
+    assert zoomout(noisy, ops.evecs[:, :20], opp.evecs[:, :20], opp.mass, cfg).shape == perm.shape

@@ -97,3 +97,18 @@ def test_cache_round_trip_and_corruption(tmp_path):
     # different parameters -> different entry
     get_operators(m, k=8, boundary="dirichlet", cache=cache)
     assert len(list((tmp_path / "c").glob("*.npz"))) == 2
+
+
+def test_graph_distances_on_a_grid_and_across_components():
+    from partialmatch.geometry import graph_distances
+
+    g = grid(10, size=1.0)                                   # vertex (i, j) is index 11 i + j
+    D = graph_distances(g, [0])
+    assert D.shape == (1, g.n_verts)
+    assert D[0, 10] == pytest.approx(1.0)                    # along an edge row: exact
+    assert D[0, 120] >= np.sqrt(2) - 1e-9                    # never shorter than the straight line
+    assert D[0, 120] <= 2.0 + 1e-9                           # never longer than the Manhattan path
+    two = merge(g, g.with_vertices(g.vertices + [3.0, 0, 0]))
+    D2 = graph_distances(two, [0, g.n_verts])
+    assert np.isinf(D2[0, g.n_verts:]).all() and np.isinf(D2[1, :g.n_verts]).all()
+    assert (graph_distances(two, [0], unreachable=7.0)[0, g.n_verts:] == 7.0).all()

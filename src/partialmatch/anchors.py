@@ -14,6 +14,13 @@ exists. Rules:
 * ``"mnn"``: mutual nearest neighbours in cosine similarity: full vertex ``i`` is
   an anchor when some partial vertex ``j`` has ``i`` as its nearest full vertex and
   ``j`` is ``i``'s nearest partial vertex.
+
+Each anchor ``i`` comes with a partner, its most similar partial vertex. The field
+fits every anchor, so a cluster of wrong anchors becomes a wrong piece of the region;
+:func:`consistent_anchors` keeps the anchors whose pairs agree with the dominant
+near-isometric set: the graph distance between two anchors on the full shape should
+match the distance between their partners on the partial shape (spectral matching,
+Leordeanu & Hebert, ICCV 2005). Measured in docs/anchors.md.
 """
 
 from __future__ import annotations
@@ -69,6 +76,8 @@ class Anchors:
         nearest_similarity: ``(n_part,)`` its similarity.
         c_used: the threshold actually used (after any adaptive lowering).
         notes: what happened that a user should know (e.g. the fallback).
+        partner: ``(n_full,)`` each full vertex's most similar partial vertex (for an
+            mnn anchor: its mutual partner).
     """
 
     mask: np.ndarray
@@ -77,6 +86,7 @@ class Anchors:
     nearest_similarity: np.ndarray
     c_used: float | None
     notes: tuple[str, ...] = ()
+    partner: np.ndarray | None = None
 
 
 def _prepare(F: np.ndarray | torch.Tensor, normalize: bool) -> torch.Tensor:
@@ -177,4 +187,124 @@ def find_anchors(F_full, F_part, config: AnchorConfig = AnchorConfig()) -> Ancho
     else:
         raise ValueError(f"unknown anchor rule {config.rule!r} (use 'softmax' or 'mnn')")
     return Anchors(mask=mask, score=score, nearest_full=st["nn_full"], nearest_similarity=st["nn_full_sim"],
-                   c_used=c, notes=tuple(notes))
+                   c_used=c, notes=tuple(notes), partner=st["nn_part"])
+
+
+# ---------------------------------------------------------------- geometric consistency
+
+@dataclass(frozen=True)
+class ConsistencyConfig:
+    """The geometric-consistency filter of :func:`consistent_anchors`.
+
+    Attributes:
+        samples: anchors (farthest-point sample on the full shape) from which graph
+            distances are computed on both shapes; the others are scored against them.
+        sigma: tolerance on ``d_full − d_part``, in units of ``sqrt(full area)``
+            (the pair is normalised to full area 1). Chosen on CUTS training pairs
+            (``benchmarks/tune_consistency.py``, docs/anchors.md).
+        slack: the tolerance on ``d_part − d_full`` is ``slack · sigma``: on a part cut
+            from the full shape a shortest path can only get longer (it may have to go
+            around the cut), never shorter. 10 chosen on CUTS training pairs (1: 0.776
+            mean IoU, 3: 0.801, 10: 0.811, no filter: 0.784).
+        keep: an anchor stays when its consistency is at least ``keep`` times the
+            reference (the median consistency of the dominant sampled anchors).
+        min_anchors: never fewer than this many (the most consistent are kept).
+        iterations: power iterations for the dominant set.
+        seed: the farthest-point sample's first anchor.
+    """
+
+    samples: int = 64
+    sigma: float = 0.02
+    slack: float = 10.0
+    keep: float = 0.85
+    min_anchors: int = 10
+    iterations: int = 100
+    seed: int = 0
+
+    def with_(self, **kw) -> "ConsistencyConfig":
+        return replace(self, **kw)
+
+
+def farthest_points(points: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
+    """Indices of ``n`` of ``points`` ``(m, 3)`` chosen by farthest-point sampling
+    (Euclidean), the first at random from ``seed``; sorted, ``(min(n, m),)``."""
+    m = len(points)
+    n = min(n, m)
+    if n <= 0:
+        return np.zeros(0, dtype=np.int64)
+    sel = [int(np.random.default_rng(seed).integers(m))]
+    d = np.linalg.norm(points - points[sel[0]], axis=1)
+    for _ in range(n - 1):
+        i = int(d.argmax())
+        sel.append(i)
+        d = np.minimum(d, np.linalg.norm(points - points[i], axis=1))
+    return np.sort(np.asarray(sel, dtype=np.int64))
+
+
+def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
+                     config: ConsistencyConfig = ConsistencyConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """How well each correspondence pair agrees with the dominant near-isometric set.
+
+    Args:
+        full, part: the two meshes (:class:`partialmatch.mesh.Mesh`, the pair normalised).
+        pairs_full: ``(n,)`` full vertices; pairs_part: ``(n,)`` their partial partners.
+    Returns:
+        ``score`` ``(n,)``: each pair's weighted mean of ``exp(-r² / 2t²)``, with
+        ``r = d_p(s', j) − d_f(s, i)`` and ``t = σ`` (``slack · σ`` where ``r > 0``), over
+        the sampled pairs ``(s, s')`` whose partner lies in the same connected component
+        of the part, weighted by the leading eigenvector of those samples' own
+        consistency matrix; and ``reference`` ``(n,)``: the median score of the dominant
+        half of those samples. Pairs in a component of the part with fewer than three
+        samples cannot be judged: their score equals their reference.
+    """
+    from partialmatch.geometry import graph_distances
+    from partialmatch.mesh import vertex_components
+
+    pf, pp = np.asarray(pairs_full, np.int64), np.asarray(pairs_part, np.int64)
+    s = farthest_points(full.vertices[pf], config.samples, config.seed)
+    far = 10.0 * float(np.ptp(full.vertices, axis=0).max())
+    Df = graph_distances(full, pf[s], unreachable=far)
+    Dp = graph_distances(part, pp[s], unreachable=far)
+    comp = vertex_components(part)[1][pp]                        # (n,) component of each partner
+    score, ref = np.ones(len(pf)), np.ones(len(pf))
+    for c in np.unique(comp):
+        members, sc = comp == c, s[comp[s] == c]
+        if len(sc) < 3:
+            continue
+        rows = np.flatnonzero(comp[s] == c)
+        r = Dp[rows][:, pp[members]] - Df[rows][:, pf[members]]     # partial minus full
+        tol = np.where(r > 0, config.slack * config.sigma, config.sigma)
+        K_all = np.exp(-r ** 2 / (2.0 * tol ** 2))                 # (n_sc, n_members)
+        K = K_all[:, np.searchsorted(np.flatnonzero(members), sc)]
+        K = 0.5 * (K + K.T)
+        np.fill_diagonal(K, 0.0)
+        x = np.ones(len(sc))
+        for _ in range(config.iterations):
+            x = K @ x
+            x /= np.linalg.norm(x) + 1e-300
+        w = x / max(x.sum(), 1e-300)
+        sc_score = w @ K_all
+        score[members] = sc_score
+        own = np.searchsorted(np.flatnonzero(members), sc)
+        ref[members] = float(np.median(sc_score[own][x >= np.median(x)]))
+    return score, ref
+
+
+def consistent_anchors(full, part, anchors: Anchors, config: ConsistencyConfig = ConsistencyConfig()) -> Anchors:
+    """``anchors`` less those whose pair (anchor, partner) disagrees with the dominant
+    near-isometric set (:func:`pair_consistency`); at least ``config.min_anchors`` stay
+    (``notes`` says when that floor was used)."""
+    idx = np.flatnonzero(anchors.mask)
+    if anchors.partner is None or len(idx) <= config.min_anchors:
+        return anchors
+    score, ref = pair_consistency(full, part, idx, anchors.partner[idx], config)
+    keep = score >= config.keep * ref
+    notes = anchors.notes
+    if keep.sum() < config.min_anchors:
+        notes += (f"only {int(keep.sum())} of {len(idx)} anchors are geometrically consistent; "
+                  f"kept the {config.min_anchors} most consistent",)
+        keep = np.zeros(len(idx), bool)
+        keep[np.argsort(-score, kind="stable")[:config.min_anchors]] = True
+    mask = np.zeros_like(anchors.mask)
+    mask[idx[keep]] = True
+    return replace(anchors, mask=mask, notes=notes)

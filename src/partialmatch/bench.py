@@ -4,6 +4,8 @@ several methods side by side on the same pairs and metric.
 Methods (the table the issue asks for):
     * ``anchors``: the anchors alone are the region;
     * ``lbo`` (ours): anchors + the intrinsic (LBO) neural field;
+    * ``lbo-all``: the same without the geometric-consistency filter of the anchors
+      (:func:`partialmatch.anchors.consistent_anchors`), i.e. every anchor the rule finds;
     * ``rff``: anchors + a random-Fourier-feature field (extrinsic baseline);
     * ``wks+lbo``: WKS-descriptor anchors (no training) + the LBO field.
 
@@ -29,7 +31,7 @@ from partialmatch.io import atomic_path
 from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
 from partialmatch.metrics import geodesic_errors, region_scores
 
-METHODS = ("anchors", "lbo", "rff", "wks+lbo")
+METHODS = ("anchors", "lbo", "lbo-all", "rff", "wks+lbo")
 MAIN_METHOD = "lbo"
 
 
@@ -83,6 +85,8 @@ def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> 
             prepared[key] = m.prepare(pair.full, pair.part, normalize=pair.norm is None)
         if method == "anchors":
             res = m.match_prepared(prepared[key], field=None)
+        elif method == "lbo-all":
+            res = m.match_prepared(prepared[key], field=config.field, consistency=None)
         elif method.endswith("rff"):
             res = m.match_prepared(prepared[key], field=config.field.with_(embedding="rff"))
         else:

@@ -93,12 +93,14 @@ def _features_from_args(args: argparse.Namespace):
 
 
 def _matcher_from_args(args: argparse.Namespace):
-    """The PartialMatcher a command's --features/--checkpoint/--no-field/--device ask for."""
+    """The PartialMatcher a command's --features/--checkpoint/--no-field/--all-anchors/--device ask for."""
+    from partialmatch.anchors import ConsistencyConfig
     from partialmatch.fields import FieldConfig
     from partialmatch.matching import PartialMatcher
 
     field = None if getattr(args, "no_field", False) else FieldConfig()
-    return PartialMatcher(_features_from_args(args), field=field, device=args.device)
+    consistency = None if getattr(args, "all_anchors", False) else ConsistencyConfig()
+    return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency)
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -334,6 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("part", help="the partial shape")
     _feature_args(s)
     s.add_argument("--no-field", action="store_true", help="skip the neural field: the anchors are the region")
+    s.add_argument("--all-anchors", action="store_true",
+                   help="keep every anchor (skip the geometric-consistency filter; the p2p matcher has none)")
     s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--p2p", action="store_true",
@@ -350,7 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--checkpoint", default=None,
                    help="one checkpoint (file or shipped name) for every pair (default: for shrec16-cuts the fold "
                         "checkpoint that did not train on the pair; cp2p: see --fold-models; otherwise cuts)")
-    s.add_argument("--methods", default=None, help="comma list of anchors,lbo,rff,wks+lbo (default: all)")
+    s.add_argument("--methods", default=None, help="comma list of anchors,lbo,lbo-all,rff,wks+lbo (default: all)")
     s.add_argument("--limit", type=int, default=None, help="the first N pairs in the fixed order")
     s.add_argument("--json", default=None, help="write results here (finished pairs are kept beside it for resuming)")
     s.add_argument("--plot", default=None, help="write the cumulative IoU plot (PNG) here")

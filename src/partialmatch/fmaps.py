@@ -156,3 +156,71 @@ def gt_fmap(evecs_full: np.ndarray, evecs_partial: np.ndarray, mass_partial: np.
 def spectral_loss(C: torch.Tensor, C_gt: torch.Tensor) -> torch.Tensor:
     """``||C - C_gt||_F²`` (paper sec. 4.2)."""
     return ((C - C_gt) ** 2).sum()
+
+
+# ---------------------------------------------------------------- test-time refinement
+
+@dataclass(frozen=True)
+class ZoomOutConfig:
+    """Spectral upsampling of a point map (ZoomOut: Melzi, Ren, Rodolà, Sharma, Wonka &
+    Ovsjanikov, SIGGRAPH Asia 2019, Alg. 1): alternate ``C`` from the map and the map
+    from ``C`` while the basis grows from ``k_start`` to ``k_end`` by ``step``.
+
+    ``sample``: partial vertices used in the iterations (the last step maps all of
+    them; ZoomOut's own speed-up, sec. 5); ``seed`` draws that sample. The schedule
+    (10 → 60 by 5; ZoomOut itself adds one eigenvector a step) is ours and was not tuned.
+    """
+
+    k_start: int = 10
+    k_end: int = 60
+    step: int = 5
+    sample: int | None = 3000
+    seed: int = 0
+
+
+def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int = 2048) -> np.ndarray:
+    """For each row of ``queries`` ``(n_q, d)`` the index of the nearest row of
+    ``points`` ``(n, d)`` in Euclidean distance; chunked, ``(n_q,)`` int64."""
+    X = torch.as_tensor(np.asarray(points), dtype=torch.float32)
+    Q = torch.as_tensor(np.asarray(queries), dtype=torch.float32)
+    xx = (X * X).sum(dim=1)
+    out = np.empty(len(Q), dtype=np.int64)
+    with torch.no_grad():
+        for s in range(0, len(Q), chunk):
+            out[s:s + chunk] = (xx[None, :] - 2.0 * Q[s:s + chunk] @ X.T).argmin(dim=1).numpy()
+    return out
+
+
+def fmap_to_pointwise(C: np.ndarray, evecs_full: np.ndarray, evecs_partial: np.ndarray) -> np.ndarray:
+    """The point map partial → full of ``C`` ``(k_full, k_partial)``: vertex ``j`` goes
+    to the full vertex whose spectral embedding ``Φ[i]`` is nearest to ``(Ψ Cᵀ)[j]``
+    (the convention of :func:`gt_fmap`: ``C ≈ Φ(π)ᵀ M_p Ψ``). Returns ``(n_p,)``."""
+    return nearest_rows(np.asarray(evecs_partial) @ np.asarray(C).T, evecs_full)
+
+
+def zoomout(T: np.ndarray, evecs_full: np.ndarray, evecs_partial: np.ndarray, mass_partial: np.ndarray,
+            config: ZoomOutConfig = ZoomOutConfig()) -> np.ndarray:
+    """Refine a point map partial → full ``T`` ``(n_p,)`` by ZoomOut.
+
+    Args:
+        evecs_full: ``(n_f, k)`` and evecs_partial ``(n_p, k)`` M-orthonormal
+            eigenvectors (``k`` ≥ ``config.k_end``, else the schedule stops at ``k``).
+        mass_partial: ``(n_p,)`` lumped areas of the partial.
+    Returns: the refined map ``(n_p,)`` (full-vertex indices).
+    """
+    T = np.asarray(T, dtype=np.int64)
+    n_p = len(T)
+    k_end = min(config.k_end, evecs_full.shape[1], evecs_partial.shape[1])
+    k_start = min(config.k_start, k_end)
+    if config.sample is not None and config.sample < n_p:
+        idx = np.sort(np.random.default_rng(config.seed).choice(n_p, config.sample, replace=False))
+    else:
+        idx = np.arange(n_p)
+    m = np.asarray(mass_partial, dtype=np.float64)
+    w = m[idx] * (m.sum() / m[idx].sum())           # the sample's mass stands for the whole
+    Ts = T[idx]
+    for k in range(k_start, k_end + 1, max(config.step, 1)):
+        C = gt_fmap(evecs_full[:, :k], evecs_partial[idx, :k], w, Ts)
+        Ts = fmap_to_pointwise(C, evecs_full[:, :k], evecs_partial[idx, :k])
+    C = gt_fmap(evecs_full[:, :k_end], evecs_partial[idx, :k_end], w, Ts)
+    return fmap_to_pointwise(C, evecs_full[:, :k_end], evecs_partial[:, :k_end])

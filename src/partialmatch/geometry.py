@@ -336,3 +336,28 @@ def get_gradient_operators(mesh: Mesh, cache: Cache | None | bool = True) -> Gra
     cache.save(key, frames=g.frames, gx_data=g.grad_x.data, gx_indices=g.grad_x.indices, gx_indptr=g.grad_x.indptr,
                gy_data=g.grad_y.data, gy_indices=g.grad_y.indices, gy_indptr=g.grad_y.indptr)
     return g
+
+
+# ---------------------------------------------------------------- graph distances
+
+def edge_graph(mesh: Mesh) -> sp.csr_matrix:
+    """The mesh's edge graph ``(n_verts, n_verts)``, symmetric, weighted by edge length."""
+    from partialmatch.mesh import edges
+
+    e = edges(mesh.faces)
+    w = np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1)
+    n = mesh.n_verts
+    return sp.coo_matrix((np.r_[w, w], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n)).tocsr()
+
+
+def graph_distances(mesh: Mesh, sources: np.ndarray, unreachable: float = np.inf) -> np.ndarray:
+    """Shortest edge-path lengths from each of ``sources`` ``(s,)`` to every vertex,
+    ``(s, n_verts)`` (Dijkstra; an upper bound on the geodesic distance, close to it on
+    a regular mesh). Vertices in other connected components get ``unreachable``."""
+    from scipy.sparse.csgraph import dijkstra
+
+    D = dijkstra(edge_graph(mesh), directed=False, indices=np.asarray(sources, dtype=np.int64))
+    D = np.atleast_2d(D)
+    if np.isfinite(unreachable):
+        D[~np.isfinite(D)] = unreachable
+    return D

@@ -20,8 +20,9 @@ from typing import Protocol
 
 import numpy as np
 
-from partialmatch.anchors import AnchorConfig, Anchors, find_anchors
+from partialmatch.anchors import AnchorConfig, Anchors, ConsistencyConfig, consistent_anchors, find_anchors
 from partialmatch.fields import FieldConfig, NeuralField
+from partialmatch.fmaps import ZoomOutConfig, zoomout
 from partialmatch.geometry import Operators, get_operators
 from partialmatch.mesh import Mesh, normalize_pair, total_area
 
@@ -89,6 +90,8 @@ class MatchResult:
         probabilities: ``(n_full,)`` the field's values in [0, 1].
         anchors: ``(n_full,)`` bool, the anchors the field was fitted to.
         map: ``(n_part,)`` int, a full-shape vertex per partial vertex (inside the region).
+        refined_map: ``(n_part,)`` int, the ZoomOut-refined feature map (``None``
+            without refinement); its image is part of ``anchors``.
         seconds: seconds per stage (operators, features, anchors, field, map, total).
         target_area: the part's area relative to the full shape's (after normalisation).
         notes: fallbacks and warnings worth telling the user.
@@ -103,6 +106,7 @@ class MatchResult:
     notes: list[str] = field(default_factory=list)
     full: Mesh | None = None
     part: Mesh | None = None
+    refined_map: np.ndarray | None = None
 
     def original_region(self) -> np.ndarray:
         """``region`` on the full shape's original (file) vertices, 0 where a vertex was removed."""
@@ -168,6 +172,15 @@ class PartialMatcher:
     Args:
         features: a feature extractor (:class:`NetworkFeatures`, :class:`WKSFeatures`).
         anchors: how anchors are chosen (:class:`~partialmatch.anchors.AnchorConfig`).
+        consistency: the geometric-consistency filter of the anchors
+            (:class:`~partialmatch.anchors.ConsistencyConfig`; ``None``: keep all).
+        refine: spectral refinement of the anchors
+            (:class:`~partialmatch.fmaps.ZoomOutConfig`; ``None``: the rule's anchors
+            only). Each partial vertex's most similar full vertex is refined by ZoomOut
+            and the refined map's image is added to the anchors: the rule's anchors
+            cluster where the features are distinctive, the refined map spreads over
+            the part. Off by default: on CUTS training pairs it gained less than
+            the consistency filter (docs/anchors.md).
         field: the neural field's settings (:class:`~partialmatch.fields.FieldConfig`);
             ``None`` skips the field and returns the anchors as the region.
         k_operators: eigenpairs computed per shape (at least what the features and
@@ -177,13 +190,18 @@ class PartialMatcher:
 
     def __init__(self, features: FeatureExtractor, anchors: AnchorConfig | None = None,
                  field: FieldConfig | None = FieldConfig(), k_operators: int | None = None,
-                 device: str = "cpu", cache=True):
+                 device: str = "cpu", cache=True, consistency: ConsistencyConfig | None = ConsistencyConfig(),
+                 refine: ZoomOutConfig | None = None):
         self.features = features
         self.anchor_config = anchors or AnchorConfig()
+        self.consistency_config = consistency
+        self.refine_config = refine
         self.field_config = field.with_(device=device) if field is not None else None
         need = [getattr(features, "k_operators", 0)]
         if field is not None and field.embedding == "lbo":
             need.append(field.k)
+        if refine is not None:
+            need.append(refine.k_end)
         self.k_operators = int(k_operators or max(need))
         self.cache = cache
 
@@ -213,16 +231,29 @@ class PartialMatcher:
         return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec)
 
     def match_prepared(self, prep: "Prepared", anchors: AnchorConfig | None = None,
-                       field: FieldConfig | None | str = "default") -> MatchResult:
-        """Anchors, field, region and map of a prepared pair. ``anchors``/``field``
-        override the matcher's settings for this call (``field=None``: no field)."""
+                       field: FieldConfig | None | str = "default",
+                       refine: ZoomOutConfig | None | str = "default",
+                       consistency: ConsistencyConfig | None | str = "default") -> MatchResult:
+        """Anchors, field, region and map of a prepared pair. ``anchors``, ``field``,
+        ``refine`` and ``consistency`` override the matcher's settings for this call
+        (``None``: that stage off)."""
         sec = dict(prep.seconds)
         notes: list[str] = []
         full, part = prep.full, prep.part
         fc = self.field_config if isinstance(field, str) else field
+        rc = self.refine_config if isinstance(refine, str) else refine
+        cc = self.consistency_config if isinstance(consistency, str) else consistency
         t = time.perf_counter()
         anc: Anchors = find_anchors(prep.F_full, prep.F_part, anchors or self.anchor_config)
+        if cc is not None:
+            anc = consistent_anchors(full, part, anc, cc)
         notes.extend(anc.notes)
+        anchor_mask = anc.mask
+        refined = None
+        if rc is not None:
+            refined = zoomout(anc.nearest_full, prep.ops_full.evecs, prep.ops_part.evecs, prep.ops_part.mass, rc)
+            anchor_mask = anchor_mask.copy()
+            anchor_mask[refined] = True
         sec["anchors"] = time.perf_counter() - t
         full_area, target = total_area(full), total_area(part)
         if target > full_area:
@@ -231,12 +262,12 @@ class PartialMatcher:
             target = full_area
         t = time.perf_counter()
         if fc is None:
-            probs = anc.mask.astype(np.float64)
-            region = anc.mask.copy()
+            probs = anchor_mask.astype(np.float64)
+            region = anchor_mask.copy()
         else:
             reuse = fc.embedding == "lbo" and fc.boundary == "neumann" and fc.laplacian_kind == "cotan"
             shape = prep.ops_full if reuse else full   # reuse the eigenpairs already computed
-            probs, region = NeuralField(fc).fit(shape, anc.mask, target_area=target).predict()
+            probs, region = NeuralField(fc).fit(shape, anchor_mask, target_area=target).predict()
         sec["field"] = time.perf_counter() - t
         t = time.perf_counter()
         if not region.any():
@@ -244,8 +275,9 @@ class PartialMatcher:
         pmap = restricted_nearest(prep.F_full, prep.F_part, region)
         sec["map"] = time.perf_counter() - t
         sec["total"] = sum(sec.values())
-        return MatchResult(region=region, probabilities=probs, anchors=anc.mask, map=pmap, seconds=sec,
-                           target_area=target / full_area, notes=notes, full=full, part=part)
+        return MatchResult(region=region, probabilities=probs, anchors=anchor_mask, map=pmap, seconds=sec,
+                           target_area=target / full_area, notes=notes, full=full, part=part,
+                           refined_map=refined)
 
     def match(self, full: Mesh, part: Mesh, normalize: bool = True) -> MatchResult:
         """Match ``part`` onto ``full``: :meth:`prepare` then :meth:`match_prepared`."""

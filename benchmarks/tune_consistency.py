@@ -1,0 +1,114 @@
+"""Choose the geometric-consistency filter of the anchors on training shapes only.
+
+For a fold checkpoint (fold F held out), the pairs are CUTS shapes of the other two
+folds (the model's training shapes; ``--per-class`` of each class, the lowest shape
+numbers), so nothing of the held-out fold is used. Operators and features are
+computed once per pair; each variant then runs anchors → (filter) → LBO field:
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_consistency.py --checkpoint cuts-fold0 \\
+        --json docs/results/tune_consistency_fold0.json
+
+Variants: no filter (every mutual-nearest-neighbour anchor), the filter
+(:class:`partialmatch.anchors.ConsistencyConfig`) at several ``sigma``/``slack``, and
+the field's area weight raised from 0.1 to 1 with and without the filter, and the
+ZoomOut-refined feature map's image added to the anchors
+(:class:`partialmatch.fmaps.ZoomOutConfig`). Prints the
+mean area-weighted precision / recall / IoU per variant and writes per-pair rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+#: name -> (ConsistencyConfig overrides or None for no filter, FieldConfig overrides, ZoomOut refinement)
+VARIANTS = {
+    "no filter": (None, {}, False),
+    "no filter, ZoomOut image added": (None, {}, True),
+    "sigma 0.02, slack 1": (dict(sigma=0.02, slack=1.0), {}, False),
+    "sigma 0.02, slack 3": (dict(sigma=0.02, slack=3.0), {}, False),
+    "sigma 0.01, slack 3": (dict(sigma=0.01, slack=3.0), {}, False),
+    "sigma 0.02, slack 10": (dict(sigma=0.02, slack=10.0), {}, False),
+    "no filter, area weight 1": (None, dict(area_weight=1.0), False),
+    "sigma 0.02, slack 10, area weight 1": (dict(sigma=0.02, slack=10.0), dict(area_weight=1.0), False),
+}
+
+
+def training_names(state: dict, per_class: int) -> list[str]:
+    """``per_class`` training shapes of each class of a fold checkpoint (lowest numbers)."""
+    from partialmatch.training import fold_names
+
+    train, _ = fold_names({k: int(v) for k, v in state["split"].items()}, state["fold"])
+    by_class: dict[str, list[str]] = {}
+    for n in train:
+        by_class.setdefault(n.split("_")[1], []).append(n)
+    return sorted(n for v in by_class.values()
+                  for n in sorted(v, key=lambda s: int(s.rsplit("_", 1)[1]))[:per_class])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--checkpoint", required=True, help="a fold checkpoint (file or shipped name)")
+    ap.add_argument("--data-dir", default=None)
+    ap.add_argument("--per-class", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+
+    import torch
+    from tqdm import tqdm
+
+    from partialmatch.anchors import ConsistencyConfig
+    from partialmatch.datasets import load_pairs
+    from partialmatch.fields import FieldConfig
+    from partialmatch.fmaps import ZoomOutConfig
+    from partialmatch.matching import NetworkFeatures, PartialMatcher
+    from partialmatch.metrics import region_scores
+    from partialmatch.training import checkpoint_path, load_checkpoint
+
+    torch.set_num_threads(args.threads)
+    path = checkpoint_path(args.checkpoint)
+    state = load_checkpoint(path)
+    if state.get("fold") in (None, "all"):
+        print("error: give a fold checkpoint (one fold held out)", file=sys.stderr)
+        return 2
+    names = training_names(state, args.per_class)
+    matcher = PartialMatcher(NetworkFeatures(path))
+    rows = []
+    for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names), desc="pairs"):
+        gt, areas = pair.gt_region(), pair.full_areas
+        prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
+        row = {"name": pair.name, "variants": {}}
+        for label, (cons, field, zoom) in VARIANTS.items():
+            res = matcher.match_prepared(prep, field=FieldConfig(**field), refine=ZoomOutConfig() if zoom else None,
+                                         consistency=None if cons is None else ConsistencyConfig(**cons))
+            s = region_scores(res.region, gt, areas)
+            s["anchors"], s["anchor_precision"] = int(res.anchors.sum()), float(gt[res.anchors].mean())
+            row["variants"][label] = s
+        rows.append(row)
+
+    def mean(label, key):
+        return float(np.mean([r["variants"][label][key] for r in rows]))
+
+    keys = ("precision", "recall", "iou", "anchor_precision", "anchors")
+    summary = {label: {k: mean(label, k) for k in keys} for label in VARIANTS}
+    print(f"{len(rows)} training pairs of {path.name} (held-out fold {state['fold']})")
+    print(f"{'variant':<38} {'P':>6} {'R':>6} {'IoU':>6} {'anchor P':>9} {'#':>6}")
+    for label, s in summary.items():
+        print(f"{label:<38} {s['precision']:>6.3f} {s['recall']:>6.3f} {s['iou']:>6.3f} "
+              f"{s['anchor_precision']:>9.3f} {s['anchors']:>6.0f}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({"checkpoint": path.name, "fold": state["fold"],
+                                               "variants": {k: list(v) for k, v in VARIANTS.items()},
+                                               "summary": summary, "pairs": rows}, indent=1))
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
