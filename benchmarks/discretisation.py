@@ -330,32 +330,42 @@ def variant_pair(pair, variant: str, remesh: RemeshConfig = RemeshConfig()):
     return vp, info
 
 
-def _matchers(features: str, checkpoint: str | None, device: str, cache: dict):
-    from partialmatch.anchors import ConsistencyConfig
-    from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
+@dataclass
+class Matchers:
+    """One matcher per feature extractor, built on first use, all with the same settings
+    (``all_anchors``: no geometric-consistency filter of the anchors)."""
 
-    kw = dict(device=device, consistency=None if cache.get("all_anchors") else ConsistencyConfig())
-    if features == "wks":
-        if "wks" not in cache:
-            cache["wks"] = PartialMatcher(WKSFeatures(), **kw)
-        return {"wks": cache["wks"], "net": None}
-    if checkpoint not in cache:
-        cache[checkpoint] = PartialMatcher(NetworkFeatures(checkpoint, device=device), **kw)
-    return {"net": cache[checkpoint], "wks": None}
+    device: str = "cpu"
+    all_anchors: bool = False
+
+    def __post_init__(self):
+        self._made: dict = {}
+
+    def get(self, features: str, checkpoint: str | None) -> dict:
+        """``{"net": matcher or None, "wks": matcher or None}`` as :func:`partialmatch.bench.run_pair` takes."""
+        from partialmatch.anchors import ConsistencyConfig
+        from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
+
+        key = "wks" if features == "wks" else checkpoint
+        if key not in self._made:
+            extractor = WKSFeatures() if features == "wks" else NetworkFeatures(checkpoint, device=self.device)
+            self._made[key] = PartialMatcher(extractor, device=self.device,
+                                             consistency=None if self.all_anchors else ConsistencyConfig())
+        return {"wks": self._made[key], "net": None} if features == "wks" else {"net": self._made[key], "wks": None}
 
 
-def run_variants(pair, variants: tuple[str, ...], features: str, checkpoint: str | None, device: str,
-                 geodesic_samples: int, cache: dict) -> dict:
+def run_variants(pair, variants: tuple[str, ...], features: str, checkpoint: str | None,
+                 geodesic_samples: int, matchers: Matchers) -> dict:
     """Every variant of one pair through the matcher: one row ``{name, checkpoint, variants: {v: scores}}``."""
     from partialmatch.bench import BenchConfig, run_pair
 
     method = "wks+lbo" if features == "wks" else "lbo"
-    config = BenchConfig(methods=(method,), device=device, geodesic_samples=geodesic_samples)
-    matchers = _matchers(features, checkpoint, device, cache)
+    config = BenchConfig(methods=(method,), device=matchers.device, geodesic_samples=geodesic_samples)
+    pair_matchers = matchers.get(features, checkpoint)
     row = {"name": pair.name, "checkpoint": Path(checkpoint).name if checkpoint else None, "variants": {}}
     for v in variants:
         vp, info = variant_pair(pair, v)
-        s = run_pair(vp, matchers, config)["methods"][method]
+        s = run_pair(vp, pair_matchers, config)["methods"][method]
         row["variants"][v] = {**info, **{k: s[k] for k in ("iou", "precision", "recall", "seconds", "anchors")},
                               **({"geodesic_error": s["geodesic_error"]} if "geodesic_error" in s else {}),
                               **({"notes": s["notes"]} if s.get("notes") else {})}
@@ -395,8 +405,8 @@ def format_table(summary: dict, n_pairs: int, features: str) -> str:
     return "\n".join(lines)
 
 
-def run_pfarm(features: str, checkpoint: str | None, device: str, data_dir, limit: int | None,
-              geodesic_samples: int, cache: dict, progress: bool) -> dict:
+def run_pfarm(features: str, checkpoint: str | None, data_dir, limit: int | None,
+              geodesic_samples: int, matchers: Matchers, progress: bool) -> dict:
     """The original PFARM pairs with the same features: per-pair IoU and the mean."""
     from tqdm import tqdm
 
@@ -408,7 +418,7 @@ def run_pfarm(features: str, checkpoint: str | None, device: str, data_dir, limi
     for pair in tqdm(load_pairs("pfarm", data_dir, names=names), total=len(names), desc="pfarm",
                      disable=not progress, file=sys.stderr):
         ckpt = None if features == "wks" else checkpoint_for_pair("pfarm", pair.name, checkpoint, None)
-        rows.append(run_variants(pair, ("original",), features, ckpt, device, geodesic_samples, cache))
+        rows.append(run_variants(pair, ("original",), features, ckpt, geodesic_samples, matchers))
     ious = [r["variants"]["original"]["iou"] for r in rows]
     return {"n_pairs": len(rows), "iou": round(float(np.mean(ious)), 4) if ious else None,
             "pairs": [{"name": r["name"], "n_part": r["variants"]["original"]["n_part"],
@@ -472,12 +482,12 @@ def main(argv=None) -> int:
             if done:
                 print(f"resuming: {len(done)} pairs already done", file=sys.stderr)
         todo = [n for n in names if n not in done]
-        cache: dict = {"all_anchors": args.all_anchors}
+        matchers = Matchers(args.device, args.all_anchors)
         bar = tqdm(total=len(todo), desc="discretisation", unit="pair", disable=args.quiet, file=sys.stderr)
         for pair in load_pairs("shrec16-cuts", args.data_dir, names=todo) if todo else []:
             ckpt = None if args.features == "wks" else checkpoint_for_pair("shrec16-cuts", pair.name,
                                                                            args.checkpoint, split)
-            row = run_variants(pair, variants, args.features, ckpt, args.device, args.geodesic_samples, cache)
+            row = run_variants(pair, variants, args.features, ckpt, args.geodesic_samples, matchers)
             row["settings"] = settings
             done[pair.name] = row
             if partial:
@@ -495,8 +505,8 @@ def main(argv=None) -> int:
                   "aim": {"max_iou_drop": AIM_DROP, "max_pfarm_gap": AIM_PFARM_GAP}, "variants": summary}
         print(format_table(summary, len(rows), args.features))
         if args.pfarm:
-            pf = run_pfarm(args.features, args.checkpoint, args.device, args.data_dir, None,
-                           args.geodesic_samples, cache, not args.quiet)
+            pf = run_pfarm(args.features, args.checkpoint, args.data_dir, None,
+                           args.geodesic_samples, matchers, not args.quiet)
             cuts = summary["original"]["iou"]
             pf["cuts_iou"] = cuts
             pf["gap"] = round(cuts - pf["iou"], 4) if pf["iou"] is not None else None

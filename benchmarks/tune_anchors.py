@@ -49,18 +49,14 @@ def main(argv=None) -> int:
     from partialmatch.datasets import load_pairs
     from partialmatch.matching import NetworkFeatures, PartialMatcher
     from partialmatch.metrics import region_scores
-    from partialmatch.training import fold_names, load_checkpoint
+    from partialmatch.training import load_checkpoint, trained_on
 
     torch.set_num_threads(args.threads)
     state = load_checkpoint(args.checkpoint)
     if state.get("fold") in (None, "all"):
         print("error: give a fold checkpoint (one fold held out)", file=sys.stderr)
         return 2
-    train, _ = fold_names({k: int(v) for k, v in state["split"].items()}, state["fold"])
-    by_class: dict[str, list[str]] = {}
-    for n in train:
-        by_class.setdefault(n.split("_")[1], []).append(n)
-    names = sorted(n for v in by_class.values() for n in sorted(v, key=lambda s: int(s.rsplit("_", 1)[1]))[: args.per_class])
+    names = trained_on(state, args.per_class)
 
     matcher = PartialMatcher(NetworkFeatures(args.checkpoint))
     rows = []

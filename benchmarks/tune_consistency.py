@@ -38,18 +38,6 @@ VARIANTS = {
 }
 
 
-def training_names(state: dict, per_class: int) -> list[str]:
-    """``per_class`` training shapes of each class of a fold checkpoint (lowest numbers)."""
-    from partialmatch.training import fold_names
-
-    train, _ = fold_names({k: int(v) for k, v in state["split"].items()}, state["fold"])
-    by_class: dict[str, list[str]] = {}
-    for n in train:
-        by_class.setdefault(n.split("_")[1], []).append(n)
-    return sorted(n for v in by_class.values()
-                  for n in sorted(v, key=lambda s: int(s.rsplit("_", 1)[1]))[:per_class])
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", required=True, help="a fold checkpoint (file or shipped name)")
@@ -68,7 +56,7 @@ def main(argv=None) -> int:
     from partialmatch.fmaps import ZoomOutConfig
     from partialmatch.matching import NetworkFeatures, PartialMatcher
     from partialmatch.metrics import region_scores
-    from partialmatch.training import checkpoint_path, load_checkpoint
+    from partialmatch.training import checkpoint_path, load_checkpoint, trained_on
 
     torch.set_num_threads(args.threads)
     path = checkpoint_path(args.checkpoint)
@@ -76,7 +64,7 @@ def main(argv=None) -> int:
     if state.get("fold") in (None, "all"):
         print("error: give a fold checkpoint (one fold held out)", file=sys.stderr)
         return 2
-    names = training_names(state, args.per_class)
+    names = trained_on(state, args.per_class)
     matcher = PartialMatcher(NetworkFeatures(path))
     rows = []
     for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names), desc="pairs"):

@@ -62,10 +62,17 @@ def _cut_pair():
     return full, bend(part, 0.4, axis=1)
 
 
+def _paired(mask, partner, n_part):
+    """Anchors with given partners (the other fields are not used by the filter)."""
+    from partialmatch.anchors import Anchors
+
+    return Anchors(mask, mask.astype(float), np.zeros(n_part, np.int64), np.zeros(n_part), None, partner=partner)
+
+
 def test_geometric_consistency_drops_wrong_anchors():
     """Correct pairs (a part vertex and where it came from) plus 15 % pairs to random
     far-away full vertices: the filter keeps most correct anchors and drops most wrong ones."""
-    from partialmatch.anchors import Anchors, ConsistencyConfig, consistent_anchors
+    from partialmatch.anchors import ConsistencyConfig, consistent_anchors
 
     full, part = _cut_pair()
     rng = np.random.default_rng(0)
@@ -78,16 +85,14 @@ def test_geometric_consistency_drops_wrong_anchors():
     mask[true_full] = mask[wrong_full] = True
     partner = np.zeros(full.n_verts, np.int64)
     partner[true_full], partner[wrong_full] = part_idx, wrong_part
-    anc = Anchors(mask, mask.astype(float), np.zeros(part.n_verts, np.int64), np.zeros(part.n_verts), None,
-                  partner=partner)
-    out = consistent_anchors(full, part, anc, ConsistencyConfig())
+    out = consistent_anchors(full, part, _paired(mask, partner, part.n_verts), ConsistencyConfig())
     assert out.mask[true_full].mean() > 0.8
     assert out.mask[wrong_full].mean() < 0.2
     assert not (out.mask & ~mask).any()          # only removes
 
 
 def test_geometric_consistency_keeps_a_floor_and_says_so():
-    from partialmatch.anchors import Anchors, ConsistencyConfig, consistent_anchors
+    from partialmatch.anchors import ConsistencyConfig, consistent_anchors
 
     full, part = _cut_pair()
     rng = np.random.default_rng(1)
@@ -95,7 +100,6 @@ def test_geometric_consistency_keeps_a_floor_and_says_so():
     mask = np.zeros(full.n_verts, bool)
     mask[idx] = True
     partner = rng.integers(0, part.n_verts, full.n_verts)      # all pairs random
-    anc = Anchors(mask, mask.astype(float), np.zeros(part.n_verts, np.int64), np.zeros(part.n_verts), None,
-                  partner=partner)
-    out = consistent_anchors(full, part, anc, ConsistencyConfig(keep=50.0, min_anchors=12))
+    out = consistent_anchors(full, part, _paired(mask, partner, part.n_verts),
+                             ConsistencyConfig(keep=50.0, min_anchors=12))
     assert out.mask.sum() == 12 and any("most consistent" in n for n in out.notes)

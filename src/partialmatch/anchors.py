@@ -221,9 +221,6 @@ class ConsistencyConfig:
     iterations: int = 100
     seed: int = 0
 
-    def with_(self, **kw) -> "ConsistencyConfig":
-        return replace(self, **kw)
-
 
 def farthest_points(points: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
     """Indices of ``n`` of ``points`` ``(m, 3)`` chosen by farthest-point sampling
@@ -268,25 +265,24 @@ def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
     comp = vertex_components(part)[1][pp]                        # (n,) component of each partner
     score, ref = np.ones(len(pf)), np.ones(len(pf))
     for c in np.unique(comp):
-        members, sc = comp == c, s[comp[s] == c]
-        if len(sc) < 3:
+        rows = np.flatnonzero(comp[s] == c)                      # this component's samples
+        if len(rows) < 3:
             continue
-        rows = np.flatnonzero(comp[s] == c)
+        members = np.flatnonzero(comp == c)
+        own = np.searchsorted(members, s[rows])                  # the samples among the members
         r = Dp[rows][:, pp[members]] - Df[rows][:, pf[members]]     # partial minus full
         tol = np.where(r > 0, config.slack * config.sigma, config.sigma)
-        K_all = np.exp(-r ** 2 / (2.0 * tol ** 2))                 # (n_sc, n_members)
-        K = K_all[:, np.searchsorted(np.flatnonzero(members), sc)]
+        K_all = np.exp(-r ** 2 / (2.0 * tol ** 2))                 # (n_samples, n_members)
+        K = K_all[:, own]
         K = 0.5 * (K + K.T)
         np.fill_diagonal(K, 0.0)
-        x = np.ones(len(sc))
+        x = np.ones(len(rows))
         for _ in range(config.iterations):
             x = K @ x
             x /= np.linalg.norm(x) + 1e-300
         w = x / max(x.sum(), 1e-300)
-        sc_score = w @ K_all
-        score[members] = sc_score
-        own = np.searchsorted(np.flatnonzero(members), sc)
-        ref[members] = float(np.median(sc_score[own][x >= np.median(x)]))
+        score[members] = w @ K_all
+        ref[members] = float(np.median(score[members][own][x >= np.median(x)]))
     return score, ref
 
 

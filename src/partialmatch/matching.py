@@ -22,7 +22,7 @@ import numpy as np
 
 from partialmatch.anchors import AnchorConfig, Anchors, ConsistencyConfig, consistent_anchors, find_anchors
 from partialmatch.fields import FieldConfig, NeuralField
-from partialmatch.fmaps import ZoomOutConfig, zoomout
+from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import Operators, get_operators
 from partialmatch.mesh import Mesh, normalize_pair, total_area
 
@@ -152,18 +152,15 @@ def restricted_nearest(F_full: np.ndarray, F_part: np.ndarray, region: np.ndarra
 
     Args: ``F_full`` ``(n_full, d)``, ``F_part`` ``(n_part, d)``, ``region`` ``(n_full,)`` bool.
     Returns: ``(n_part,)`` full-vertex indices (all inside ``region``; the whole shape if
-    the region is empty).
+    the region is empty). Between unit vectors the nearest is the most cosine-similar.
     """
-    import torch
-
     idx = np.flatnonzero(region) if region.any() else np.arange(len(F_full))
-    A = torch.nn.functional.normalize(torch.as_tensor(F_full[idx], dtype=torch.float32), dim=1)
-    B = torch.nn.functional.normalize(torch.as_tensor(F_part, dtype=torch.float32), dim=1)
-    out = np.empty(len(F_part), dtype=np.int64)
-    with torch.no_grad():
-        for s in range(0, len(F_part), chunk):
-            out[s:s + chunk] = (B[s:s + chunk] @ A.T).argmax(dim=1).numpy()
-    return idx[out]
+
+    def unit(F):
+        F = np.asarray(F, dtype=np.float32)
+        return F / np.maximum(np.linalg.norm(F, axis=1, keepdims=True), 1e-12)
+
+    return idx[nearest_rows(unit(F_part), unit(F_full[idx]), chunk=chunk)]
 
 
 class PartialMatcher:
@@ -243,18 +240,15 @@ class PartialMatcher:
         fc = self.field_config if isinstance(field, str) else field
         rc = self.refine_config if isinstance(refine, str) else refine
         cc = self.consistency_config if isinstance(consistency, str) else consistency
-        t = time.perf_counter()
-        anc: Anchors = find_anchors(prep.F_full, prep.F_part, anchors or self.anchor_config)
-        if cc is not None:
-            anc = consistent_anchors(full, part, anc, cc)
+        anc, sec["anchors"] = prep.anchors(anchors or self.anchor_config, cc)
         notes.extend(anc.notes)
-        anchor_mask = anc.mask
+        anchor_mask = anc.mask.copy()              # the result's own; anc is shared by other calls
         refined = None
         if rc is not None:
+            t = time.perf_counter()
             refined = zoomout(anc.nearest_full, prep.ops_full.evecs, prep.ops_part.evecs, prep.ops_part.mass, rc)
-            anchor_mask = anchor_mask.copy()
             anchor_mask[refined] = True
-        sec["anchors"] = time.perf_counter() - t
+            sec["anchors"] += time.perf_counter() - t
         full_area, target = total_area(full), total_area(part)
         if target > full_area:
             notes.append(f"the part's area is {target / full_area:.2f}× the full shape's: "
@@ -286,7 +280,9 @@ class PartialMatcher:
 
 @dataclass
 class Prepared:
-    """A pair after the operator and feature stages (normalised meshes)."""
+    """A pair after the operator and feature stages (normalised meshes). The anchors of
+    each setting are computed once per pair (:meth:`anchors`) and shared by the calls
+    of :meth:`PartialMatcher.match_prepared` that ask for them."""
 
     full: Mesh
     part: Mesh
@@ -295,3 +291,19 @@ class Prepared:
     F_full: np.ndarray
     F_part: np.ndarray
     seconds: dict[str, float]
+    _anchors: dict = field(default_factory=dict, repr=False)
+
+    def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None) -> tuple[Anchors, float]:
+        """The anchors under ``rule``, filtered by ``consistency`` unless ``None``, and
+        the seconds computing them took (reported again when they are reused)."""
+        key = (rule, consistency)
+        if key not in self._anchors:
+            if consistency is None:
+                t = time.perf_counter()
+                self._anchors[key] = (find_anchors(self.F_full, self.F_part, rule), time.perf_counter() - t)
+            else:
+                raw, seconds = self.anchors(rule, None)
+                t = time.perf_counter()
+                filtered = consistent_anchors(self.full, self.part, raw, consistency)
+                self._anchors[key] = (filtered, seconds + time.perf_counter() - t)
+        return self._anchors[key]

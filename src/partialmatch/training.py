@@ -111,6 +111,19 @@ def fold_names(split: dict[str, int], fold: int | str) -> tuple[list[str], list[
     return sorted(n for n, k in split.items() if k != f), sorted(n for n, k in split.items() if k == f)
 
 
+def trained_on(state: dict, per_class: int | None = None) -> list[str]:
+    """The shapes a fold checkpoint (its loaded ``state``) trained on, from its split and
+    held-out fold; with ``per_class``, only the ``per_class`` lowest-numbered shapes of
+    each class (names ``<set>_<class>_shape_<number>``). Sorted."""
+    train, _ = fold_names({k: int(v) for k, v in state["split"].items()}, state["fold"])
+    if per_class is None:
+        return train
+    by_class: dict[str, list[str]] = {}
+    for n in train:
+        by_class.setdefault(n.split("_")[1], []).append(n)
+    return sorted(n for v in by_class.values() for n in sorted(v, key=lambda s: int(s.rsplit("_", 1)[1]))[:per_class])
+
+
 # ----------------------------------------------------------------------------- data preparation
 
 
