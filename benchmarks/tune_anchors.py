@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -49,13 +48,10 @@ def main(argv=None) -> int:
     from partialmatch.datasets import load_pairs
     from partialmatch.matching import NetworkFeatures, PartialMatcher
     from partialmatch.metrics import region_scores
-    from partialmatch.training import load_checkpoint, trained_on
+    from partialmatch.training import load_fold_checkpoint, trained_on
 
     torch.set_num_threads(args.threads)
-    state = load_checkpoint(args.checkpoint)
-    if state.get("fold") in (None, "all"):
-        print("error: give a fold checkpoint (one fold held out)", file=sys.stderr)
-        return 2
+    _, state = load_fold_checkpoint(args.checkpoint)
     names = trained_on(state, args.per_class)
 
     matcher = PartialMatcher(NetworkFeatures(args.checkpoint))
@@ -98,4 +94,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from partialmatch.errors import run_script
+
+    run_script(main)

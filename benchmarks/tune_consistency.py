@@ -10,9 +10,11 @@ computed once per pair; each variant then runs anchors → (filter) → LBO fiel
 
 Variants: no filter (every mutual-nearest-neighbour anchor), the filter
 (:class:`partialmatch.anchors.ConsistencyConfig`) at several ``sigma``/``slack``, and
-the field's area weight raised from 0.1 to 1 with and without the filter, and the
+the field's area weight raised from 0.1 to 1 with and without the filter, other field
+settings with the filter (LBO ``k``, the weight of unlabelled vertices, the RFF field), and the
 ZoomOut-refined feature map's image added to the anchors
-(:class:`partialmatch.fmaps.ZoomOutConfig`). Prints the
+(:class:`partialmatch.fmaps.ZoomOutConfig`), without and with the filter. ``--variants``
+picks some (labels separated by semicolons). Prints the
 mean area-weighted precision / recall / IoU per variant and writes per-pair rows.
 """
 
@@ -35,6 +37,12 @@ VARIANTS = {
     "sigma 0.02, slack 10": (dict(sigma=0.02, slack=10.0), {}, False),
     "no filter, area weight 1": (None, dict(area_weight=1.0), False),
     "sigma 0.02, slack 10, area weight 1": (dict(sigma=0.02, slack=10.0), dict(area_weight=1.0), False),
+    "sigma 0.02, slack 10, ZoomOut image added": (dict(sigma=0.02, slack=10.0), {}, True),
+    "sigma 0.02, slack 10, LBO k 8": (dict(sigma=0.02, slack=10.0), dict(k=8), False),
+    "sigma 0.02, slack 10, LBO k 30": (dict(sigma=0.02, slack=10.0), dict(k=30), False),
+    "sigma 0.02, slack 10, unlabelled weight 0.03": (dict(sigma=0.02, slack=10.0), dict(pu_weight=0.03), False),
+    "sigma 0.02, slack 10, unlabelled weight 0.3": (dict(sigma=0.02, slack=10.0), dict(pu_weight=0.3), False),
+    "sigma 0.02, slack 10, RFF field": (dict(sigma=0.02, slack=10.0), dict(embedding="rff"), False),
 }
 
 
@@ -44,8 +52,15 @@ def main(argv=None) -> int:
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--per-class", type=int, default=2)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--variants", default=None, help="variant labels separated by semicolons (default: all)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
+    labels = list(VARIANTS) if args.variants is None else args.variants.split(";")
+    unknown = [k for k in labels if k not in VARIANTS]
+    if unknown:
+        print(f"error: unknown variant(s) {unknown}; known: {list(VARIANTS)}", file=sys.stderr)
+        return 2
+    variants = {k: VARIANTS[k] for k in labels}
 
     import torch
     from tqdm import tqdm
@@ -56,14 +71,10 @@ def main(argv=None) -> int:
     from partialmatch.fmaps import ZoomOutConfig
     from partialmatch.matching import NetworkFeatures, PartialMatcher
     from partialmatch.metrics import region_scores
-    from partialmatch.training import checkpoint_path, load_checkpoint, trained_on
+    from partialmatch.training import load_fold_checkpoint, trained_on
 
     torch.set_num_threads(args.threads)
-    path = checkpoint_path(args.checkpoint)
-    state = load_checkpoint(path)
-    if state.get("fold") in (None, "all"):
-        print("error: give a fold checkpoint (one fold held out)", file=sys.stderr)
-        return 2
+    path, state = load_fold_checkpoint(args.checkpoint)
     names = trained_on(state, args.per_class)
     matcher = PartialMatcher(NetworkFeatures(path))
     rows = []
@@ -71,7 +82,7 @@ def main(argv=None) -> int:
         gt, areas = pair.gt_region(), pair.full_areas
         prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
         row = {"name": pair.name, "variants": {}}
-        for label, (cons, field, zoom) in VARIANTS.items():
+        for label, (cons, field, zoom) in variants.items():
             res = matcher.match_prepared(prep, field=FieldConfig(**field), refine=ZoomOutConfig() if zoom else None,
                                          consistency=None if cons is None else ConsistencyConfig(**cons))
             s = region_scores(res.region, gt, areas)
@@ -83,7 +94,7 @@ def main(argv=None) -> int:
         return float(np.mean([r["variants"][label][key] for r in rows]))
 
     keys = ("precision", "recall", "iou", "anchor_precision", "anchors")
-    summary = {label: {k: mean(label, k) for k in keys} for label in VARIANTS}
+    summary = {label: {k: mean(label, k) for k in keys} for label in variants}
     print(f"{len(rows)} training pairs of {path.name} (held-out fold {state['fold']})")
     print(f"{'variant':<38} {'P':>6} {'R':>6} {'IoU':>6} {'anchor P':>9} {'#':>6}")
     for label, s in summary.items():
@@ -92,11 +103,13 @@ def main(argv=None) -> int:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps({"checkpoint": path.name, "fold": state["fold"],
-                                               "variants": {k: list(v) for k, v in VARIANTS.items()},
+                                               "variants": {k: list(v) for k, v in variants.items()},
                                                "summary": summary, "pairs": rows}, indent=1))
         print(f"wrote {args.json}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from partialmatch.errors import run_script
+
+    run_script(main)

@@ -103,3 +103,11 @@ def test_geometric_consistency_keeps_a_floor_and_says_so():
     out = consistent_anchors(full, part, _paired(mask, partner, part.n_verts),
                              ConsistencyConfig(keep=50.0, min_anchors=12))
     assert out.mask.sum() == 12 and any("most consistent" in n for n in out.notes)
+
+
+def test_consistent_subset_keeps_everything_below_the_floor():
+    from partialmatch.anchors import ConsistencyConfig, consistent_subset
+
+    full, part = _cut_pair()
+    keep, note = consistent_subset(full, part, np.arange(5), np.arange(5), ConsistencyConfig(min_anchors=10))
+    assert keep.all() and note is None

@@ -125,6 +125,20 @@ def test_cp2p_training_pairs(data_root):
     assert np.median(np.linalg.norm(xa - xb, axis=1)) < 2 * mean_edge_length(pa.full)
 
 
+def test_cp2p_all_is_every_training_pair_and_only_for_fold_all(data_root):
+    """`cp2p-all`: every line of the shipped training list (cross-fold pairs included),
+    so training it for one fold is refused before any data is read."""
+    from partialmatch.datasets import list_pairs
+    from partialmatch.errors import PartialMatchError
+    from partialmatch.training import train
+
+    train_list = [f"{a}+{b}" for a, b in read_pair_list(default_pair_list("train"))]
+    every = list_pairs("cp2p-all", data_root)
+    assert every == train_list and set(list_pairs("cp2p", data_root)) < set(every)
+    with pytest.raises(PartialMatchError, match="--fold all"):
+        train(dataset="cp2p-all", data_dir=data_root, fold=0, out="never_written.pt")
+
+
 def test_transfer_region_barycentric_and_unmatched():
     # three partial vertices: on a region vertex, half on it, mostly off; one unmatched
     corr = Correspondence(np.array([[0, 0, 0], [0, 1, 2], [0, 1, 2], [-1, -1, -1]]),
@@ -258,3 +272,32 @@ def test_shipped_pairs_overlap_in_range(data_root):
     o1, o2 = gt_overlap(store, a, b)
     f = overlap_fractions(store.get(a).part, o1, store.get(b).part, o2)
     assert all(0.1 <= x <= 0.9 for x in f)
+
+
+def test_consistency_filter_drops_wrong_pairs_between_two_parts():
+    """Two overlapping caps of a sphere: pairs of the same sphere vertex on both caps,
+    plus 15 % pairs between far-apart vertices. The symmetric filter keeps most true
+    pairs, drops most wrong ones, and marks only ends of kept pairs."""
+    from partialmatch.anchors import ConsistencyConfig
+    from partialmatch.p2p import P2PAnchors, consistent_p2p_anchors, normalize_two
+
+    null, p1, c1, p2, c2 = _two_caps(level=4)
+    p1, p2, _ = normalize_two(p1, p2)
+    shared = np.intersect1d(p1.vertex_map, p2.vertex_map)
+    rng = np.random.default_rng(0)
+    true = rng.choice(shared, 120, replace=False)
+    good = np.stack([np.searchsorted(p1.vertex_map, true), np.searchsorted(p2.vertex_map, true)], axis=1)
+    x1, x2 = p1.vertices[:, 0], p2.vertices[:, 0]
+    bad = np.stack([rng.choice(np.flatnonzero(x1 > np.quantile(x1, 0.8)), 20),
+                    rng.choice(np.flatnonzero(x2 < np.quantile(x2, 0.2)), 20)], axis=1)
+    pairs = np.concatenate([good, bad])
+    m1, m2 = np.zeros(p1.n_verts, bool), np.zeros(p2.n_verts, bool)
+    m1[pairs[:, 0]] = m2[pairs[:, 1]] = True
+    anc = P2PAnchors(m1, m2, pairs, np.ones(len(pairs)))
+    out = consistent_p2p_anchors(p1, p2, anc, ConsistencyConfig(sigma=0.05, slack=1.0))
+    kept = {tuple(p) for p in out.pairs.tolist()}
+    assert np.mean([tuple(p) in kept for p in good.tolist()]) > 0.8
+    assert np.mean([tuple(p) in kept for p in bad.tolist()]) < 0.2
+    assert set(np.flatnonzero(out.mask1)) == set(out.pairs[:, 0].tolist())
+    assert set(np.flatnonzero(out.mask2)) == set(out.pairs[:, 1].tolist())
+    assert len(out.similarity) == len(out.pairs)

@@ -470,6 +470,23 @@ def test_match_out_in_input_folder_keeps_inputs(tmp_path, capsys):
     assert len((tmp_path / "region.txt").read_text().split()) == m.n_verts
 
 
+def test_match_field_and_zoomout_options(tmp_path, capsys):
+    """`--field rff` and `--zoomout` run end to end; ZoomOut's image only adds anchors."""
+    from partialmatch.synthetic import submesh
+
+    full, part = tmp_path / "full.off", tmp_path / "part.off"
+    m = icosphere(3)
+    write_mesh(full, m)
+    write_mesh(part, submesh(m, m.vertices[:, 0] > -0.3))
+    runs = {}
+    for extra in ((), ("--zoomout",), ("--field", "rff")):
+        rc = main(["match", str(full), str(part), "--features", "wks", "--json", *extra])
+        assert rc == 0, capsys.readouterr().err
+        runs[extra] = json.loads(capsys.readouterr().out)
+    assert runs[("--zoomout",)]["anchors"] >= runs[()]["anchors"]
+    assert 0 < runs[("--field", "rff")]["region_vertices"] <= m.n_verts
+
+
 def test_match_refuses_to_overwrite_an_input(tmp_path, capsys):
     full = tmp_path / "full_region.ply"  # the name of one of match's outputs
     write_mesh(full, icosphere(2))
@@ -878,3 +895,17 @@ def test_discretisation_variants_and_their_ground_truth():
         err = np.linalg.norm(c.points(full.vertices) - m.vertices, axis=1).max()
         assert err <= max_dist + 1e-9 and max_dist < 0.02, (variant, err, max_dist)
     assert disc.edge_cv(disc.make_variant(cap, "remesh")) < 0.35
+
+
+def test_run_script_turns_project_errors_into_exit_2(capsys):
+    from partialmatch.errors import MeshError, run_script
+
+    def bad():
+        raise MeshError("truncated", "x.off")
+
+    with pytest.raises(SystemExit) as e:
+        run_script(bad)
+    assert e.value.code == 2 and capsys.readouterr().err.strip() == "error: x.off: truncated"
+    with pytest.raises(SystemExit) as e:
+        run_script(lambda: 0)
+    assert e.value.code == 0

@@ -247,3 +247,17 @@ def test_faust_cuts_pairs(data_root):
     assert pair.corr.matched.mean() > 0.95
     assert total_area(pair.full) == pytest.approx(1.0)
     assert 0.15 < total_area(pair.part) < 0.9
+
+
+def test_fold_checkpoint_and_its_shapes():
+    """A fold checkpoint names the shapes it held out and trained on (disjoint, together
+    the split); one trained on everything is refused with the project's error."""
+    from partialmatch.training import held_out, load_fold_checkpoint, trained_on
+
+    path, state = load_fold_checkpoint("cuts-fold1")
+    assert path == default_checkpoint_path(1)
+    test, train = set(held_out(state)), set(trained_on(state))
+    assert test and train and not test & train and test | train == set(state["split"])
+    assert all(int(state["split"][n]) == 1 for n in test)
+    with pytest.raises(CheckpointError, match="not a fold checkpoint"):
+        load_fold_checkpoint("cuts")

@@ -286,21 +286,36 @@ def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
     return score, ref
 
 
+def consistent_subset(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
+                      config: ConsistencyConfig = ConsistencyConfig()) -> tuple[np.ndarray, str | None]:
+    """Which correspondence pairs (``(n,)`` full vertices and their ``(n,)`` partial
+    partners) agree with the dominant near-isometric set (:func:`pair_consistency`).
+
+    Returns ``keep`` ``(n,)`` bool, at least ``min(n, config.min_anchors)`` of them (the
+    most consistent), and a note when that floor was used (else ``None``).
+    """
+    n = len(pairs_full)
+    if n <= config.min_anchors:
+        return np.ones(n, dtype=bool), None
+    score, ref = pair_consistency(full, part, pairs_full, pairs_part, config)
+    keep = score >= config.keep * ref
+    if keep.sum() >= config.min_anchors:
+        return keep, None
+    note = (f"only {int(keep.sum())} of {n} anchors are geometrically consistent; "
+            f"kept the {config.min_anchors} most consistent")
+    keep = np.zeros(n, dtype=bool)
+    keep[np.argsort(-score, kind="stable")[:config.min_anchors]] = True
+    return keep, note
+
+
 def consistent_anchors(full, part, anchors: Anchors, config: ConsistencyConfig = ConsistencyConfig()) -> Anchors:
     """``anchors`` less those whose pair (anchor, partner) disagrees with the dominant
-    near-isometric set (:func:`pair_consistency`); at least ``config.min_anchors`` stay
+    near-isometric set (:func:`consistent_subset`); at least ``config.min_anchors`` stay
     (``notes`` says when that floor was used)."""
-    idx = np.flatnonzero(anchors.mask)
-    if anchors.partner is None or len(idx) <= config.min_anchors:
+    if anchors.partner is None:
         return anchors
-    score, ref = pair_consistency(full, part, idx, anchors.partner[idx], config)
-    keep = score >= config.keep * ref
-    notes = anchors.notes
-    if keep.sum() < config.min_anchors:
-        notes += (f"only {int(keep.sum())} of {len(idx)} anchors are geometrically consistent; "
-                  f"kept the {config.min_anchors} most consistent",)
-        keep = np.zeros(len(idx), bool)
-        keep[np.argsort(-score, kind="stable")[:config.min_anchors]] = True
+    idx = np.flatnonzero(anchors.mask)
+    keep, note = consistent_subset(full, part, idx, anchors.partner[idx], config)
     mask = np.zeros_like(anchors.mask)
     mask[idx[keep]] = True
-    return replace(anchors, mask=mask, notes=notes)
+    return replace(anchors, mask=mask, notes=anchors.notes + ((note,) if note else ()))

@@ -83,24 +83,29 @@ def _cmd_represent(args: argparse.Namespace) -> int:
                          boundary=args.boundary, device=args.device, json_out=args.json, progress=not args.quiet)
 
 
-def _features_from_args(args: argparse.Namespace):
-    """The feature extractor a command's --features/--checkpoint/--device ask for."""
+def _features_from_args(args: argparse.Namespace, default_checkpoint: str | None = None):
+    """The feature extractor a command's --features/--checkpoint/--device ask for
+    (without --checkpoint: ``default_checkpoint``, else the package default)."""
     from partialmatch.matching import NetworkFeatures, WKSFeatures
 
     if args.features == "wks":
         return WKSFeatures()
-    return NetworkFeatures(args.checkpoint, device=args.device)
+    return NetworkFeatures(args.checkpoint or default_checkpoint, device=args.device)
 
 
 def _matcher_from_args(args: argparse.Namespace):
-    """The PartialMatcher a command's --features/--checkpoint/--no-field/--all-anchors/--device ask for."""
+    """The PartialMatcher a command's --features/--checkpoint/--no-field/--field/--all-anchors/--zoomout/
+    --device ask for."""
     from partialmatch.anchors import ConsistencyConfig
     from partialmatch.fields import FieldConfig
+    from partialmatch.fmaps import ZoomOutConfig
     from partialmatch.matching import PartialMatcher
 
-    field = None if getattr(args, "no_field", False) else FieldConfig()
+    field = None if getattr(args, "no_field", False) else FieldConfig(embedding=getattr(args, "field", "lbo"))
     consistency = None if getattr(args, "all_anchors", False) else ConsistencyConfig()
-    return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency)
+    refine = ZoomOutConfig() if getattr(args, "zoomout", False) else None
+    return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
+                          refine=refine)
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -193,7 +198,8 @@ def _cmd_match_p2p(args: argparse.Namespace) -> int:
     from partialmatch.p2p import P2PMatcher
 
     s1, s2 = _read_match_inputs(args, P2P_OUTPUTS)
-    matcher = P2PMatcher(_features_from_args(args), device=args.device)
+    # the all-pairs partial-to-partial model: fine-tuning beat the CUTS models on every fold (docs/p2p.md)
+    matcher = P2PMatcher(_features_from_args(args, default_checkpoint="cp2p"), device=args.device)
     _check_spectrum((s1, s2), (args.full, args.part), matcher.k_operators)
     res = matcher.match(s1, s2)
     files = res.save(args.out) if args.out else {}
@@ -328,7 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="per-vertex features: the trained DiffusionNet (default) or WKS (no training)")
         s.add_argument("--checkpoint", default=None,
                        help="a DiffusionNet checkpoint: a .pt file or a shipped name (cuts, cuts-fold0..2, humans, "
-                            "cp2p-fold0..2, synthetic; default: cuts, trained on all SHREC'16 CUTS shapes; demo: synthetic)")
+                            "cp2p, cp2p-fold0..2, synthetic; default: cuts, trained on all SHREC'16 CUTS shapes; "
+                            "match --p2p: cp2p; demo: synthetic)")
         s.add_argument("--device", default="cpu", help="cpu (default) or cuda")
 
     s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
@@ -336,8 +343,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("part", help="the partial shape")
     _feature_args(s)
     s.add_argument("--no-field", action="store_true", help="skip the neural field: the anchors are the region")
+    s.add_argument("--field", default="lbo", choices=["lbo", "rff"],
+                   help="the field's input: lbo (intrinsic, the paper's; default) or rff (random Fourier features "
+                        "of the full shape's coordinates: higher IoU on CUTS and PFARM, docs/status.md)")
     s.add_argument("--all-anchors", action="store_true",
-                   help="keep every anchor (skip the geometric-consistency filter; the p2p matcher has none)")
+                   help="keep every anchor (skip the geometric-consistency filter; --p2p uses none by default)")
+    s.add_argument("--zoomout", action="store_true",
+                   help="add the ZoomOut-refined map's image to the anchors (partial-to-full; docs/anchors.md)")
     s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--p2p", action="store_true",
@@ -354,7 +366,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--checkpoint", default=None,
                    help="one checkpoint (file or shipped name) for every pair (default: for shrec16-cuts the fold "
                         "checkpoint that did not train on the pair; cp2p: see --fold-models; otherwise cuts)")
-    s.add_argument("--methods", default=None, help="comma list of anchors,lbo,lbo-all,rff,wks+lbo (default: all)")
+    s.add_argument("--methods", default=None, help="comma list of anchors,lbo,lbo-all,rff,wks+lbo; cp2p: "
+                        "anchors,fields,oracle,whole (default: all)")
     s.add_argument("--limit", type=int, default=None, help="the first N pairs in the fixed order")
     s.add_argument("--json", default=None, help="write results here (finished pairs are kept beside it for resuming)")
     s.add_argument("--plot", default=None, help="write the cumulative IoU plot (PNG) here")

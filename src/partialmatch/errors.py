@@ -33,3 +33,17 @@ class CheckpointError(PartialMatchError):
 
 class DatasetError(PartialMatchError):
     """A data folder that does not have the expected layout."""
+
+
+def run_script(main) -> None:
+    """Exit with ``main()``'s code, turning this project's errors into one line
+    ``error: ...`` on stderr and exit code 2, as the CLI does (for the scripts in
+    ``benchmarks/``)."""
+    import sys
+
+    try:
+        code = main()
+    except PartialMatchError as e:
+        print(f"error: {e}", file=sys.stderr)
+        code = 2
+    sys.exit(code)

@@ -178,11 +178,16 @@ class ZoomOutConfig:
     seed: int = 0
 
 
-def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int = 2048) -> np.ndarray:
+def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int | None = None,
+                 chunk_bytes: int = 256 * 2 ** 20) -> np.ndarray:
     """For each row of ``queries`` ``(n_q, d)`` the index of the nearest row of
-    ``points`` ``(n, d)`` in Euclidean distance; chunked, ``(n_q,)`` int64."""
+    ``points`` ``(n, d)`` in Euclidean distance; ``(n_q,)`` int64. Queries go in chunks
+    of ``chunk`` rows (default: as many as keep one ``(chunk, n)`` float32 block within
+    ``chunk_bytes``), so memory stays bounded for large meshes."""
     X = torch.as_tensor(np.asarray(points), dtype=torch.float32)
     Q = torch.as_tensor(np.asarray(queries), dtype=torch.float32)
+    if chunk is None:
+        chunk = max(1, min(4096, int(chunk_bytes // (8 * max(len(X), 1)))))
     xx = (X * X).sum(dim=1)
     out = np.empty(len(Q), dtype=np.int64)
     with torch.no_grad():

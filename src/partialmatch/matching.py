@@ -147,7 +147,7 @@ class MatchResult:
 
 
 def restricted_nearest(F_full: np.ndarray, F_part: np.ndarray, region: np.ndarray,
-                       chunk: int = 4096) -> np.ndarray:
+                       chunk: int | None = None) -> np.ndarray:
     """For each partial vertex, the most cosine-similar full vertex inside ``region``.
 
     Args: ``F_full`` ``(n_full, d)``, ``F_part`` ``(n_part, d)``, ``region`` ``(n_full,)`` bool.
@@ -174,10 +174,11 @@ class PartialMatcher:
         refine: spectral refinement of the anchors
             (:class:`~partialmatch.fmaps.ZoomOutConfig`; ``None``: the rule's anchors
             only). Each partial vertex's most similar full vertex is refined by ZoomOut
-            and the refined map's image is added to the anchors: the rule's anchors
-            cluster where the features are distinctive, the refined map spreads over
-            the part. Off by default: on CUTS training pairs it gained less than
-            the consistency filter (docs/anchors.md).
+            and the refined map's image is added to the (filtered) anchors: the rule's
+            anchors cluster where the features are distinctive, the refined map spreads
+            over the part. Off by default: with the filter it raised the mean IoU on
+            48 CUTS training pairs only from 0.811 to 0.820, and on this project's CPU
+            it costs several seconds per CUTS pair (docs/anchors.md). ``match --zoomout``.
         field: the neural field's settings (:class:`~partialmatch.fields.FieldConfig`);
             ``None`` skips the field and returns the anchors as the region.
         k_operators: eigenpairs computed per shape (at least what the features and
@@ -245,10 +246,9 @@ class PartialMatcher:
         anchor_mask = anc.mask.copy()              # the result's own; anc is shared by other calls
         refined = None
         if rc is not None:
-            t = time.perf_counter()
-            refined = zoomout(anc.nearest_full, prep.ops_full.evecs, prep.ops_part.evecs, prep.ops_part.mass, rc)
+            refined, seconds = prep.refined(anchors or self.anchor_config, rc)
             anchor_mask[refined] = True
-            sec["anchors"] += time.perf_counter() - t
+            sec["anchors"] += seconds
         full_area, target = total_area(full), total_area(part)
         if target > full_area:
             notes.append(f"the part's area is {target / full_area:.2f}× the full shape's: "
@@ -280,9 +280,10 @@ class PartialMatcher:
 
 @dataclass
 class Prepared:
-    """A pair after the operator and feature stages (normalised meshes). The anchors of
-    each setting are computed once per pair (:meth:`anchors`) and shared by the calls
-    of :meth:`PartialMatcher.match_prepared` that ask for them."""
+    """A pair after the operator and feature stages (normalised meshes). The anchors and
+    the refined map of each setting are computed once per pair (:meth:`anchors`,
+    :meth:`refined`) and shared by the calls of :meth:`PartialMatcher.match_prepared`
+    that ask for them."""
 
     full: Mesh
     part: Mesh
@@ -306,4 +307,16 @@ class Prepared:
                 t = time.perf_counter()
                 filtered = consistent_anchors(self.full, self.part, raw, consistency)
                 self._anchors[key] = (filtered, seconds + time.perf_counter() - t)
+        return self._anchors[key]
+
+    def refined(self, rule: AnchorConfig, refine: ZoomOutConfig) -> tuple[np.ndarray, float]:
+        """The ZoomOut refinement ``(n_part,)`` of the feature map under ``rule`` (each
+        partial vertex's most similar full vertex), and the seconds it took; computed
+        once per setting. The caller must not modify the array."""
+        key = ("zoomout", rule, refine)
+        if key not in self._anchors:
+            raw, _ = self.anchors(rule, None)
+            t = time.perf_counter()
+            T = zoomout(raw.nearest_full, self.ops_full.evecs, self.ops_part.evecs, self.ops_part.mass, refine)
+            self._anchors[key] = (T, time.perf_counter() - t)
         return self._anchors[key]

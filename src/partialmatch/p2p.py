@@ -14,7 +14,9 @@ Two partial shapes ``X1``, ``X2`` of one class; the task is the overlap: the par
    ``min_anchors`` mutual pairs pass, the ``min_anchors`` most similar mutual pairs
    are kept instead (then, if there are not
    even that many, the most similar one-sided nearest neighbours are added), and the
-   result says so in ``notes``;
+   result says so in ``notes``. Partial-to-full's geometric-consistency filter of the
+   pairs is available (``P2PAnchorConfig.consistency``) but off: it lowered the IoU on
+   training pairs (docs/p2p.md, table E);
 3. two intrinsic (LBO) neural fields fitted jointly,
    ``L = BCE₁ + BCE₂ + λ1 (area₁ − area₂)² − λ2 (area₁ + area₂)``, λ1 = 10, λ2 = 0.1,
    α = 5 (:class:`partialmatch.fields.TwoFields`, paper sec. 4.4/4.5);
@@ -49,7 +51,7 @@ from typing import Callable, Iterable, Literal
 
 import numpy as np
 
-from partialmatch.anchors import similarity_stats
+from partialmatch.anchors import ConsistencyConfig, consistent_subset, similarity_stats
 from partialmatch.correspondence import overlap_masks, transfer_region  # noqa: F401 (transfer_region re-exported)
 from partialmatch.datasets.cp2p import (SPLITS_DIR, default_pair_list, read_pair_list,  # noqa: F401 (re-exported)
                                         write_pair_list)
@@ -186,12 +188,19 @@ class P2PAnchorConfig:
             with the shipped models (docs/p2p.md), so it is off by default.
         min_anchors: fewest anchors per shape before the threshold is dropped.
         chunk_bytes: memory bound of one chunk of ``P``.
+        consistency: a geometric-consistency filter of the mutual pairs
+            (:func:`partialmatch.anchors.consistent_subset`, shape 1 in the role of the
+            full shape; ``None``: keep every pair). Off by default: on CP2P-style
+            training pairs every setting tried lowered the IoU (it raises the anchors'
+            precision but thins them; ``python -m partialmatch.p2p tune --filters``,
+            docs/p2p.md, table E).
     """
 
     threshold: float | None = None  # no threshold beat none on training pairs (docs/p2p.md, table C)
     centre: bool = False            # centring lowered the IoU with the shipped models (docs/p2p.md, table C)
     min_anchors: int = 10
     chunk_bytes: int = 256 * 2 ** 20
+    consistency: ConsistencyConfig | None = None  # every filter lowered the IoU on training pairs (table E)
 
 
 @dataclass(frozen=True)
@@ -254,11 +263,25 @@ def p2p_anchors(F1, F2, config: P2PAnchorConfig = P2PAnchorConfig()) -> P2PAncho
                      "one-sided nearest neighbours")
         pairs = np.concatenate([pairs, extra])
         sim = np.concatenate([sim, st["nn_full_sim"][order].astype(np.float64)])
+    return _anchors_of_pairs(pairs.astype(np.int64), sim, n1, n2, tuple(notes))
+
+
+def _anchors_of_pairs(pairs: np.ndarray, sim: np.ndarray, n1: int, n2: int, notes: tuple[str, ...]) -> P2PAnchors:
     m1 = np.zeros(n1, dtype=bool)
     m2 = np.zeros(n2, dtype=bool)
     m1[pairs[:, 0]] = True
     m2[pairs[:, 1]] = True
-    return P2PAnchors(m1, m2, pairs.astype(np.int64), sim, tuple(notes))
+    return P2PAnchors(m1, m2, pairs, sim, notes)
+
+
+def consistent_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors,
+                           config: ConsistencyConfig) -> P2PAnchors:
+    """``anchors`` less the mutual pairs that disagree with the dominant near-isometric
+    set of pairs (:func:`partialmatch.anchors.consistent_subset`; the pair normalised
+    by :func:`normalize_two`)."""
+    keep, note = consistent_subset(shape1, shape2, anchors.pairs[:, 0], anchors.pairs[:, 1], config)
+    return _anchors_of_pairs(anchors.pairs[keep], anchors.similarity[keep], len(anchors.mask1),
+                             len(anchors.mask2), anchors.notes + ((note,) if note else ()))
 
 
 # ----------------------------------------------------------------------------- the matcher
@@ -429,7 +452,10 @@ class P2PMatcher:
         """Anchors and the two fields (``use_field=False``: the anchors are the regions)."""
         sec = dict(prep.seconds)
         t = time.perf_counter()
-        anc = p2p_anchors(prep.F1, prep.F2, anchors or self.anchor_config)
+        ac = anchors or self.anchor_config
+        anc = p2p_anchors(prep.F1, prep.F2, ac)
+        if ac.consistency is not None:
+            anc = consistent_p2p_anchors(prep.shape1, prep.shape2, anc, ac.consistency)
         sec["anchors"] = time.perf_counter() - t
         t = time.perf_counter()
         if use_field:
@@ -685,48 +711,64 @@ def tune_pairs(pairs_file: str | os.PathLike, folds: Iterable[int] | None = None
 def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | None], data_dir=None,
                    checkpoint=None, features: str = "network", limit: int | None = None,
                    config: CP2PConfig | None = None, progress: bool = True, stride: int = 1,
-                   folds: Iterable[int] | None = None) -> dict:
-    """Mean IoU (anchors + two fields) of each anchor ``threshold`` on the pairs of
+                   folds: Iterable[int] | None = None,
+                   filters: Iterable[ConsistencyConfig | None] = (None,)) -> dict:
+    """Mean IoU (anchors + two fields) of each anchor rule — every ``threshold`` with
+    every consistency filter of ``filters`` (``None``: no filter) — on the pairs of
     :func:`tune_pairs` (meant for the TRAINING list, with ``folds`` = the checkpoint's
     training folds); features are computed once per pair.
-    Returns ``{"thresholds": [...], "iou": [...], "anchor_precision": [...],
-    "anchors": [...] (mean count per shape), "per_pair": [...], "best": t}``."""
+    Returns ``{"thresholds": [...], "filters": [...], "iou": [...], "anchor_precision":
+    [...], "anchors": [...] (mean count per shape), "per_pair": [...], "best": i}``, the
+    lists aligned (one entry per rule), ``best`` the index of the highest mean IoU."""
     from dataclasses import replace
 
     from tqdm import tqdm
 
     config = config or CP2PConfig()
     pairs = tune_pairs(pairs_file, folds, stride, limit)
-    thresholds = list(thresholds)
+    rules = [replace(config.anchors, threshold=t, consistency=f) for f in filters for t in thresholds]
     store = ShapeStore(data_dir)
     store.check([n for ab in pairs for n in ab], pairs_file)
     matcher = P2PMatcher(_features(features, checkpoint, config.device), pair=config.pair, device=config.device,
                          region=config.region)
-    ious = np.zeros((len(pairs), len(thresholds)))
+    ious = np.zeros((len(pairs), len(rules)))
     precs = np.zeros_like(ious)
     counts = np.zeros_like(ious)
     per_pair = []
-    for r, (a, b) in enumerate(tqdm(pairs, desc="tune threshold", disable=not progress, unit="pair")):
+    for r, (a, b) in enumerate(tqdm(pairs, desc="tune anchors", disable=not progress, unit="pair")):
         o = gt_overlap(store, a, b)
         pa, pb = store.get(a), store.get(b)
         prep = matcher.prepare(pa.part, pb.part, normalize=False)
         areas = (np.asarray(prep.ops1.mass, float), np.asarray(prep.ops2.mass, float))
-        for c, t in enumerate(thresholds):
-            ac = replace(config.anchors, threshold=t)
-            res = matcher.match_prepared(prep, anchors=ac)
+        for c, rule in enumerate(rules):
+            res = matcher.match_prepared(prep, anchors=rule)
             ious[r, c] = _scores(res.regions, o, areas)["iou"]
             precs[r, c] = _scores(res.anchors, o, areas)["precision"]
             counts[r, c] = 0.5 * (res.anchors[0].sum() + res.anchors[1].sum())
         per_pair.append({"name": f"{a} {b}", "iou": ious[r].tolist(), "anchor_precision": precs[r].tolist()})
         store.forget((a, b))
-    mean = ious.mean(axis=0) if len(pairs) else np.full(len(thresholds), np.nan)
-    best = thresholds[int(np.argmax(mean))] if len(pairs) else None
+    mean = ious.mean(axis=0) if len(pairs) else np.full(len(rules), np.nan)
     return {"pairs_file": str(pairs_file), "folds": None if folds is None else sorted(int(f) for f in folds),
             "stride": stride, "limit": limit, "n_pairs": len(pairs), "features": features,
             "checkpoint": str(checkpoint) if checkpoint else None, "centre": config.anchors.centre,
             "region_rule": config.region.__dict__, "field": config.pair.field.__dict__,
-            "thresholds": thresholds, "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(),
-            "anchors": counts.mean(axis=0).tolist(), "per_pair": per_pair, "best": best}
+            "thresholds": [rule.threshold for rule in rules],
+            "filters": [None if rule.consistency is None else rule.consistency.__dict__ for rule in rules],
+            "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(),
+            "anchors": counts.mean(axis=0).tolist(), "per_pair": per_pair,
+            "best": int(np.argmax(mean)) if len(pairs) else None}
+
+
+def parse_filter(text: str) -> ConsistencyConfig | None:
+    """``"none"`` → ``None``; ``"SIGMA/SLACK"`` (e.g. ``"0.05/1"``) → that
+    :class:`~partialmatch.anchors.ConsistencyConfig`."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        sigma, slack = (float(x) for x in text.split("/"))
+    except ValueError:
+        raise PartialMatchError(f"bad filter {text!r}: use 'none' or SIGMA/SLACK, e.g. 0.05/1") from None
+    return ConsistencyConfig(sigma=sigma, slack=slack)
 
 
 # ----------------------------------------------------------------------------- script
@@ -743,7 +785,7 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--n-pairs", type=int, default=DEFAULT_N_PAIRS)
     s.add_argument("--out", default=str(SPLITS_DIR))
     s.add_argument("--data-dir", default=None)
-    s = sub.add_parser("tune", help="mean IoU per anchor threshold on a (training) pair list")
+    s = sub.add_parser("tune", help="mean IoU per anchor rule (threshold, filter) on a (training) pair list")
     s.add_argument("--pairs", default=str(default_pair_list("train")))
     s.add_argument("--thresholds", default="none,0.9,0.95,0.98")
     s.add_argument("--checkpoint", default=None)
@@ -753,6 +795,9 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--folds", default=None,
                    help="keep pairs with both shapes in these CUTS folds (the checkpoint's training folds), e.g. 1,2")
     s.add_argument("--centre", action="store_true", help="centre the features (both shapes' mean) before the cosine")
+    s.add_argument("--filters", default="none",
+                   help="consistency filters of the mutual pairs, comma-separated: none or SIGMA/SLACK "
+                        "(e.g. none,0.05/1); every threshold is tried with every filter")
     s.add_argument("--data-dir", default=None)
     s.add_argument("--json", default=None)
     a = p.parse_args(argv)
@@ -763,12 +808,16 @@ def main(argv: list[str] | None = None) -> int:
         else:
             ts = [None if t.strip().lower() == "none" else float(t) for t in a.thresholds.split(",")]
             folds = [int(f) for f in a.folds.split(",")] if a.folds else None
+            filters = [parse_filter(f) for f in a.filters.split(",")]
             cfg = CP2PConfig(anchors=P2PAnchorConfig(centre=a.centre))
             res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, config=cfg,
-                                 stride=a.stride, folds=folds)
-            for t, i, pr, n in zip(res["thresholds"], res["iou"], res["anchor_precision"], res["anchors"]):
-                print(f"threshold {t}: IoU {i:.3f}, anchor precision {pr:.3f}, anchors per shape {n:.0f}")
-            print(f"best: {res['best']} ({res['n_pairs']} pairs of {res['pairs_file']})")
+                                 stride=a.stride, folds=folds, filters=filters)
+            labels = [f"threshold {t}, filter " + ("none" if f is None else f"{f['sigma']:g}/{f['slack']:g}")
+                      for t, f in zip(res["thresholds"], res["filters"])]
+            for lab, i, pr, n in zip(labels, res["iou"], res["anchor_precision"], res["anchors"]):
+                print(f"{lab}: IoU {i:.3f}, anchor precision {pr:.3f}, anchors per shape {n:.0f}")
+            if res["best"] is not None:
+                print(f"best: {labels[res['best']]} ({res['n_pairs']} pairs of {res['pairs_file']})")
             if a.json:
                 with atomic_path(a.json) as tmp:
                     Path(tmp).write_text(json.dumps(res, indent=1))

@@ -111,6 +111,21 @@ def fold_names(split: dict[str, int], fold: int | str) -> tuple[list[str], list[
     return sorted(n for n, k in split.items() if k != f), sorted(n for n, k in split.items() if k == f)
 
 
+def load_fold_checkpoint(checkpoint: str | os.PathLike) -> tuple[Path, dict]:
+    """The path and loaded state of a checkpoint (file or shipped name) that held out
+    one fold; raises :class:`CheckpointError` for one trained on everything."""
+    path = checkpoint_path(checkpoint)
+    state = load_checkpoint(path)
+    if state.get("fold") in (None, "all"):
+        raise CheckpointError("not a fold checkpoint (it held out no fold): give one, e.g. cuts-fold0", path)
+    return path, state
+
+
+def held_out(state: dict) -> list[str]:
+    """The shapes a fold checkpoint (its loaded ``state``) held out, sorted."""
+    return fold_names({k: int(v) for k, v in state["split"].items()}, state["fold"])[1]
+
+
 def trained_on(state: dict, per_class: int | None = None) -> list[str]:
     """The shapes a fold checkpoint (its loaded ``state``) trained on, from its split and
     held-out fold; with ``per_class``, only the ``per_class`` lowest-numbered shapes of
@@ -356,6 +371,7 @@ SHIPPED_CHECKPOINTS = {
     "cp2p-fold0": "diffusionnet_cp2p_fold0.pt",          # cuts-foldF fine-tuned on partial-to-partial pairs
     "cp2p-fold1": "diffusionnet_cp2p_fold1.pt",
     "cp2p-fold2": "diffusionnet_cp2p_fold2.pt",
+    "cp2p": "diffusionnet_cp2p_all.pt",                  # `cuts` fine-tuned on all 240 CP2P-style training pairs
     "synthetic": "diffusionnet_synthetic.pt",            # the demo's procedural shapes
 }
 #: what ``match`` uses without ``--checkpoint``
@@ -465,6 +481,9 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise PartialMatchError("--device cuda was asked for, but torch finds no CUDA device (use --device cpu)")
+    if str(dataset).lower() == "cp2p-all" and str(fold) != "all" and not resume:
+        raise PartialMatchError("data set cp2p-all mixes shapes of different CUTS folds: train it with --fold all "
+                                "(per-fold models: --dataset cp2p)")
     torch.set_num_threads(max(int(threads), 1))
     from tqdm import tqdm
 

@@ -12,7 +12,8 @@ Data sets (``dataset`` argument; aliases in brackets):
       (:mod:`.synthetic`; needs no data folder).
     * ``"faust-cuts"``: plane cuts of FAUST humans against another FAUST human (:mod:`.faust`).
     * ``"cp2p"``: two partial SHREC'16 CUTS shapes of the CP2P-style training list, for
-      fine-tuning on partial-to-partial pairs (:mod:`.cp2p`).
+      fine-tuning on partial-to-partial pairs (:mod:`.cp2p`); ``"cp2p-all"``: every pair
+      of that list, for one model trained with ``--fold all``.
 
 ``data_dir`` may be the data root (holding ``shrec16/`` or ``pfarm/``) or a folder
 laid out like one data set (``null/ cuts/ holes/`` or ``shapes/ maps/``).
@@ -40,7 +41,7 @@ ENV_VAR = "PARTIAL_DATA_DIR"
 
 #: data set name -> module of this package that loads it
 DATASETS = {"shrec16-cuts": "shrec16", "shrec16-holes": "shrec16", "pfarm": "pfarm", "synthetic": "synthetic",
-            "faust-cuts": "faust", "cp2p": "cp2p"}
+            "faust-cuts": "faust", "cp2p": "cp2p", "cp2p-all": "cp2p"}
 ALIASES = {"cuts": "shrec16-cuts", "holes": "shrec16-holes", "shrec16_cuts": "shrec16-cuts",
            "shrec16_holes": "shrec16-holes"}
 

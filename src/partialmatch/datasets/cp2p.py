@@ -16,6 +16,12 @@ two in one frame). Ground truth ``a -> b``
 overlap (:func:`partialmatch.correspondence.overlap_masks`) map to the vertex of ``b``
 whose ground-truth point on the null shape is nearest; the others are unmatched, and
 the training loss ignores them.
+
+Data set ``"cp2p-all"``: the same for EVERY line of the training list (240 pairs), also
+the pairs whose two shapes lie in different CUTS folds. It has no fold structure (a
+pair's "fold" is its first shape's, for bookkeeping only), so it is for ``--fold all``
+only (:func:`partialmatch.training.train` refuses other folds): the one-model CP2P
+protocol, whose train/test split is by pairs (docs/p2p.md).
 """
 
 from __future__ import annotations
@@ -88,11 +94,12 @@ def _cuts_split() -> dict[str, int]:
 def list_pairs(dataset: str, folder: Path) -> list[str]:
     split = _cuts_split()
     return [f"{a}+{b}" for a, b in read_pair_list(SPLITS_DIR / TRAIN_LIST)
-            if a in split and b in split and split[a] == split[b]]
+            if dataset == "cp2p-all" or (a in split and b in split and split[a] == split[b])]
 
 
 def default_split(names: list[str]) -> dict[str, int]:
-    """Each pair's fold: the CUTS fold both its shapes lie in."""
+    """Each pair's fold: the CUTS fold both its shapes lie in (``cp2p-all``: its first
+    shape's; that data set is only trained with ``--fold all``)."""
     split = _cuts_split()
     return {n: split[n.split("+", 1)[0]] for n in names}
 
