@@ -1,4 +1,4 @@
-"""Choose the geometric-consistency filter of the anchors on training shapes only.
+"""Choose the anchors' consistency filter (and check the field settings) on training shapes only.
 
 For a fold checkpoint (fold F held out), the pairs are CUTS shapes of the other two
 folds (the model's training shapes; ``--per-class`` of each class, the lowest shape

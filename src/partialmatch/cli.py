@@ -284,7 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, help="checkpoint path (.pt); a .log.jsonl and .split.txt go beside it")
     s.add_argument("--split", default=None, help="split file ('name fold' lines); default: the shipped seed-0 split")
     s.add_argument("--max-epochs", type=int, default=100)
-    s.add_argument("--max-minutes", type=float, default=None, help="stop after the epoch that passes this wall time")
+    s.add_argument("--max-minutes", type=float, default=None,
+                   help="stop after the epoch that passes this wall time (of this run: a --resume run counts afresh)")
     s.add_argument("--resume", action="store_true", help="continue from --out if it exists")
     s.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     s.add_argument("--workers", type=int, default=1, help="CPU threads for torch (default 1)")

@@ -121,16 +121,21 @@ def load_fold_checkpoint(checkpoint: str | os.PathLike) -> tuple[Path, dict]:
     return path, state
 
 
+def _state_folds(state: dict) -> tuple[list[str], list[str]]:
+    """``(trained on, held out)`` of a loaded checkpoint ``state``, from its split and fold."""
+    return fold_names({k: int(v) for k, v in state["split"].items()}, state["fold"])
+
+
 def held_out(state: dict) -> list[str]:
     """The shapes a fold checkpoint (its loaded ``state``) held out, sorted."""
-    return fold_names({k: int(v) for k, v in state["split"].items()}, state["fold"])[1]
+    return _state_folds(state)[1]
 
 
 def trained_on(state: dict, per_class: int | None = None) -> list[str]:
     """The shapes a fold checkpoint (its loaded ``state``) trained on, from its split and
     held-out fold; with ``per_class``, only the ``per_class`` lowest-numbered shapes of
     each class (names ``<set>_<class>_shape_<number>``). Sorted."""
-    train, _ = fold_names({k: int(v) for k, v in state["split"].items()}, state["fold"])
+    train = _state_folds(state)[0]
     if per_class is None:
         return train
     by_class: dict[str, list[str]] = {}
@@ -475,7 +480,8 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     line per epoch) and ``out.split.txt`` (the split used). ``resume`` continues from
     ``out`` (its configuration and split win over the arguments). ``limit_shapes``
     keeps the first N training (and N held-out) shapes, for smoke tests.
-    ``max_minutes`` stops after the epoch that passes that wall time. ``init``: start
+    ``max_minutes`` stops after the epoch that passes that wall time (of this call: a
+    resumed run counts afresh). ``init``: start
     from the weights of this checkpoint (a path or shipped name: fine-tuning); its
     network configuration replaces ``net_cfg``.
     """
