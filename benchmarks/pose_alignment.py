@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +47,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from partialmatch.datasets import load_pairs
-    from partialmatch.matching import NetworkFeatures, PartialMatcher
+    from partialmatch.matching import NetworkFeatures, PartialMatcher, Prepared
     from partialmatch.metrics import region_scores
     from partialmatch.training import held_out, load_fold_checkpoint
 
@@ -57,9 +56,15 @@ def main(argv=None) -> int:
     names = held_out(state)[:args.limit]
     matcher = PartialMatcher(NetworkFeatures(path))
 
-    def rotated(mesh, R):
-        c = mesh.vertices.mean(axis=0)
-        return replace(mesh, vertices=(mesh.vertices - c) @ R.T + c)
+    def rotated(prep, R):
+        """``prep`` with its part rotated by ``R`` about the part's centroid. The operators
+        are intrinsic, so they and the full shape's features are kept; only the part's
+        (xyz-input) features are recomputed."""
+        v = prep.part.vertices
+        c = v.mean(axis=0)
+        part = prep.part.with_vertices((v - c) @ R.T + c)
+        return Prepared(prep.full, part, prep.ops_full, prep.ops_part, prep.F_full,
+                        matcher.features(part, prep.ops_part), dict(prep.seconds))
 
     def degrees(R):
         return float(np.degrees(Rotation.from_matrix(R).magnitude()))
@@ -70,18 +75,17 @@ def main(argv=None) -> int:
         full, part = pair.full, pair.part
         R_gt = kabsch(part.vertices, pair.corr.points(full.vertices))
         row = {"name": pair.name, "gt_angle": degrees(R_gt)}
-        prep = matcher.prepare(full, part, normalize=False)
+        given = prep = matcher.prepare(full, part, normalize=False)
         row["given"] = region_scores(matcher.match_prepared(prep).region, gt, areas)["iou"]
         R = np.eye(3)
         for it in range(1, args.iterations + 1):
             anc, _ = prep.anchors(matcher.anchor_config, matcher.consistency_config)
             a = np.flatnonzero(anc.mask)
             R = kabsch(prep.part.vertices[anc.partner[a]], full.vertices[a]) @ R
-            prep = matcher.prepare(full, rotated(part, R), normalize=False)
+            prep = rotated(given, R)
             row[f"kabsch {it}"] = region_scores(matcher.match_prepared(prep).region, gt, areas)["iou"]
             row[f"kabsch {it} angle left"] = degrees(R_gt @ R.T)
-        row["oracle"] = region_scores(matcher.match(full, rotated(part, R_gt), normalize=False).region,
-                                      gt, areas)["iou"]
+        row["oracle"] = region_scores(matcher.match_prepared(rotated(given, R_gt)).region, gt, areas)["iou"]
         rows.append(row)
 
     labels = ["given", *[f"kabsch {i}" for i in range(1, args.iterations + 1)], "oracle"]

@@ -73,3 +73,14 @@ def test_layout_without_data_is_an_error(tmp_path):
     (tmp_path / "maps").mkdir()
     with pytest.raises(DatasetError, match="no <partial>_<full>.map"):
         list_pairs("pfarm", tmp_path)
+
+
+def test_check_fold_refuses_folds_only_where_a_data_set_has_none():
+    from partialmatch.datasets import check_fold
+    from partialmatch.errors import DatasetError
+
+    check_fold("cp2p-all", "all")
+    check_fold("cp2p", 0)
+    check_fold("cuts", 1)                       # aliases resolve
+    with pytest.raises(DatasetError, match="--fold all"):
+        check_fold("cp2p-all", 0)

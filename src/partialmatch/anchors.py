@@ -254,15 +254,17 @@ def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
         half of those samples. Pairs in a component of the part with fewer than three
         samples cannot be judged: their score equals their reference.
     """
-    from partialmatch.geometry import graph_distances
-    from partialmatch.mesh import vertex_components
+    from scipy.sparse.csgraph import connected_components
+
+    from partialmatch.geometry import edge_graph, graph_distances
 
     pf, pp = np.asarray(pairs_full, np.int64), np.asarray(pairs_part, np.int64)
     s = farthest_points(full.vertices[pf], config.samples, config.seed)
     far = 10.0 * float(np.ptp(full.vertices, axis=0).max())
     Df = graph_distances(full, pf[s], unreachable=far)
-    Dp = graph_distances(part, pp[s], unreachable=far)
-    comp = vertex_components(part)[1][pp]                        # (n,) component of each partner
+    part_graph = edge_graph(part)                                # one graph: distances and components
+    Dp = graph_distances(part, pp[s], unreachable=far, graph=part_graph)
+    comp = connected_components(part_graph, directed=False)[1][pp]   # (n,) component of each partner
     score, ref = np.ones(len(pf)), np.ones(len(pf))
     for c in np.unique(comp):
         rows = np.flatnonzero(comp[s] == c)                      # this component's samples

@@ -350,13 +350,16 @@ def edge_graph(mesh: Mesh) -> sp.csr_matrix:
     return sp.coo_matrix((np.r_[w, w], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n)).tocsr()
 
 
-def graph_distances(mesh: Mesh, sources: np.ndarray, unreachable: float = np.inf) -> np.ndarray:
+def graph_distances(mesh: Mesh, sources: np.ndarray, unreachable: float = np.inf,
+                    graph: sp.csr_matrix | None = None) -> np.ndarray:
     """Shortest edge-path lengths from each of ``sources`` ``(s,)`` to every vertex,
     ``(s, n_verts)`` (Dijkstra; an upper bound on the geodesic distance, close to it on
-    a regular mesh). Vertices in other connected components get ``unreachable``."""
+    a regular mesh). Vertices in other connected components get ``unreachable``.
+    ``graph``: the mesh's :func:`edge_graph`, if the caller already has it."""
     from scipy.sparse.csgraph import dijkstra
 
-    D = dijkstra(edge_graph(mesh), directed=False, indices=np.asarray(sources, dtype=np.int64))
+    g = edge_graph(mesh) if graph is None else graph
+    D = dijkstra(g, directed=False, indices=np.asarray(sources, dtype=np.int64))
     D = np.atleast_2d(D)
     if np.isfinite(unreachable):
         D[~np.isfinite(D)] = unreachable

@@ -292,31 +292,31 @@ class Prepared:
     F_full: np.ndarray
     F_part: np.ndarray
     seconds: dict[str, float]
-    _anchors: dict = field(default_factory=dict, repr=False)
+    _memo: dict = field(default_factory=dict, repr=False)   # anchors and refined maps, by setting
 
     def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None) -> tuple[Anchors, float]:
         """The anchors under ``rule``, filtered by ``consistency`` unless ``None``, and
         the seconds computing them took (reported again when they are reused)."""
         key = (rule, consistency)
-        if key not in self._anchors:
+        if key not in self._memo:
             if consistency is None:
                 t = time.perf_counter()
-                self._anchors[key] = (find_anchors(self.F_full, self.F_part, rule), time.perf_counter() - t)
+                self._memo[key] = (find_anchors(self.F_full, self.F_part, rule), time.perf_counter() - t)
             else:
                 raw, seconds = self.anchors(rule, None)
                 t = time.perf_counter()
                 filtered = consistent_anchors(self.full, self.part, raw, consistency)
-                self._anchors[key] = (filtered, seconds + time.perf_counter() - t)
-        return self._anchors[key]
+                self._memo[key] = (filtered, seconds + time.perf_counter() - t)
+        return self._memo[key]
 
     def refined(self, rule: AnchorConfig, refine: ZoomOutConfig) -> tuple[np.ndarray, float]:
         """The ZoomOut refinement ``(n_part,)`` of the feature map under ``rule`` (each
         partial vertex's most similar full vertex), and the seconds it took; computed
         once per setting. The caller must not modify the array."""
         key = ("zoomout", rule, refine)
-        if key not in self._anchors:
+        if key not in self._memo:
             raw, _ = self.anchors(rule, None)
             t = time.perf_counter()
             T = zoomout(raw.nearest_full, self.ops_full.evecs, self.ops_part.evecs, self.ops_part.mass, refine)
-            self._anchors[key] = (T, time.perf_counter() - t)
-        return self._anchors[key]
+            self._memo[key] = (T, time.perf_counter() - t)
+        return self._memo[key]

@@ -487,13 +487,10 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise PartialMatchError("--device cuda was asked for, but torch finds no CUDA device (use --device cpu)")
-    if str(dataset).lower() == "cp2p-all" and str(fold) != "all" and not resume:
-        raise PartialMatchError("data set cp2p-all mixes shapes of different CUTS folds: train it with --fold all "
-                                "(per-fold models: --dataset cp2p)")
     torch.set_num_threads(max(int(threads), 1))
     from tqdm import tqdm
 
-    from partialmatch.datasets import default_split, list_pairs
+    from partialmatch.datasets import check_fold, default_split, list_pairs
 
     out = Path(out)
     state = None
@@ -523,6 +520,7 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
         missing = sorted(set(split) - set(names))
         if missing:
             raise DatasetError(f"split names not in the data set: {', '.join(missing[:5])}")
+    check_fold(dataset, fold)                 # (after --resume, whose fold is the checkpoint's)
     write_split(out.with_name(out.name + ".split.txt"), split,
                 comment=f"split used for {out.name}; fold {fold} held out")
     train_names, test_names = fold_names(split, fold)

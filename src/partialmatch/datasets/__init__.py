@@ -167,6 +167,15 @@ def default_split(dataset: str, names: list[str]) -> dict[str, int] | None:
     return own(names) if own else None
 
 
+def check_fold(dataset: str, fold: int | str) -> None:
+    """Raise :class:`DatasetError` if ``dataset`` cannot hold out ``fold`` (``cp2p-all``
+    has no fold structure: ``fold="all"`` only). Data sets without such a rule accept any."""
+    d, mod = _module(dataset)
+    own = getattr(mod, "check_fold", None)
+    if own:
+        own(d, fold)
+
+
 def load_pair(dataset: str, name: str, data_dir: str | os.PathLike | None = None, normalize: bool = True) -> Pair:
     """One pair by name."""
     return next(iter(load_pairs(dataset, data_dir, names=[name], normalize=normalize)))

@@ -20,7 +20,7 @@ the training loss ignores them.
 Data set ``"cp2p-all"``: the same for EVERY line of the training list (240 pairs), also
 the pairs whose two shapes lie in different CUTS folds. It has no fold structure (a
 pair's "fold" is its first shape's, for bookkeeping only), so it is for ``--fold all``
-only (:func:`partialmatch.training.train` refuses other folds): the one-model CP2P
+only (:func:`check_fold`; :func:`partialmatch.training.train` refuses other folds): the one-model CP2P
 protocol, whose train/test split is by pairs (docs/p2p.md).
 """
 
@@ -95,6 +95,13 @@ def list_pairs(dataset: str, folder: Path) -> list[str]:
     split = _cuts_split()
     return [f"{a}+{b}" for a, b in read_pair_list(SPLITS_DIR / TRAIN_LIST)
             if dataset == "cp2p-all" or (a in split and b in split and split[a] == split[b])]
+
+
+def check_fold(dataset: str, fold) -> None:
+    """``cp2p-all`` mixes shapes of different CUTS folds: holding out one would leak it."""
+    if dataset == "cp2p-all" and str(fold) != "all":
+        raise DatasetError("data set cp2p-all mixes shapes of different CUTS folds: train it with --fold all "
+                           "(per-fold models: --dataset cp2p)")
 
 
 def default_split(names: list[str]) -> dict[str, int]:
