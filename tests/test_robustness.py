@@ -276,6 +276,13 @@ def test_corrupt_checkpoint_api(tmp_path):
         assert str(p) in str(ei.value)
 
 
+def test_bench_fold_models_only_where_there_are_folds(capsys):
+    """`--fold-models` chooses among fold models; on a data set without folds it is refused."""
+    rc = main(["bench", "pfarm", "--fold-models", "cuts", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--fold-models" in err[0]
+
+
 def test_corrupt_checkpoint_cli(tmp_path, capsys):
     mesh = tmp_path / "full.off"
     write_mesh(mesh, icosphere(2))

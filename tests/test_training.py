@@ -12,7 +12,7 @@ from partialmatch.fmaps import FMapConfig, FMapLayer, gt_fmap
 from partialmatch.layers import DiffusionNet, DiffusionNetConfig, MeshTensors
 from partialmatch.mesh import normalize_area
 from partialmatch.synthetic import icosphere, submesh
-from partialmatch.training import (PreparedPair, TrainConfig, augment, default_checkpoint_path, default_split_path,
+from partialmatch.training import (PreparedPair, TrainConfig, augment, blend_pose, default_checkpoint_path, default_split_path,
                                    extract_features,
                                    fold_names, load_checkpoint, load_feature_extractor, make_split, pair_loss,
                                    read_split, save_checkpoint, write_split)
@@ -82,6 +82,18 @@ def test_shipped_checkpoints_by_name(tmp_path, monkeypatch):
         assert load_checkpoint(path)["format"] == "partialmatch-diffusionnet"
     assert checkpoint_path(None) == checkpoint_path(DEFAULT_CHECKPOINT)
     assert checkpoint_path("cuts-fold1") == default_checkpoint_path(1)
+    assert checkpoint_path("cuts-poses-fold2") == default_checkpoint_path(2, "cuts-poses")
+    assert checkpoint_path("cp2p-fold0") == default_checkpoint_path(0, "cp2p")
+    with pytest.raises(ValueError, match="no shipped checkpoint"):
+        default_checkpoint_path("all", "cuts-poses")
+    # `bench shrec16-cuts`: a CUTS shape goes to the fold model that held it out, of the family asked for
+    from partialmatch.bench import checkpoint_for_pair
+
+    split = {"cuts_cat_shape_1": 2}
+    assert checkpoint_for_pair("shrec16-cuts", "cuts_cat_shape_1", None, split) == str(default_checkpoint_path(2))
+    assert checkpoint_for_pair("shrec16-cuts", "cuts_cat_shape_1", None, split, "cuts-poses") == \
+        str(default_checkpoint_path(2, "cuts-poses"))
+    assert checkpoint_for_pair("pfarm", "x", None, split) == str(checkpoint_path(None))
     monkeypatch.chdir(tmp_path)
     (tmp_path / "humans").write_bytes(b"x")
     assert checkpoint_path("humans") == Path("humans")
@@ -135,6 +147,29 @@ def test_pairs_with_different_full_shapes_keep_their_own(data_root):
     a, b = (prepare_pair(p, net_cfg, FMapConfig(k_full=8, k_partial=8), TrainConfig(full_verts=800), cache)
             for p in pairs)
     assert len(cache) == 2 and not torch.equal(a.full.mass, b.full.mass)
+
+
+def test_blend_pose_moves_a_part_towards_its_ground_truth_pose():
+    """A translated, bent copy of part of a sphere: s = 1 brings it back onto the full
+    shape (the translation exactly, the smooth bend nearly), s = 0 leaves it, s = 0.5
+    goes half-way, and a part already in place does not move."""
+    full = icosphere(3)
+    part = submesh(full, full.vertices[:, 2] > -0.2)
+    gt = torch.from_numpy(part.vertex_map)
+    mp = MeshTensors.from_mesh(part, 30)
+    xf = torch.from_numpy(full.vertices)
+    home = xf[gt]
+    bend = torch.stack([0.2 * home[:, 2] ** 2, torch.zeros(len(home)), torch.zeros(len(home))], 1)
+    xp = home + torch.tensor([0.3, -0.1, 0.2], dtype=torch.float64) + bend
+    torch.testing.assert_close(blend_pose(home, xf, gt, 1.0, mp), home)
+    torch.testing.assert_close(blend_pose(xp, xf, gt, 0.0, mp), xp)
+    err = (blend_pose(xp, xf, gt, 1.0, mp) - home).norm(dim=1)
+    assert err.max() < 0.02 < (xp - home).norm(dim=1).min()
+    half = blend_pose(xp, xf, gt, 0.5, mp)
+    assert ((half - (xp + home) / 2).norm(dim=1)).max() < 0.01
+    unmatched = gt.clone()
+    unmatched[:10] = -1                                       # unmatched rows move with their neighbours
+    assert (blend_pose(xp, xf, unmatched, 1.0, mp) - home).norm(dim=1).max() < 0.02
 
 
 @pytest.mark.parametrize("match_weight", [0, 1])

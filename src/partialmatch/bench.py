@@ -36,9 +36,10 @@ MAIN_METHOD = "lbo"
 
 
 def fold_checkpoint(fold: int, what: str, dataset: str = "shrec16-cuts") -> str:
-    """The shipped checkpoint that held out CUTS ``fold`` (``dataset="cp2p"``: the one
-    fine-tuned on partial-to-partial pairs), for evaluating ``what`` (named in the
-    error); raises :class:`CheckpointError` if it is not shipped."""
+    """The shipped checkpoint of family ``dataset`` (``training.FOLD_MODELS``, e.g.
+    ``"cuts-poses"``, or ``"cp2p"``: fine-tuned on partial-to-partial pairs) that held out
+    CUTS ``fold``, for evaluating ``what`` (named in the error); raises
+    :class:`CheckpointError` if it is not shipped."""
     from partialmatch.training import default_checkpoint_path
 
     path = default_checkpoint_path(fold, dataset)
@@ -49,17 +50,17 @@ def fold_checkpoint(fold: int, what: str, dataset: str = "shrec16-cuts") -> str:
 
 
 def checkpoint_for_pair(dataset: str, name: str, checkpoint: str | None,
-                        split: dict[str, int] | None) -> str:
+                        split: dict[str, int] | None, fold_models: str = "cuts") -> str:
     """Which checkpoint evaluates ``name``: the given one (path or shipped name), else for
-    SHREC'16 CUTS the fold checkpoint that did not train on it (the paper's protocol),
-    else the default (``"cuts"``; on PFARM it scores as the fold models do, and better
-    than the ``"humans"`` model: docs/status.md)."""
+    SHREC'16 CUTS the fold checkpoint of family ``fold_models`` that did not train on it
+    (the paper's protocol), else the default (``"cuts"``; on PFARM it scores as the fold
+    models do, and better than the ``"humans"`` model: docs/status.md)."""
     from partialmatch.training import checkpoint_path
 
     if checkpoint:
         return str(checkpoint_path(checkpoint))
     if dataset == "shrec16-cuts" and split is not None and name in split:
-        return fold_checkpoint(split[name], name)
+        return fold_checkpoint(split[name], name, fold_models)
     return str(checkpoint_path(None))
 
 
@@ -70,6 +71,7 @@ class BenchConfig:
     field: FieldConfig = FieldConfig()
     device: str = "cpu"
     geodesic_samples: int | None = 200   # partial vertices per pair whose map error is measured (0: none)
+    fold_models: str = "cuts"            # shrec16-cuts without a checkpoint: which fold models (FOLD_MODELS)
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -210,7 +212,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
         ckpt = None
         if any(not m.startswith("wks") for m in config.methods):  # WKS-only runs need no network
-            ckpt = checkpoint_for_pair(dataset, pair.name, checkpoint, split)
+            ckpt = checkpoint_for_pair(dataset, pair.name, checkpoint, split, config.fold_models)
             if ckpt not in matchers:
                 matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
                                                 field=config.field, device=config.device)

@@ -65,7 +65,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                   fmap_cfg=FMapConfig(normalize_features=args.fmap_normalize),
                   train_cfg=TrainConfig(full_verts=args.full_verts, match_weight=args.match_weight,
                                         rotation=args.rotation, yaw_deg=args.yaw_deg, up_axis=args.up_axis,
-                                        lr=args.lr),
+                                        lr=args.lr, pose_blend=args.pose_blend),
                   max_minutes=args.max_minutes, init=args.init,
                   progress=not args.quiet)
     last = state["losses"][-1] if state.get("losses") else {}
@@ -247,8 +247,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from partialmatch.training import default_split_path, fold_names, read_split
 
         names = fold_names(read_split(default_split_path()), int(args.fold))[1]
+    if args.fold_models is not None and args.dataset != "shrec16-cuts":
+        raise PartialMatchError("--fold-models applies to shrec16-cuts and cp2p only (the fold protocols)")
+    config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or "cuts")
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
-                  names=names, config=BenchConfig(methods=methods, device=args.device), json_out=args.json,
+                  names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
     return 0
 
@@ -258,9 +261,9 @@ def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
     from partialmatch.p2p import METHODS, CP2PConfig, run_benchmark
 
     methods = _methods_from_args(args, METHODS, "cp2p ")
+    config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or "cp2p")
     run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=args.features or "network",
-                  limit=args.limit, config=CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models),
-                  json_out=args.json,
+                  limit=args.limit, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
     return 0
 
@@ -309,6 +312,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--rotation", default="yaw", choices=["yaw", "so3"],
                    help="xyz augmentation: yaw about the up axis (default) or uniform over all rotations")
     s.add_argument("--yaw-deg", type=float, default=45.0, help="yaw range ± this (default 45)")
+    s.add_argument("--pose-blend", type=float, default=0.0,
+                   help="xyz input: probability of giving a training part a synthetic pose between its own and "
+                        "the full shape's, or its own exaggerated (training.blend_pose; default 0: off)")
     s.add_argument("--up-axis", type=int, default=2, choices=[0, 1, 2],
                    help="up axis of the training shapes (SHREC'16: 2 = z, default; FAUST: 1 = y)")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -380,9 +386,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "evaluated by the checkpoint that did not train on it)")
     s.add_argument("--pairs", default=None,
                    help="cp2p only: pair list (two shape names a line; default: the shipped seed-0 test list)")
-    s.add_argument("--fold-models", default="cp2p", choices=["cp2p", "shrec16-cuts"],
-                   help="cp2p only, without --checkpoint: per-fold models fine-tuned on partial-to-partial pairs "
-                        "(default) or the CUTS fold models")
+    s.add_argument("--fold-models", default=None, choices=["cuts", "shrec16-cuts", "cuts-poses", "cp2p"],
+                   help="shrec16-cuts and cp2p, without --checkpoint: which shipped fold models (shrec16-cuts: "
+                        "cuts (default) or cuts-poses, trained with synthetic poses; cp2p: cp2p, fine-tuned on "
+                        "partial-to-partial pairs (default), or shrec16-cuts = cuts)")
     s.add_argument("--features", default=None, choices=["network", "wks"],
                    help="cp2p only: per-vertex features (default network, needs --checkpoint or fold checkpoints)")
     s.set_defaults(func=_cmd_bench)

@@ -505,7 +505,7 @@ class CP2PConfig:
     oracle_fraction: float = ORACLE_FRACTION
     seed: int = 0
     device: str = "cpu"
-    fold_models: str = "cp2p"   # without a checkpoint: per-fold models fine-tuned on p2p pairs, or "shrec16-cuts"
+    fold_models: str = "cp2p"   # without a checkpoint: which fold models (training.FOLD_MODELS; "cuts": no p2p tuning)
 
 
 class ShapeStore:

@@ -179,6 +179,13 @@ class TrainConfig:
     scale_range: tuple[float, float] = (0.9, 1.1)
     translate: float = 0.05           # random translation per axis, ± this (shapes have area 1)
     noise: float = 0.002              # Gaussian jitter of the input coordinates
+    # synthetic poses (not in the paper; default off): with this probability a training
+    # part's xyz input is moved by s times its smoothed displacement to its GT points on
+    # the full shape, s uniform in pose_blend_range (s = 1: the full shape's pose,
+    # s < 0: the part's own pose exaggerated); see blend_pose
+    pose_blend: float = 0.0
+    pose_blend_range: tuple[float, float] = (-0.5, 1.0)
+    pose_blend_k: int = 30            # eigenvectors that carry the smoothed displacement
     overlap_mask: bool = True         # restrict the full side of eq. 3 to the GT overlap
     max_val_pairs: int = 10           # held-out pairs for the per-epoch validation loss
     grad_clip: float = 10.0
@@ -283,11 +290,32 @@ def augment(x: torch.Tensor, cfg: TrainConfig, rng: np.random.Generator) -> torc
     return x @ R_t.T + torch.from_numpy(shift + noise).to(x.dtype)
 
 
+def blend_pose(x_part: torch.Tensor, x_full: torch.Tensor, gt_idx: torch.Tensor, s: float,
+               part: MeshTensors, k: int = 30) -> torch.Tensor:
+    """A synthetic pose of a part: ``x_part (n_p, 3)`` moved by ``s`` times its displacement
+    to its ground-truth points ``x_full[gt_idx]`` (``x_full (n_f, 3)``; ``gt_idx (n_p,)``,
+    -1 = unmatched), low-passed onto the part's first ``k`` eigenvectors (mass-weighted
+    least squares over the matched vertices), so nearest-vertex noise is smoothed away and
+    unmatched vertices move with their neighbours. ``s = 0`` is the part's own pose,
+    ``s = 1`` about the full shape's, ``s < 0`` the part's deformation exaggerated.
+    The operators are the part's own (only the input coordinates change). ``(n_p, 3)``."""
+    w = (gt_idx >= 0).to(x_part.dtype) * part.mass.to(x_part.dtype)
+    d = x_full[gt_idx.clamp(min=0)] - x_part
+    phi = part.evecs[:, :k].to(x_part.dtype)
+    gram = phi.T @ (w[:, None] * phi)                       # (k, k); the identity when all are matched
+    gram = gram + 1e-8 * torch.trace(gram) * torch.eye(len(gram), dtype=gram.dtype)
+    coeff = torch.linalg.solve(gram, phi.T @ (w[:, None] * d))
+    return x_part + s * (phi @ coeff)
+
+
 def pair_loss(net: DiffusionNet, fmap: FMapLayer, p: PreparedPair, train_cfg: TrainConfig,
               rng: np.random.Generator | None = None) -> torch.Tensor:
     """Spectral loss of one prepared pair (augmented when ``rng`` is given and inputs are xyz)."""
     xf, xp = input_features(p.full, net.cfg), input_features(p.part, net.cfg)
     if rng is not None and net.cfg.in_kind == "xyz":
+        if train_cfg.pose_blend > 0 and p.gt_idx is not None and rng.random() < train_cfg.pose_blend:
+            xp = blend_pose(xp, xf, p.gt_idx, float(rng.uniform(*train_cfg.pose_blend_range)), p.part,
+                            train_cfg.pose_blend_k)
         xf, xp = augment(xf, train_cfg, rng), augment(xp, train_cfg, rng)
     ff, fp = net(xf, p.full), net(xp, p.part)
     C = fmap(ff, fp, p.full.evecs, p.full.mass, p.full.evals, p.part.evecs, p.part.mass, p.part.evals,
@@ -372,6 +400,9 @@ SHIPPED_CHECKPOINTS = {
     "cuts-fold0": "diffusionnet_shrec16_cuts_fold0.pt",  # folds 1 and 2 (fold 0 held out)
     "cuts-fold1": "diffusionnet_shrec16_cuts_fold1.pt",
     "cuts-fold2": "diffusionnet_shrec16_cuts_fold2.pt",
+    "cuts-poses-fold0": "diffusionnet_shrec16_cuts_poses_fold0.pt",  # the same folds, 40 epochs with synthetic
+    "cuts-poses-fold1": "diffusionnet_shrec16_cuts_poses_fold1.pt",  # poses (--pose-blend 0.5; `bench
+    "cuts-poses-fold2": "diffusionnet_shrec16_cuts_poses_fold2.pt",  # shrec16-cuts --fold-models cuts-poses`)
     "humans": "diffusionnet_faust_cuts_so3.pt",          # FAUST cuts, xyz over all rotations (any rigid pose)
     "cp2p-fold0": "diffusionnet_cp2p_fold0.pt",          # cuts-foldF fine-tuned on partial-to-partial pairs
     "cp2p-fold1": "diffusionnet_cp2p_fold1.pt",
@@ -383,11 +414,16 @@ SHIPPED_CHECKPOINTS = {
 DEFAULT_CHECKPOINT = "cuts"
 
 
+#: families of shipped fold models: name -> prefix of ``<prefix>-fold<F>``
+FOLD_MODELS = {"cuts": "cuts", "shrec16-cuts": "cuts", "cuts-poses": "cuts-poses", "cp2p": "cp2p"}
+
+
 def default_checkpoint_path(fold: int | str = 0, dataset: str = "shrec16-cuts") -> Path:
-    """The shipped checkpoint trained on ``dataset`` (``"shrec16-cuts"``, or ``"cp2p"``:
-    fine-tuned on partial-to-partial pairs) with the CUTS ``fold`` held out (``"all"``,
-    CUTS only: trained on every shape)."""
-    prefix = {"shrec16-cuts": "cuts", "cp2p": "cp2p"}.get(dataset)
+    """The shipped checkpoint of family ``dataset`` (:data:`FOLD_MODELS`: ``"cuts"`` or
+    ``"shrec16-cuts"``, trained on SHREC'16 CUTS; ``"cuts-poses"``, the same with
+    synthetic poses; ``"cp2p"``, fine-tuned on partial-to-partial pairs) with the CUTS
+    ``fold`` held out (``"all"``: trained on every shape, where shipped)."""
+    prefix = FOLD_MODELS.get(dataset)
     name = prefix if str(fold) == "all" else f"{prefix}-fold{fold}"
     if name not in SHIPPED_CHECKPOINTS:
         raise ValueError(f"no shipped checkpoint for data set {dataset!r}, fold {fold!r}")
