@@ -35,14 +35,14 @@ METHODS = ("anchors", "lbo", "lbo-all", "rff", "wks+lbo")
 MAIN_METHOD = "lbo"
 
 
-def fold_checkpoint(fold: int, what: str, dataset: str = "shrec16-cuts") -> str:
-    """The shipped checkpoint of family ``dataset`` (``training.FOLD_MODELS``, e.g.
+def fold_checkpoint(fold: int, what: str, family: str = "cuts") -> str:
+    """The shipped checkpoint of family ``family`` (``training.FOLD_MODELS``, e.g.
     ``"cuts-poses"``, or ``"cp2p"``: fine-tuned on partial-to-partial pairs) that held out
     CUTS ``fold``, for evaluating ``what`` (named in the error); raises
     :class:`CheckpointError` if it is not shipped."""
     from partialmatch.training import default_checkpoint_path
 
-    path = default_checkpoint_path(fold, dataset)
+    path = default_checkpoint_path(fold, family)
     if not path.exists():
         raise CheckpointError(f"fold checkpoint for {what} (fold {fold}) is not shipped; "
                               "pass --checkpoint to evaluate with one model", path)

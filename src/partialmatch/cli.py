@@ -249,7 +249,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         names = fold_names(read_split(default_split_path()), int(args.fold))[1]
     if args.fold_models is not None and args.dataset != "shrec16-cuts":
         raise PartialMatchError("--fold-models applies to shrec16-cuts and cp2p only (the fold protocols)")
-    config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or "cuts")
+    config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models)
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -261,7 +261,7 @@ def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
     from partialmatch.p2p import METHODS, CP2PConfig, run_benchmark
 
     methods = _methods_from_args(args, METHODS, "cp2p ")
-    config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or "cp2p")
+    config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or CP2PConfig.fold_models)
     run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=args.features or "network",
                   limit=args.limit, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)

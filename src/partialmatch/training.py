@@ -418,15 +418,15 @@ DEFAULT_CHECKPOINT = "cuts"
 FOLD_MODELS = {"cuts": "cuts", "shrec16-cuts": "cuts", "cuts-poses": "cuts-poses", "cp2p": "cp2p"}
 
 
-def default_checkpoint_path(fold: int | str = 0, dataset: str = "shrec16-cuts") -> Path:
-    """The shipped checkpoint of family ``dataset`` (:data:`FOLD_MODELS`: ``"cuts"`` or
+def default_checkpoint_path(fold: int | str = 0, family: str = "cuts") -> Path:
+    """The shipped checkpoint of family ``family`` (:data:`FOLD_MODELS`: ``"cuts"`` or
     ``"shrec16-cuts"``, trained on SHREC'16 CUTS; ``"cuts-poses"``, the same with
     synthetic poses; ``"cp2p"``, fine-tuned on partial-to-partial pairs) with the CUTS
     ``fold`` held out (``"all"``: trained on every shape, where shipped)."""
-    prefix = FOLD_MODELS.get(dataset)
+    prefix = FOLD_MODELS.get(family)
     name = prefix if str(fold) == "all" else f"{prefix}-fold{fold}"
     if name not in SHIPPED_CHECKPOINTS:
-        raise ValueError(f"no shipped checkpoint for data set {dataset!r}, fold {fold!r}")
+        raise ValueError(f"no shipped checkpoint for family {family!r}, fold {fold!r}")
     return CHECKPOINTS_DIR / SHIPPED_CHECKPOINTS[name]
 
 
