@@ -2,8 +2,10 @@
 
     python benchmarks/bench_breakdown.py docs/results/bench_shrec16_cuts.json
     python benchmarks/bench_breakdown.py docs/results/cp2p_test.json
+    python benchmarks/bench_breakdown.py docs/results/bench_shrec16_cuts.json --method lbo-nospread
 
-For `partialmatch bench` JSON (partial-to-full or cp2p): the main method's mean IoU
+For `partialmatch bench` JSON (partial-to-full or cp2p): the main method's (or
+``--method``'s) mean IoU
 per fold (the CUTS split; a cp2p pair's fold is its rows' ``fold``) and per class,
 and, where the JSON holds them, the median geodesic error of the map and the
 fractions of points within 0.05 and 0.10 of sqrt(area).
@@ -18,12 +20,12 @@ from collections import defaultdict
 import numpy as np
 
 
-def breakdown(result: dict) -> dict:
+def breakdown(result: dict, method: str | None = None) -> dict:
     from partialmatch.datasets.shrec16 import parse_name
     from partialmatch.training import default_split_path, read_split
 
     split = read_split(default_split_path())
-    main = result["main_method"]
+    main = method or result["main_method"]
     by_fold, by_class, errs = defaultdict(list), defaultdict(list), []
     for row in result["pairs"]:
         s = row["methods"].get(main)
@@ -50,9 +52,10 @@ def breakdown(result: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("json")
+    ap.add_argument("--method", default=None, help="a method of the JSON (default: its main method)")
     a = ap.parse_args(argv)
     with open(a.json) as fh:
-        b = breakdown(json.load(fh))
+        b = breakdown(json.load(fh), a.method)
     print(f"{a.json}: {b['main_method']}")
     print("per fold:  " + ", ".join(f"{k} {v:.3f} ({n})" for k, (v, n) in b["fold"].items()))
     print("per class: " + ", ".join(f"{k} {v:.3f} ({n})" for k, (v, n) in b["class"].items()))

@@ -333,7 +333,8 @@ def variant_pair(pair, variant: str, remesh: RemeshConfig = RemeshConfig()):
 @dataclass
 class Matchers:
     """One matcher per feature extractor, built on first use, all with the same settings
-    (``all_anchors``: no geometric-consistency filter of the anchors)."""
+    (``all_anchors``: neither the geometric-consistency filter nor the spreading of the
+    anchors, the pipeline before both existed)."""
 
     device: str = "cpu"
     all_anchors: bool = False
@@ -343,14 +344,16 @@ class Matchers:
 
     def get(self, features: str, checkpoint: str | None) -> dict:
         """``{"net": matcher or None, "wks": matcher or None}`` as :func:`partialmatch.bench.run_pair` takes."""
-        from partialmatch.anchors import ConsistencyConfig
+        from partialmatch.anchors import ConsistencyConfig, SpreadConfig
         from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
 
         key = "wks" if features == "wks" else checkpoint
         if key not in self._made:
             extractor = WKSFeatures() if features == "wks" else NetworkFeatures(checkpoint, device=self.device)
+            # --all-anchors: the pipeline before the filter and spreading (docs/robustness.md measured it)
             self._made[key] = PartialMatcher(extractor, device=self.device,
-                                             consistency=None if self.all_anchors else ConsistencyConfig())
+                                             consistency=None if self.all_anchors else ConsistencyConfig(),
+                                             spread=None if self.all_anchors else SpreadConfig())
         return {"wks": self._made[key], "net": None} if features == "wks" else {"net": self._made[key], "wks": None}
 
 
@@ -441,7 +444,7 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=None, help="write settings, per-pair rows and the summary here")
     p.add_argument("--no-resume", action="store_true", help="recompute pairs finished by an earlier run")
     p.add_argument("--all-anchors", action="store_true",
-                   help="keep every anchor (no geometric-consistency filter: the pipeline before it existed)")
+                   help="keep every anchor, neither filtered nor spread (the pipeline before both existed)")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
 
@@ -464,7 +467,7 @@ def main(argv=None) -> int:
         variants = ("original",) + variants
     settings = {"features": args.features, "checkpoint": args.checkpoint, "variants": list(variants),
                 "geodesic_samples": args.geodesic_samples, "remesh": RemeshConfig().__dict__,
-                "anchor_filter": "none" if args.all_anchors else "consistency"}
+                "anchor_filter": "none" if args.all_anchors else "consistency, spread"}
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         names = list_pairs("shrec16-cuts", args.data_dir)[:args.limit]

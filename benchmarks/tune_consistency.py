@@ -13,7 +13,10 @@ Variants: no filter (every mutual-nearest-neighbour anchor), the filter
 the field's area weight raised from 0.1 to 1 with and without the filter, other field
 settings with the filter (LBO ``k``, the weight of unlabelled vertices, the RFF field), and the
 ZoomOut-refined feature map's image added to the anchors
-(:class:`partialmatch.fmaps.ZoomOutConfig`), without and with the filter. ``--variants``
+(:class:`partialmatch.fmaps.ZoomOutConfig`), without and with the filter, and the
+filtered anchors spread over the part by geodesic multilateration
+(:class:`partialmatch.anchors.SpreadConfig`; 16 or 32 landmarks, with or without a
+residual bound; every other variant does not spread). ``--variants``
 picks some (labels separated by semicolons). Prints the
 mean area-weighted precision / recall / IoU per variant and writes per-pair rows.
 """
@@ -27,22 +30,30 @@ from pathlib import Path
 
 import numpy as np
 
-#: name -> (ConsistencyConfig overrides or None for no filter, FieldConfig overrides, ZoomOut refinement)
+#: name -> (ConsistencyConfig overrides or None for no filter, FieldConfig overrides, ZoomOut refinement,
+#:          SpreadConfig overrides or None for no spreading)
 VARIANTS = {
-    "no filter": (None, {}, False),
-    "no filter, ZoomOut image added": (None, {}, True),
-    "sigma 0.02, slack 1": (dict(sigma=0.02, slack=1.0), {}, False),
-    "sigma 0.02, slack 3": (dict(sigma=0.02, slack=3.0), {}, False),
-    "sigma 0.01, slack 3": (dict(sigma=0.01, slack=3.0), {}, False),
-    "sigma 0.02, slack 10": (dict(sigma=0.02, slack=10.0), {}, False),
-    "no filter, area weight 1": (None, dict(area_weight=1.0), False),
-    "sigma 0.02, slack 10, area weight 1": (dict(sigma=0.02, slack=10.0), dict(area_weight=1.0), False),
-    "sigma 0.02, slack 10, ZoomOut image added": (dict(sigma=0.02, slack=10.0), {}, True),
-    "sigma 0.02, slack 10, LBO k 8": (dict(sigma=0.02, slack=10.0), dict(k=8), False),
-    "sigma 0.02, slack 10, LBO k 30": (dict(sigma=0.02, slack=10.0), dict(k=30), False),
-    "sigma 0.02, slack 10, unlabelled weight 0.03": (dict(sigma=0.02, slack=10.0), dict(pu_weight=0.03), False),
-    "sigma 0.02, slack 10, unlabelled weight 0.3": (dict(sigma=0.02, slack=10.0), dict(pu_weight=0.3), False),
-    "sigma 0.02, slack 10, RFF field": (dict(sigma=0.02, slack=10.0), dict(embedding="rff"), False),
+    "no filter": (None, {}, False, None),
+    "no filter, ZoomOut image added": (None, {}, True, None),
+    "sigma 0.02, slack 1": (dict(sigma=0.02, slack=1.0), {}, False, None),
+    "sigma 0.02, slack 3": (dict(sigma=0.02, slack=3.0), {}, False, None),
+    "sigma 0.01, slack 3": (dict(sigma=0.01, slack=3.0), {}, False, None),
+    "sigma 0.02, slack 10": (dict(sigma=0.02, slack=10.0), {}, False, None),
+    "no filter, area weight 1": (None, dict(area_weight=1.0), False, None),
+    "sigma 0.02, slack 10, area weight 1": (dict(sigma=0.02, slack=10.0), dict(area_weight=1.0), False, None),
+    "sigma 0.02, slack 10, ZoomOut image added": (dict(sigma=0.02, slack=10.0), {}, True, None),
+    "sigma 0.02, slack 10, LBO k 8": (dict(sigma=0.02, slack=10.0), dict(k=8), False, None),
+    "sigma 0.02, slack 10, LBO k 30": (dict(sigma=0.02, slack=10.0), dict(k=30), False, None),
+    "sigma 0.02, slack 10, unlabelled weight 0.03": (dict(sigma=0.02, slack=10.0), dict(pu_weight=0.03), False, None),
+    "sigma 0.02, slack 10, unlabelled weight 0.3": (dict(sigma=0.02, slack=10.0), dict(pu_weight=0.3), False, None),
+    "sigma 0.02, slack 10, RFF field": (dict(sigma=0.02, slack=10.0), dict(embedding="rff"), False, None),
+    "sigma 0.02, slack 10, spread 16 landmarks": (dict(sigma=0.02, slack=10.0), {}, False, dict(landmarks=16)),
+    "sigma 0.02, slack 10, spread 32 landmarks": (dict(sigma=0.02, slack=10.0), {}, False, {}),
+    "sigma 0.02, slack 10, spread 16, residual 0.04": (dict(sigma=0.02, slack=10.0), {}, False,
+                                                     dict(landmarks=16, max_residual=0.04)),
+    "sigma 0.02, slack 10, spread 32, residual 0.04": (dict(sigma=0.02, slack=10.0), {}, False, dict(max_residual=0.04)),
+    "sigma 0.02, slack 10, spread 32, residual 0.08": (dict(sigma=0.02, slack=10.0), {}, False, dict(max_residual=0.08)),
+    "sigma 0.02, slack 10, spread 32, RFF field": (dict(sigma=0.02, slack=10.0), dict(embedding="rff"), False, {}),
 }
 
 
@@ -65,7 +76,7 @@ def main(argv=None) -> int:
     import torch
     from tqdm import tqdm
 
-    from partialmatch.anchors import ConsistencyConfig
+    from partialmatch.anchors import ConsistencyConfig, SpreadConfig
     from partialmatch.datasets import load_pairs
     from partialmatch.fields import FieldConfig
     from partialmatch.fmaps import ZoomOutConfig
@@ -82,9 +93,10 @@ def main(argv=None) -> int:
         gt, areas = pair.gt_region(), pair.full_areas
         prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
         row = {"name": pair.name, "variants": {}}
-        for label, (cons, field, zoom) in variants.items():
+        for label, (cons, field, zoom, spread) in variants.items():
             res = matcher.match_prepared(prep, field=FieldConfig(**field), refine=ZoomOutConfig() if zoom else None,
-                                         consistency=None if cons is None else ConsistencyConfig(**cons))
+                                         consistency=None if cons is None else ConsistencyConfig(**cons),
+                                         spread=None if spread is None else SpreadConfig(**spread))
             s = region_scores(res.region, gt, areas)
             s["anchors"], s["anchor_precision"] = int(res.anchors.sum()), float(gt[res.anchors].mean())
             row["variants"][label] = s

@@ -111,3 +111,68 @@ def test_consistent_subset_keeps_everything_below_the_floor():
     full, part = _cut_pair()
     keep, note = consistent_subset(full, part, np.arange(5), np.arange(5), ConsistencyConfig(min_anchors=10))
     assert keep.all() and note is None
+
+
+def _geodesic_error(full, mapped, truth):
+    """Mean graph distance on ``full`` between mapped and true vertices, over mapped ones."""
+    from partialmatch.geometry import graph_distances
+
+    ok = mapped >= 0
+    D = graph_distances(full, np.unique(truth[ok]))
+    row = {v: i for i, v in enumerate(np.unique(truth[ok]))}
+    return float(np.mean([D[row[t], m] for t, m in zip(truth[ok], mapped[ok])]))
+
+
+def test_multilateration_recovers_a_bent_cut_from_clustered_pairs():
+    """Correct pairs on one small patch of a bent half body place every partial vertex
+    near where it came from: the map's mean error is a small fraction of the shape's
+    size (feature nearest neighbours are not needed)."""
+    from partialmatch.anchors import SpreadConfig, multilateration_map
+
+    full, part = _cut_pair()
+    seed_v = int(np.argmax(part.vertices[:, 0]))
+    d = np.linalg.norm(part.vertices - part.vertices[seed_v], axis=1)
+    cluster = np.flatnonzero(d <= np.quantile(d, 0.25))            # a quarter of the part, clustered
+    T, residual = multilateration_map(full, part, part.vertex_map[cluster], cluster, SpreadConfig())
+    assert (T >= 0).all() and np.isfinite(residual).all()
+    assert _geodesic_error(full, T, part.vertex_map) < 0.03            # full shape area 1; shuffled pairs: 0.3
+    far = np.flatnonzero(d > np.quantile(d, 0.75))                       # the quarter farthest away
+    assert _geodesic_error(full, T[far], part.vertex_map[far]) < 0.05
+
+
+def test_spread_anchors_cover_the_part_and_only_add():
+    from partialmatch.anchors import SpreadConfig, spread_anchors
+
+    full, part = _cut_pair()
+    rng = np.random.default_rng(0)
+    idx = rng.choice(part.n_verts, 20, replace=False)
+    mask = np.zeros(full.n_verts, bool)
+    mask[part.vertex_map[idx]] = True
+    partner = np.zeros(full.n_verts, np.int64)
+    partner[part.vertex_map[idx]] = idx
+    anc = _paired(mask, partner, part.n_verts)
+    out = spread_anchors(full, part, anc, SpreadConfig())
+    truth = np.zeros(full.n_verts, bool)
+    truth[part.vertex_map] = True
+    assert not (anc.mask & ~out.mask).any()                              # only adds
+    assert out.mask.sum() > 10 * anc.mask.sum()
+    assert truth[out.mask].mean() > 0.9                                  # and inside the part
+    assert out.spread_map is not None and out.spread_map.shape == (part.n_verts,)
+    strict = spread_anchors(full, part, anc, SpreadConfig(max_residual=0.0))
+    assert strict.mask.sum() < out.mask.sum()
+
+
+def test_spread_needs_landmarks_in_each_part_component_and_says_so():
+    from partialmatch.anchors import SpreadConfig, multilateration_map, spread_anchors
+    from partialmatch.synthetic import merge
+
+    full, part = _cut_pair()
+    two = merge(part, part.with_vertices(part.vertices + 5.0))        # a second, unanchored component
+    idx = np.arange(0, part.n_verts, 7)
+    T, residual = multilateration_map(full, two, part.vertex_map[idx], idx, SpreadConfig())
+    assert (T[:part.n_verts] >= 0).all() and (T[part.n_verts:] == -1).all()
+    assert np.isinf(residual[part.n_verts:]).all()
+    mask = np.zeros(full.n_verts, bool)
+    mask[part.vertex_map[:2]] = True
+    out = spread_anchors(full, part, _paired(mask, np.zeros(full.n_verts, np.int64), part.n_verts))
+    assert (out.mask == mask).all() and any("not spread" in n for n in out.notes)

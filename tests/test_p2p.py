@@ -301,3 +301,28 @@ def test_consistency_filter_drops_wrong_pairs_between_two_parts():
     assert set(np.flatnonzero(out.mask1)) == set(out.pairs[:, 0].tolist())
     assert set(np.flatnonzero(out.mask2)) == set(out.pairs[:, 1].tolist())
     assert len(out.similarity) == len(out.pairs)
+
+
+def test_spreading_grows_both_masks_inside_the_overlap():
+    """Two caps of a sphere overlapping in a wide band, correct pairs on a few band
+    vertices: spreading (with a residual bound) marks most of the band on both caps and
+    little outside it; without a bound it refuses (every vertex would be sent somewhere)."""
+    from partialmatch.anchors import SpreadConfig
+    from partialmatch.p2p import P2PAnchors, normalize_two, spread_p2p_anchors
+
+    null, p1, c1, p2, c2 = _two_caps(level=4, lo=-0.5, hi=0.5)
+    p1, p2, _ = normalize_two(p1, p2)
+    shared = np.intersect1d(p1.vertex_map, p2.vertex_map)
+    true = np.random.default_rng(0).choice(shared, 40, replace=False)
+    pairs = np.stack([np.searchsorted(p1.vertex_map, true), np.searchsorted(p2.vertex_map, true)], axis=1)
+    m1, m2 = np.zeros(p1.n_verts, bool), np.zeros(p2.n_verts, bool)
+    m1[pairs[:, 0]] = m2[pairs[:, 1]] = True
+    anc = P2PAnchors(m1, m2, pairs, np.ones(len(pairs)))
+    out = spread_p2p_anchors(p1, p2, anc, SpreadConfig(max_residual=0.05))   # inside: ~0.03, outside: ~0.1
+    for mask, before, part in ((out.mask1, m1, p1), (out.mask2, m2, p2)):
+        overlap = np.isin(part.vertex_map, shared)
+        assert not (before & ~mask).any()                          # only adds
+        assert mask[overlap].mean() > 0.7                          # most of the band
+        assert overlap[mask].mean() > 0.9                          # and little else
+    with pytest.raises(ValueError, match="max_residual"):
+        spread_p2p_anchors(p1, p2, anc, SpreadConfig())

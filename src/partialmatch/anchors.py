@@ -20,7 +20,11 @@ fits every anchor, so a cluster of wrong anchors becomes a wrong piece of the re
 :func:`consistent_anchors` keeps the anchors whose pairs agree with the dominant
 near-isometric set: the graph distance between two anchors on the full shape should
 match the distance between their partners on the partial shape (spectral matching,
-Leordeanu & Hebert, ICCV 2005). Measured in docs/anchors.md.
+Leordeanu & Hebert, ICCV 2005). The kept anchors cluster where the features are
+distinctive; :func:`spread_anchors` spreads them over the whole part by geodesic
+multilateration: each partial vertex goes to the full vertex whose graph distances to
+landmark anchors best agree with its own distances to their partners, and that map's
+image joins the anchors. Measured in docs/anchors.md.
 """
 
 from __future__ import annotations
@@ -78,6 +82,8 @@ class Anchors:
         notes: what happened that a user should know (e.g. the fallback).
         partner: ``(n_full,)`` each full vertex's most similar partial vertex (for an
             mnn anchor: its mutual partner).
+        spread_map: ``(n_part,)`` after :func:`spread_anchors`, each partial vertex's
+            full vertex by multilateration (−1: not spread); its image is in ``mask``.
     """
 
     mask: np.ndarray
@@ -87,6 +93,7 @@ class Anchors:
     c_used: float | None
     notes: tuple[str, ...] = ()
     partner: np.ndarray | None = None
+    spread_map: np.ndarray | None = None
 
 
 def _prepare(F: np.ndarray | torch.Tensor, normalize: bool) -> torch.Tensor:
@@ -238,6 +245,28 @@ def farthest_points(points: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
     return np.sort(np.asarray(sel, dtype=np.int64))
 
 
+def landmark_distances(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray, n: int, seed: int = 0
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Graph distances from ``n`` landmark pairs on both shapes.
+
+    The landmarks are a farthest-point sample (on the full shape, from ``seed``) of the
+    pairs ``pairs_full`` ``(k,)`` / ``pairs_part`` ``(k,)``. Returns ``s`` ``(m,)`` their
+    indices into the pairs, ``Df`` ``(m, n_full)`` and ``Dp`` ``(m, n_part)`` the distances
+    from them on each shape (a large finite value across components), and ``comp``
+    ``(n_part,)`` each partial vertex's connected component.
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    from partialmatch.geometry import edge_graph, graph_distances
+
+    s = farthest_points(full.vertices[pairs_full], n, seed)
+    far = 10.0 * float(np.ptp(full.vertices, axis=0).max())
+    Df = graph_distances(full, pairs_full[s], unreachable=far)
+    part_graph = edge_graph(part)                                # one graph: distances and components
+    Dp = graph_distances(part, pairs_part[s], unreachable=far, graph=part_graph)
+    return s, Df, Dp, connected_components(part_graph, directed=False)[1]
+
+
 def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
                      config: ConsistencyConfig = ConsistencyConfig()) -> tuple[np.ndarray, np.ndarray]:
     """How well each correspondence pair agrees with the dominant near-isometric set.
@@ -254,17 +283,9 @@ def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
         half of those samples. Pairs in a component of the part with fewer than three
         samples cannot be judged: their score equals their reference.
     """
-    from scipy.sparse.csgraph import connected_components
-
-    from partialmatch.geometry import edge_graph, graph_distances
-
     pf, pp = np.asarray(pairs_full, np.int64), np.asarray(pairs_part, np.int64)
-    s = farthest_points(full.vertices[pf], config.samples, config.seed)
-    far = 10.0 * float(np.ptp(full.vertices, axis=0).max())
-    Df = graph_distances(full, pf[s], unreachable=far)
-    part_graph = edge_graph(part)                                # one graph: distances and components
-    Dp = graph_distances(part, pp[s], unreachable=far, graph=part_graph)
-    comp = connected_components(part_graph, directed=False)[1][pp]   # (n,) component of each partner
+    s, Df, Dp, comp = landmark_distances(full, part, pf, pp, config.samples, config.seed)
+    comp = comp[pp]                                              # (n,) component of each partner
     score, ref = np.ones(len(pf)), np.ones(len(pf))
     for c in np.unique(comp):
         rows = np.flatnonzero(comp[s] == c)                      # this component's samples
@@ -321,3 +342,85 @@ def consistent_anchors(full, part, anchors: Anchors, config: ConsistencyConfig =
     mask = np.zeros_like(anchors.mask)
     mask[idx[keep]] = True
     return replace(anchors, mask=mask, notes=anchors.notes + ((note,) if note else ()))
+
+
+# ---------------------------------------------------------------- spreading by multilateration
+
+@dataclass(frozen=True)
+class SpreadConfig:
+    """Spreading the anchors over the part (:func:`spread_anchors`). Not in the paper.
+
+    Attributes:
+        landmarks: anchors (farthest-point sample on the full shape) whose graph
+            distances place the partial vertices. 32 chosen on CUTS training pairs
+            (``benchmarks/tune_consistency.py``, docs/anchors.md: 16 gave 0.837, 32 0.841,
+            no spreading 0.812 mean IoU over 48 pairs).
+        max_residual: a partial vertex joins only if the RMS difference of its distance
+            signature and its image's is at most this (units of ``sqrt(full area)``);
+            ``None``: every partial vertex (chosen: 0.04 gave 0.827, 0.08 0.836).
+            Partial-to-partial spreading needs one (:mod:`partialmatch.p2p`).
+        min_landmarks: a connected component of the part with fewer landmark partners
+            than this is not spread.
+        seed: the farthest-point sample's first landmark.
+    """
+
+    landmarks: int = 32
+    max_residual: float | None = None
+    min_landmarks: int = 3
+    seed: int = 0
+
+
+def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
+                        config: SpreadConfig = SpreadConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """A point map part → full from correspondence pairs by geodesic multilateration.
+
+    ``config.landmarks`` of the pairs (farthest-point sample of ``pairs_full`` ``(n,)``)
+    give every vertex a signature: its graph distances to the landmarks on its own shape
+    (``pairs_part`` ``(n,)`` are the partners on the part). Each partial vertex goes to the
+    full vertex of nearest signature (Euclidean), using the landmarks in its own connected
+    component of the part. Near-isometry preserves the signatures; a cut lengthens some
+    partial distances, which the other landmarks outvote.
+
+    Returns ``map`` ``(n_part,)`` (−1 where a component has fewer than
+    ``config.min_landmarks`` landmarks) and ``residual`` ``(n_part,)``, the RMS signature
+    difference (``inf`` where unmapped).
+    """
+    from scipy.spatial import cKDTree
+
+    pf, pp = np.asarray(pairs_full, np.int64), np.asarray(pairs_part, np.int64)
+    out, residual = np.full(part.n_verts, -1, dtype=np.int64), np.full(part.n_verts, np.inf)
+    if len(pf) < config.min_landmarks:
+        return out, residual
+    s, Df, Dp, comp = landmark_distances(full, part, pf, pp, config.landmarks, config.seed)
+    for c in np.unique(comp):
+        rows = np.flatnonzero(comp[pp[s]] == c)
+        if len(rows) < config.min_landmarks:
+            continue
+        members = np.flatnonzero(comp == c)
+        # a k-d tree: the signatures of the part lie near the full shape's, so queries are
+        # fast (10× brute force on CUTS pairs)
+        d, j = cKDTree(Df[rows].T).query(Dp[rows][:, members].T)
+        out[members] = j
+        residual[members] = d / np.sqrt(len(rows))
+    return out, residual
+
+
+def spread_anchors(full, part, anchors: Anchors, config: SpreadConfig = SpreadConfig()) -> Anchors:
+    """``anchors`` plus the image of the part under :func:`multilateration_map` from the
+    anchors and their partners (the partial vertices whose residual is below
+    ``config.max_residual``, all by default). Sparse clustered anchors become a cover of
+    the region that the field then smooths. With fewer than ``config.min_landmarks``
+    anchors nothing is added and ``notes`` says so."""
+    if anchors.partner is None:
+        return anchors
+    idx = np.flatnonzero(anchors.mask)
+    T, residual = multilateration_map(full, part, idx, anchors.partner[idx], config)
+    ok = T >= 0
+    if config.max_residual is not None:
+        ok &= residual <= config.max_residual
+    if not ok.any():
+        return replace(anchors, notes=anchors.notes + (f"the anchors were not spread: no partial vertex could be "
+                                                       f"placed from {len(idx)} anchors",))
+    mask = anchors.mask.copy()
+    mask[T[ok]] = True
+    return replace(anchors, mask=mask, spread_map=np.where(ok, T, -1))

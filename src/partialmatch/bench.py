@@ -2,12 +2,15 @@
 several methods side by side on the same pairs and metric.
 
 Methods (the table the issue asks for):
-    * ``anchors``: the anchors alone are the region;
-    * ``lbo`` (ours): anchors + the intrinsic (LBO) neural field;
-    * ``lbo-all``: the same without the geometric-consistency filter of the anchors
-      (:func:`partialmatch.anchors.consistent_anchors`), i.e. every anchor the rule finds;
-    * ``rff``: anchors + a random-Fourier-feature field (extrinsic baseline);
-    * ``wks+lbo``: WKS-descriptor anchors (no training) + the LBO field.
+    * ``anchors``: the rule's anchors alone (consistency-filtered, not spread) are the region;
+    * ``lbo`` (ours): anchors, filtered for geometric consistency
+      (:func:`partialmatch.anchors.consistent_anchors`) and spread over the part by
+      multilateration (:func:`partialmatch.anchors.spread_anchors`), + the intrinsic
+      (LBO) neural field;
+    * ``lbo-nospread``: the same without spreading (the default before it);
+    * ``lbo-all``: every anchor the rule finds (neither filtered nor spread) + the LBO field;
+    * ``rff``: as ``lbo`` with a random-Fourier-feature field (extrinsic baseline);
+    * ``wks+lbo``: WKS-descriptor anchors (no training), filtered and spread, + the LBO field.
 
 Scores are area-weighted precision/recall/IoU against :meth:`Pair.gt_region` on
 the full shape. Results are appended to a JSON-lines file as each pair finishes,
@@ -31,8 +34,10 @@ from partialmatch.io import atomic_path
 from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
 from partialmatch.metrics import geodesic_errors, region_scores
 
-METHODS = ("anchors", "lbo", "lbo-all", "rff", "wks+lbo")
+METHODS = ("anchors", "lbo", "lbo-nospread", "lbo-all", "rff", "wks+lbo")
 MAIN_METHOD = "lbo"
+#: the methods whose point map's geodesic error is measured (the map with and without spreading)
+GEODESIC_METHODS = (MAIN_METHOD, "lbo-nospread")
 
 
 def fold_checkpoint(fold: int, what: str, family: str = "cuts") -> str:
@@ -86,9 +91,11 @@ def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> 
         if key not in prepared:  # operators and features once per extractor
             prepared[key] = m.prepare(pair.full, pair.part, normalize=pair.norm is None)
         if method == "anchors":
-            res = m.match_prepared(prepared[key], field=None)
+            res = m.match_prepared(prepared[key], field=None, spread=None)
+        elif method == "lbo-nospread":
+            res = m.match_prepared(prepared[key], field=config.field, spread=None)
         elif method == "lbo-all":
-            res = m.match_prepared(prepared[key], field=config.field, consistency=None)
+            res = m.match_prepared(prepared[key], field=config.field, consistency=None, spread=None)
         elif method.endswith("rff"):
             res = m.match_prepared(prepared[key], field=config.field.with_(embedding="rff"))
         else:
@@ -96,7 +103,7 @@ def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> 
         s = region_scores(res.region, gt, areas)
         s["seconds"] = float(res.seconds["total"])  # as if this method ran alone, operators included
         s["anchors"] = int(res.anchors.sum())
-        if method == MAIN_METHOD and config.geodesic_samples:
+        if method in GEODESIC_METHODS and config.geodesic_samples:
             err = geodesic_errors(pair.full.vertices, pair.full.faces, res.map, pair.corr.nearest_vertex(),
                                   max_sources=config.geodesic_samples, seed=0)
             s["geodesic_errors"] = [round(float(e), 5) for e in err]
@@ -230,13 +237,16 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     write_result(json_out, result, log)
     if plot:
         plot_iou_curves(rows, config.methods, plot, dataset, log)
-        errs = [e for r in rows for e in r["methods"].get(MAIN_METHOD, {}).get("geodesic_errors", [])]
+        errs = {f"{m} map": [e for r in rows for e in r["methods"].get(m, {}).get("geodesic_errors", [])]
+                for m in GEODESIC_METHODS}
+        errs = {k: v for k, v in errs.items() if v}
         if errs:
             from partialmatch.viz import plot_cumulative
 
             err_plot = Path(plot).with_name(Path(plot).stem + "_geodesic.png")
-            plot_cumulative({f"{MAIN_METHOD} map": errs}, err_plot, xlabel="geodesic error", at_most=True,
-                            title=f"{dataset}: map error / sqrt(area) ({len(errs)} points)")
+            n = len(next(iter(errs.values())))
+            plot_cumulative(errs, err_plot, xlabel="geodesic error", at_most=True,
+                            title=f"{dataset}: map error / sqrt(area) ({n} points)")
             log(f"wrote {err_plot}")
     return result
 

@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 import warnings
+from dataclasses import replace
 
 from partialmatch.errors import PartialMatchError
 
@@ -94,9 +95,9 @@ def _features_from_args(args: argparse.Namespace, default_checkpoint: str | None
 
 
 def _matcher_from_args(args: argparse.Namespace):
-    """The PartialMatcher a command's --features/--checkpoint/--no-field/--field/--all-anchors/--zoomout/
-    --device ask for."""
-    from partialmatch.anchors import ConsistencyConfig
+    """The PartialMatcher a command's --features/--checkpoint/--no-field/--field/--all-anchors/--no-spread/
+    --zoomout/--device ask for."""
+    from partialmatch.anchors import ConsistencyConfig, SpreadConfig
     from partialmatch.fields import FieldConfig
     from partialmatch.fmaps import ZoomOutConfig
     from partialmatch.matching import PartialMatcher
@@ -104,8 +105,9 @@ def _matcher_from_args(args: argparse.Namespace):
     field = None if getattr(args, "no_field", False) else FieldConfig(embedding=getattr(args, "field", "lbo"))
     consistency = None if getattr(args, "all_anchors", False) else ConsistencyConfig()
     refine = ZoomOutConfig() if getattr(args, "zoomout", False) else None
+    spread = None if getattr(args, "no_spread", False) else SpreadConfig()
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
-                          refine=refine)
+                          refine=refine, spread=spread)
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -195,11 +197,14 @@ def _cmd_match(args: argparse.Namespace) -> int:
 def _cmd_match_p2p(args: argparse.Namespace) -> int:
     """``partialmatch match PART1 PART2 --p2p``: the overlap of two partial shapes."""
     from partialmatch.mesh import vertex_areas
-    from partialmatch.p2p import P2PMatcher
+    from partialmatch.p2p import P2PAnchorConfig, P2PMatcher
 
     s1, s2 = _read_match_inputs(args, P2P_OUTPUTS)
+    rule = P2PAnchorConfig()
+    rule = replace(rule, consistency=None if args.all_anchors else rule.consistency,
+                   spread=None if args.no_spread else rule.spread)
     # the all-pairs partial-to-partial model: fine-tuning beat the CUTS models on every fold (docs/p2p.md)
-    matcher = P2PMatcher(_features_from_args(args, default_checkpoint="cp2p"), device=args.device)
+    matcher = P2PMatcher(_features_from_args(args, default_checkpoint="cp2p"), anchors=rule, device=args.device)
     _check_spectrum((s1, s2), (args.full, args.part), matcher.k_operators)
     res = matcher.match(s1, s2)
     files = res.save(args.out) if args.out else {}
@@ -354,7 +359,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the field's input: lbo (intrinsic, the paper's; default) or rff (random Fourier features "
                         "of the full shape's coordinates: higher IoU on CUTS and PFARM, docs/status.md)")
     s.add_argument("--all-anchors", action="store_true",
-                   help="keep every anchor (skip the geometric-consistency filter; --p2p uses none by default)")
+                   help="keep every anchor (skip the geometric-consistency filter; docs/anchors.md, docs/p2p.md)")
+    s.add_argument("--no-spread", action="store_true",
+                   help="do not spread the anchors by geodesic multilateration (docs/anchors.md, docs/p2p.md)")
     s.add_argument("--zoomout", action="store_true",
                    help="add the ZoomOut-refined map's image to the anchors (partial-to-full; docs/anchors.md)")
     s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
@@ -373,8 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--checkpoint", default=None,
                    help="one checkpoint (file or shipped name) for every pair (default: for shrec16-cuts the fold "
                         "checkpoint that did not train on the pair; cp2p: see --fold-models; otherwise cuts)")
-    s.add_argument("--methods", default=None, help="comma list of anchors,lbo,lbo-all,rff,wks+lbo; cp2p: "
-                        "anchors,fields,oracle,whole (default: all)")
+    s.add_argument("--methods", default=None, help="comma list of anchors,lbo,lbo-nospread,lbo-all,rff,wks+lbo; cp2p: "
+                        "anchors,fields,fields-all,oracle,whole (default: all)")
     s.add_argument("--limit", type=int, default=None, help="the first N pairs in the fixed order")
     s.add_argument("--json", default=None, help="write results here (finished pairs are kept beside it for resuming)")
     s.add_argument("--plot", default=None, help="write the cumulative IoU plot (PNG) here")

@@ -20,7 +20,8 @@ from typing import Protocol
 
 import numpy as np
 
-from partialmatch.anchors import AnchorConfig, Anchors, ConsistencyConfig, consistent_anchors, find_anchors
+from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, SpreadConfig, consistent_anchors,
+                                  find_anchors, spread_anchors)
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import Operators, get_operators
@@ -89,7 +90,10 @@ class MatchResult:
         region: ``(n_full,)`` bool, where the part lies on the full shape.
         probabilities: ``(n_full,)`` the field's values in [0, 1].
         anchors: ``(n_full,)`` bool, the anchors the field was fitted to.
-        map: ``(n_part,)`` int, a full-shape vertex per partial vertex (inside the region).
+        map: ``(n_part,)`` int, a full-shape vertex per partial vertex: its multilateration
+            image where the anchors were spread (:func:`~partialmatch.anchors.spread_anchors`;
+            median geodesic error 0.061 against 0.105 on the 120 held-out CUTS pairs,
+            docs/status.md), else its most similar full vertex inside the region.
         refined_map: ``(n_part,)`` int, the ZoomOut-refined feature map (``None``
             without refinement); its image is part of ``anchors``.
         seconds: seconds per stage (operators, features, anchors, field, map, total).
@@ -171,6 +175,10 @@ class PartialMatcher:
         anchors: how anchors are chosen (:class:`~partialmatch.anchors.AnchorConfig`).
         consistency: the geometric-consistency filter of the anchors
             (:class:`~partialmatch.anchors.ConsistencyConfig`; ``None``: keep all).
+        spread: spreading the (filtered) anchors over the part by geodesic
+            multilateration (:class:`~partialmatch.anchors.SpreadConfig`; ``None``: the
+            rule's anchors only). On by default: it raised the mean IoU on 48 CUTS
+            training pairs from 0.812 to 0.841 (docs/anchors.md). ``match --no-spread``.
         refine: spectral refinement of the anchors
             (:class:`~partialmatch.fmaps.ZoomOutConfig`; ``None``: the rule's anchors
             only). Each partial vertex's most similar full vertex is refined by ZoomOut
@@ -189,10 +197,11 @@ class PartialMatcher:
     def __init__(self, features: FeatureExtractor, anchors: AnchorConfig | None = None,
                  field: FieldConfig | None = FieldConfig(), k_operators: int | None = None,
                  device: str = "cpu", cache=True, consistency: ConsistencyConfig | None = ConsistencyConfig(),
-                 refine: ZoomOutConfig | None = None):
+                 refine: ZoomOutConfig | None = None, spread: SpreadConfig | None = SpreadConfig()):
         self.features = features
         self.anchor_config = anchors or AnchorConfig()
         self.consistency_config = consistency
+        self.spread_config = spread
         self.refine_config = refine
         self.field_config = field.with_(device=device) if field is not None else None
         need = [getattr(features, "k_operators", 0)]
@@ -231,17 +240,19 @@ class PartialMatcher:
     def match_prepared(self, prep: "Prepared", anchors: AnchorConfig | None = None,
                        field: FieldConfig | None | str = "default",
                        refine: ZoomOutConfig | None | str = "default",
-                       consistency: ConsistencyConfig | None | str = "default") -> MatchResult:
+                       consistency: ConsistencyConfig | None | str = "default",
+                       spread: SpreadConfig | None | str = "default") -> MatchResult:
         """Anchors, field, region and map of a prepared pair. ``anchors``, ``field``,
-        ``refine`` and ``consistency`` override the matcher's settings for this call
-        (``None``: that stage off)."""
+        ``refine``, ``consistency`` and ``spread`` override the matcher's settings for
+        this call (``None``: that stage off)."""
         sec = dict(prep.seconds)
         notes: list[str] = []
         full, part = prep.full, prep.part
         fc = self.field_config if isinstance(field, str) else field
         rc = self.refine_config if isinstance(refine, str) else refine
         cc = self.consistency_config if isinstance(consistency, str) else consistency
-        anc, sec["anchors"] = prep.anchors(anchors or self.anchor_config, cc)
+        sc = self.spread_config if isinstance(spread, str) else spread
+        anc, sec["anchors"] = prep.anchors(anchors or self.anchor_config, cc, sc)
         notes.extend(anc.notes)
         anchor_mask = anc.mask.copy()              # the result's own; anc is shared by other calls
         refined = None
@@ -267,6 +278,8 @@ class PartialMatcher:
         if not region.any():
             notes.append("the region is empty; the map uses the whole full shape")
         pmap = restricted_nearest(prep.F_full, prep.F_part, region)
+        if anc.spread_map is not None:       # multilateration is the better map where it exists
+            pmap = np.where(anc.spread_map >= 0, anc.spread_map, pmap)
         sec["map"] = time.perf_counter() - t
         sec["total"] = sum(sec.values())
         return MatchResult(region=region, probabilities=probs, anchors=anchor_mask, map=pmap, seconds=sec,
@@ -294,12 +307,19 @@ class Prepared:
     seconds: dict[str, float]
     _memo: dict = field(default_factory=dict, repr=False)   # anchors and refined maps, by setting
 
-    def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None) -> tuple[Anchors, float]:
-        """The anchors under ``rule``, filtered by ``consistency`` unless ``None``, and
-        the seconds computing them took (reported again when they are reused)."""
-        key = (rule, consistency)
+    def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None,
+                spread: SpreadConfig | None = None) -> tuple[Anchors, float]:
+        """The anchors under ``rule``, filtered by ``consistency`` and then spread by
+        ``spread`` unless ``None``, and the seconds computing them took (reported again
+        when they are reused)."""
+        key = (rule, consistency, spread)
         if key not in self._memo:
-            if consistency is None:
+            if spread is not None:
+                base, seconds = self.anchors(rule, consistency)
+                t = time.perf_counter()
+                self._memo[key] = (spread_anchors(self.full, self.part, base, spread),
+                                   seconds + time.perf_counter() - t)
+            elif consistency is None:
                 t = time.perf_counter()
                 self._memo[key] = (find_anchors(self.F_full, self.F_part, rule), time.perf_counter() - t)
             else:

@@ -14,9 +14,12 @@ Two partial shapes ``X1``, ``X2`` of one class; the task is the overlap: the par
    ``min_anchors`` mutual pairs pass, the ``min_anchors`` most similar mutual pairs
    are kept instead (then, if there are not
    even that many, the most similar one-sided nearest neighbours are added), and the
-   result says so in ``notes``. Partial-to-full's geometric-consistency filter of the
-   pairs is available (``P2PAnchorConfig.consistency``) but off: it lowered the IoU on
-   training pairs (docs/p2p.md, table E);
+   result says so in ``notes``. Then partial-to-full's geometric-consistency filter
+   of the pairs (``P2PAnchorConfig.consistency``, σ 0.1 / slack 1) and spreading of
+   each shape's anchors by geodesic multilateration from them
+   (``P2PAnchorConfig.spread``, residual ≤ 0.08; :func:`spread_p2p_anchors`); alone
+   the filter lowered the IoU on training pairs, with spreading both raised it
+   (docs/p2p.md, tables E and F);
 3. two intrinsic (LBO) neural fields fitted jointly,
    ``L = BCE₁ + BCE₂ + λ1 (area₁ − area₂)² − λ2 (area₁ + area₂)``, λ1 = 10, λ2 = 0.1,
    α = 5 (:class:`partialmatch.fields.TwoFields`, paper sec. 4.4/4.5);
@@ -45,13 +48,13 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterable, Literal
 
 import numpy as np
 
-from partialmatch.anchors import ConsistencyConfig, consistent_subset, similarity_stats
+from partialmatch.anchors import ConsistencyConfig, SpreadConfig, consistent_subset, multilateration_map, similarity_stats
 from partialmatch.correspondence import overlap_masks, transfer_region  # noqa: F401 (transfer_region re-exported)
 from partialmatch.datasets.cp2p import (SPLITS_DIR, default_pair_list, read_pair_list,  # noqa: F401 (re-exported)
                                         write_pair_list)
@@ -190,17 +193,24 @@ class P2PAnchorConfig:
         chunk_bytes: memory bound of one chunk of ``P``.
         consistency: a geometric-consistency filter of the mutual pairs
             (:func:`partialmatch.anchors.consistent_subset`, shape 1 in the role of the
-            full shape; ``None``: keep every pair). Off by default: on CP2P-style
-            training pairs every setting tried lowered the IoU (it raises the anchors'
-            precision but thins them; ``python -m partialmatch.p2p tune --filters``,
-            docs/p2p.md, table E).
+            full shape; ``None``: keep every pair). Alone, every setting tried lowered
+            the IoU on CP2P-style training pairs (it raises the anchors' precision but
+            thins them; docs/p2p.md, table E); before spreading, σ 0.1 / slack 1 raised
+            it (table F; ``python -m partialmatch.p2p tune --filters --spreads``).
+        spread: spread the anchors of each shape by geodesic multilateration from the
+            mutual pairs (:func:`spread_p2p_anchors`; ``None``: the pairs' own ends only).
+            ``max_residual`` must be set: it is what keeps a vertex outside the overlap
+            (whose distances to the landmarks no vertex of the other shape shares) from
+            being sent somewhere.
     """
 
     threshold: float | None = None  # no threshold beat none on training pairs (docs/p2p.md, table C)
     centre: bool = False            # centring lowered the IoU with the shipped models (docs/p2p.md, table C)
     min_anchors: int = 10
     chunk_bytes: int = 256 * 2 ** 20
-    consistency: ConsistencyConfig | None = None  # every filter lowered the IoU on training pairs (table E)
+    # alone, every filter lowered the IoU on training pairs (table E); with spreading σ 0.1 / slack 1 is best (table F)
+    consistency: ConsistencyConfig | None = ConsistencyConfig(sigma=0.1, slack=1.0)
+    spread: SpreadConfig | None = SpreadConfig(max_residual=0.08)   # docs/p2p.md, table F
 
 
 @dataclass(frozen=True)
@@ -282,6 +292,25 @@ def consistent_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors,
     keep, note = consistent_subset(shape1, shape2, anchors.pairs[:, 0], anchors.pairs[:, 1], config)
     return _anchors_of_pairs(anchors.pairs[keep], anchors.similarity[keep], len(anchors.mask1),
                              len(anchors.mask2), anchors.notes + ((note,) if note else ()))
+
+
+def spread_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors, config: SpreadConfig) -> P2PAnchors:
+    """``anchors`` with each shape's mask grown by the image of the other shape under
+    :func:`partialmatch.anchors.multilateration_map` from the mutual pairs (shape 1 in
+    the role of the full shape for ``mask1``, shape 2 for ``mask2``), keeping only the
+    vertices whose residual is at most ``config.max_residual``; ``notes`` says when a
+    shape could not be spread."""
+    if config.max_residual is None:
+        raise ValueError("partial-to-partial spreading needs SpreadConfig.max_residual")
+    masks, notes = [anchors.mask1.copy(), anchors.mask2.copy()], list(anchors.notes)
+    P = anchors.pairs
+    for k, (onto, src, a, b) in enumerate(((shape1, shape2, P[:, 0], P[:, 1]), (shape2, shape1, P[:, 1], P[:, 0]))):
+        T, residual = multilateration_map(onto, src, a, b, config)
+        ok = (T >= 0) & (residual <= config.max_residual)
+        if not (T >= 0).any():
+            notes.append(f"the anchors of shape {k + 1} were not spread ({len(P)} pairs)")
+        masks[k][T[ok]] = True
+    return P2PAnchors(masks[0], masks[1], P, anchors.similarity, tuple(notes))
 
 
 # ----------------------------------------------------------------------------- the matcher
@@ -418,8 +447,6 @@ class P2PMatcher:
         self.region_config = region or P2PRegionConfig()
         pc = pair or PairConfig()
         if device != pc.field.device:
-            from dataclasses import replace
-
             pc = replace(pc, field=pc.field.with_(device=device))
         self.pair_config = pc
         need = [int(getattr(features, "k_operators", 0)), pc.field.k if pc.field.embedding == "lbo" else 0]
@@ -456,6 +483,8 @@ class P2PMatcher:
         anc = p2p_anchors(prep.F1, prep.F2, ac)
         if ac.consistency is not None:
             anc = consistent_p2p_anchors(prep.shape1, prep.shape2, anc, ac.consistency)
+        if ac.spread is not None:
+            anc = spread_p2p_anchors(prep.shape1, prep.shape2, anc, ac.spread)
         sec["anchors"] = time.perf_counter() - t
         t = time.perf_counter()
         if use_field:
@@ -485,15 +514,17 @@ def _features(kind: str, checkpoint, device: str = "cpu"):
 
 # ----------------------------------------------------------------------------- benchmark
 
-METHODS = ("anchors", "fields", "oracle", "whole")
+METHODS = ("anchors", "fields", "fields-all", "oracle", "whole")
 MAIN_METHOD = "fields"
 ORACLE_FRACTION = 0.1
 
 
 @dataclass
 class CP2PConfig:
-    """Benchmark settings. ``methods``: ``anchors`` (the anchors are the regions),
-    ``fields`` (ours: anchors + two fields), ``oracle`` (a random ``oracle_fraction``
+    """Benchmark settings. ``methods``: ``anchors`` (the anchors, filtered and spread,
+    are the regions), ``fields`` (ours: anchors + two fields), ``fields-all`` (every
+    mutual pair's ends, neither filtered nor spread, + two fields: the previous
+    default), ``oracle`` (a random ``oracle_fraction``
     of the GT overlap on both shapes as anchors + two fields: isolates the field stage),
     ``whole`` (each whole shape as its region: the trivial baseline, IoU = the GT
     overlap's area fraction; no features)."""
@@ -588,7 +619,9 @@ def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2
             regions = region_from_fields(tf, (m1, m2), matcher.region_config)
             n_anc, sec, notes = (int(m1.sum()), int(m2.sum())), time.perf_counter() - t, []
         else:
-            res = matcher.match_prepared(prep, use_field=method == "fields")
+            # fields-all: every mutual pair, neither filtered nor spread
+            rule = replace(matcher.anchor_config, consistency=None, spread=None) if method == "fields-all" else None
+            res = matcher.match_prepared(prep, anchors=rule, use_field=method != "anchors")
             regions, sec, notes = res.regions, res.seconds["total"], res.notes
             n_anc = (int(res.anchors[0].sum()), int(res.anchors[1].sum()))
             if method == "fields":
@@ -712,21 +745,22 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
                    checkpoint=None, features: str = "network", limit: int | None = None,
                    config: CP2PConfig | None = None, progress: bool = True, stride: int = 1,
                    folds: Iterable[int] | None = None,
-                   filters: Iterable[ConsistencyConfig | None] = (None,)) -> dict:
+                   filters: Iterable[ConsistencyConfig | None] = (None,),
+                   spreads: Iterable[SpreadConfig | None] = (None,)) -> dict:
     """Mean IoU (anchors + two fields) of each anchor rule — every ``threshold`` with
-    every consistency filter of ``filters`` (``None``: no filter) — on the pairs of
+    every consistency filter of ``filters`` (``None``: no filter) and every spreading of
+    ``spreads`` (``None``: none) — on the pairs of
     :func:`tune_pairs` (meant for the TRAINING list, with ``folds`` = the checkpoint's
     training folds); features are computed once per pair.
     Returns ``{"thresholds": [...], "filters": [...], "iou": [...], "anchor_precision":
     [...], "anchors": [...] (mean count per shape), "per_pair": [...], "best": i}``, the
     lists aligned (one entry per rule), ``best`` the index of the highest mean IoU."""
-    from dataclasses import replace
-
     from tqdm import tqdm
 
     config = config or CP2PConfig()
     pairs = tune_pairs(pairs_file, folds, stride, limit)
-    rules = [replace(config.anchors, threshold=t, consistency=f) for f in filters for t in thresholds]
+    rules = [replace(config.anchors, threshold=t, consistency=f, spread=sp)
+             for sp in spreads for f in filters for t in thresholds]
     store = ShapeStore(data_dir)
     store.check([n for ab in pairs for n in ab], pairs_file)
     matcher = P2PMatcher(_features(features, checkpoint, config.device), pair=config.pair, device=config.device,
@@ -754,6 +788,7 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
             "region_rule": config.region.__dict__, "field": config.pair.field.__dict__,
             "thresholds": [rule.threshold for rule in rules],
             "filters": [None if rule.consistency is None else rule.consistency.__dict__ for rule in rules],
+            "spreads": [None if rule.spread is None else rule.spread.__dict__ for rule in rules],
             "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(),
             "anchors": counts.mean(axis=0).tolist(), "per_pair": per_pair,
             "best": int(np.argmax(mean)) if len(pairs) else None}
@@ -769,6 +804,17 @@ def parse_filter(text: str) -> ConsistencyConfig | None:
     except ValueError:
         raise PartialMatchError(f"bad filter {text!r}: use 'none' or SIGMA/SLACK, e.g. 0.05/1") from None
     return ConsistencyConfig(sigma=sigma, slack=slack)
+
+
+def parse_spread(text: str) -> SpreadConfig | None:
+    """``"none"`` → ``None``; ``"RESIDUAL"`` (e.g. ``"0.08"``) → a
+    :class:`~partialmatch.anchors.SpreadConfig` with that ``max_residual``."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        return SpreadConfig(max_residual=float(text))
+    except ValueError:
+        raise PartialMatchError(f"bad spreading {text!r}: use 'none' or a residual, e.g. 0.08") from None
 
 
 # ----------------------------------------------------------------------------- script
@@ -798,6 +844,9 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--filters", default="none",
                    help="consistency filters of the mutual pairs, comma-separated: none or SIGMA/SLACK "
                         "(e.g. none,0.05/1); every threshold is tried with every filter")
+    s.add_argument("--spreads", default="none",
+                   help="spreading of the anchors, comma-separated: none or the largest residual kept (e.g. "
+                        "none,0.08); every combination with the filters and thresholds is tried")
     s.add_argument("--data-dir", default=None)
     s.add_argument("--json", default=None)
     a = p.parse_args(argv)
@@ -809,11 +858,13 @@ def main(argv: list[str] | None = None) -> int:
             ts = [None if t.strip().lower() == "none" else float(t) for t in a.thresholds.split(",")]
             folds = [int(f) for f in a.folds.split(",")] if a.folds else None
             filters = [parse_filter(f) for f in a.filters.split(",")]
+            spreads = [parse_spread(x) for x in a.spreads.split(",")]
             cfg = CP2PConfig(anchors=P2PAnchorConfig(centre=a.centre))
             res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, config=cfg,
-                                 stride=a.stride, folds=folds, filters=filters)
+                                 stride=a.stride, folds=folds, filters=filters, spreads=spreads)
             labels = [f"threshold {t}, filter " + ("none" if f is None else f"{f['sigma']:g}/{f['slack']:g}")
-                      for t, f in zip(res["thresholds"], res["filters"])]
+                      + ", spread " + ("none" if sp is None else f"{sp['max_residual']:g}")
+                      for t, f, sp in zip(res["thresholds"], res["filters"], res["spreads"])]
             for lab, i, pr, n in zip(labels, res["iou"], res["anchor_precision"], res["anchors"]):
                 print(f"{lab}: IoU {i:.3f}, anchor precision {pr:.3f}, anchors per shape {n:.0f}")
             if res["best"] is not None:
