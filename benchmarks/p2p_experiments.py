@@ -7,7 +7,9 @@ TRAINING pairs, so the field stage is judged apart from the features.
 
 Features are not needed (oracle anchors), so this runs without a checkpoint. With
 ``--checkpoint`` the anchors are the real ones (``partialmatch.p2p.p2p_anchors``,
-default rule) on that model's features, to choose the region rule on training pairs:
+default rule: mutual pairs, filtered and spread; ``--every-mutual-pair``: the mutual
+pairs alone, the rule before the filter and spreading) on that model's features, to
+choose the region rule on training pairs:
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/p2p_experiments.py --folds 1,2 \
         --stride 12 --limit 8 --variants default --checkpoint FOLD0_MODEL.pt \
@@ -37,6 +39,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -152,6 +155,9 @@ def main() -> None:
                          "checkpoint's features (use a checkpoint that TRAINED on the pairs' shapes' folds only "
                          "for tuning: e.g. fold-0 model with --folds 1,2)")
     ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--every-mutual-pair", action="store_true",
+                    help="with --checkpoint: the mutual pairs' ends as anchors, neither filtered nor spread "
+                         "(the anchor rule of tables B and C in docs/p2p.md)")
     ap.add_argument("--diagnose", action="store_true",
                     help="with --checkpoint: anchor diagnostics (similarities, AUC, NN error) instead of fits")
     ap.add_argument("--json", default=None)
@@ -182,20 +188,21 @@ def main() -> None:
     matcher = None
     if a.checkpoint:
         from partialmatch.matching import NetworkFeatures
-        from partialmatch.p2p import P2PMatcher
+        from partialmatch.p2p import P2PAnchorConfig, P2PMatcher
 
-        matcher = P2PMatcher(NetworkFeatures(a.checkpoint))
+        rule = P2PAnchorConfig()
+        if a.every_mutual_pair:
+            rule = replace(rule, consistency=None, spread=None)
+        matcher = P2PMatcher(NetworkFeatures(a.checkpoint), anchors=rule)
     for s1, s2 in pairs:
         o1, o2 = gt_overlap(store, s1, s2)
         if matcher is None:
             ops = [get_operators(store.get(s).part, k=15) for s in (s1, s2)]
             m1, m2 = random_anchors(o1, a.fraction, 0), random_anchors(o2, a.fraction, 1)
         else:
-            from partialmatch.p2p import p2p_anchors
-
             prep = matcher.prepare(store.get(s1).part, store.get(s2).part, normalize=False)
             ops = [prep.ops1.truncated(15), prep.ops2.truncated(15)]
-            anc = p2p_anchors(prep.F1, prep.F2, matcher.anchor_config)
+            anc = matcher.anchors(prep)
             m1, m2 = anc.mask1, anc.mask2
         for n in names:
             fc, l1, l2 = VARIANTS[n]

@@ -474,17 +474,24 @@ class P2PMatcher:
         s1, s2 = (prep.ops1, prep.ops2) if reuse else (prep.shape1, prep.shape2)
         return TwoFields(self.pair_config).fit(s1, m1, s2, m2)
 
-    def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
-                       use_field: bool = True) -> P2PResult:
-        """Anchors and the two fields (``use_field=False``: the anchors are the regions)."""
-        sec = dict(prep.seconds)
-        t = time.perf_counter()
-        ac = anchors or self.anchor_config
+    def anchors(self, prep: P2PPrepared, rule: P2PAnchorConfig | None = None) -> P2PAnchors:
+        """The anchors of a prepared pair under ``rule`` (default: the matcher's): the
+        mutual pairs (:func:`p2p_anchors`), filtered (:func:`consistent_p2p_anchors`) and
+        spread (:func:`spread_p2p_anchors`) where the rule asks for it."""
+        ac = rule or self.anchor_config
         anc = p2p_anchors(prep.F1, prep.F2, ac)
         if ac.consistency is not None:
             anc = consistent_p2p_anchors(prep.shape1, prep.shape2, anc, ac.consistency)
         if ac.spread is not None:
             anc = spread_p2p_anchors(prep.shape1, prep.shape2, anc, ac.spread)
+        return anc
+
+    def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
+                       use_field: bool = True) -> P2PResult:
+        """Anchors and the two fields (``use_field=False``: the anchors are the regions)."""
+        sec = dict(prep.seconds)
+        t = time.perf_counter()
+        anc = self.anchors(prep, anchors)
         sec["anchors"] = time.perf_counter() - t
         t = time.perf_counter()
         if use_field:
