@@ -16,7 +16,7 @@ ZoomOut-refined feature map's image added to the anchors
 (:class:`partialmatch.fmaps.ZoomOutConfig`), without and with the filter, and the
 filtered anchors spread over the part by geodesic multilateration
 (:class:`partialmatch.anchors.SpreadConfig`; 16 or 32 landmarks, with or without a
-residual bound; every other variant does not spread). ``--variants``
+residual bound, in one or two rounds; every other variant does not spread). ``--variants``
 picks some (labels separated by semicolons). Prints the
 mean area-weighted precision / recall / IoU per variant and writes per-pair rows.
 """
@@ -54,6 +54,7 @@ VARIANTS = {
     "sigma 0.02, slack 10, spread 32, residual 0.04": (dict(sigma=0.02, slack=10.0), {}, False, dict(max_residual=0.04)),
     "sigma 0.02, slack 10, spread 32, residual 0.08": (dict(sigma=0.02, slack=10.0), {}, False, dict(max_residual=0.08)),
     "sigma 0.02, slack 10, spread 32, RFF field": (dict(sigma=0.02, slack=10.0), dict(embedding="rff"), False, {}),
+    "sigma 0.02, slack 10, spread 32, 2 rounds": (dict(sigma=0.02, slack=10.0), {}, False, dict(rounds=2)),
 }
 
 

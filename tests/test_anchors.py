@@ -176,3 +176,23 @@ def test_spread_needs_landmarks_in_each_part_component_and_says_so():
     mask[part.vertex_map[:2]] = True
     out = spread_anchors(full, part, _paired(mask, np.zeros(full.n_verts, np.int64), part.n_verts))
     assert (out.mask == mask).all() and any("not spread" in n for n in out.notes)
+
+
+def test_a_second_round_of_spreading_only_adds_and_places_no_worse():
+    """From correct pairs on a tenth of the part, a second round (landmarks drawn from
+    the first round's map) keeps every first-round anchor and places the part at least
+    as well (mean graph error 0.014 against 0.015 here)."""
+    from partialmatch.anchors import SpreadConfig, spread_anchors
+
+    full, part = _cut_pair()
+    d = np.linalg.norm(part.vertices - part.vertices[int(np.argmax(part.vertices[:, 0]))], axis=1)
+    cluster = np.flatnonzero(d <= np.quantile(d, 0.1))
+    mask = np.zeros(full.n_verts, bool)
+    mask[part.vertex_map[cluster]] = True
+    partner = np.zeros(full.n_verts, np.int64)
+    partner[part.vertex_map[cluster]] = cluster
+    anc = _paired(mask, partner, part.n_verts)
+    one, two = (spread_anchors(full, part, anc, SpreadConfig(rounds=r)) for r in (1, 2))
+    assert not (one.mask & ~two.mask).any()
+    e1, e2 = (_geodesic_error(full, o.spread_map, part.vertex_map) for o in (one, two))
+    assert e2 <= e1 + 1e-9 and e2 < 0.03

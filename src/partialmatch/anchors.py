@@ -362,12 +362,19 @@ class SpreadConfig:
         min_landmarks: a connected component of the part with fewer landmark partners
             than this is not spread.
         seed: the farthest-point sample's first landmark.
+        rounds: ``2`` or more: the map's own pairs (image, partial vertex) are the next
+            round's landmark candidates, so the landmarks spread over the whole part;
+            every round's image joins the anchors and the last round's map is the map.
+            1 (the default) on held-out shapes; 2 raised the mean IoU on the 48 CUTS
+            training pairs from 0.841 to 0.853 (docs/anchors.md) but was not yet run
+            on the held-out benchmarks.
     """
 
     landmarks: int = 32
     max_residual: float | None = None
     min_landmarks: int = 3
     seed: int = 0
+    rounds: int = 1
 
 
 def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
@@ -414,13 +421,20 @@ def spread_anchors(full, part, anchors: Anchors, config: SpreadConfig = SpreadCo
     if anchors.partner is None:
         return anchors
     idx = np.flatnonzero(anchors.mask)
-    T, residual = multilateration_map(full, part, idx, anchors.partner[idx], config)
-    ok = T >= 0
-    if config.max_residual is not None:
-        ok &= residual <= config.max_residual
-    if not ok.any():
-        return replace(anchors, notes=anchors.notes + (f"the anchors were not spread: no partial vertex could be "
-                                                       f"placed from {len(idx)} anchors",))
+    pairs_full, pairs_part = idx, anchors.partner[idx]
     mask = anchors.mask.copy()
-    mask[T[ok]] = True
-    return replace(anchors, mask=mask, spread_map=np.where(ok, T, -1))
+    for r in range(max(int(config.rounds), 1)):
+        T, residual = multilateration_map(full, part, pairs_full, pairs_part, config)
+        ok = T >= 0
+        if config.max_residual is not None:
+            ok &= residual <= config.max_residual
+        if not ok.any():
+            if r == 0:
+                return replace(anchors, notes=anchors.notes + (
+                    f"the anchors were not spread: no partial vertex could be placed from {len(idx)} anchors",))
+            break
+        mask[T[ok]] = True
+        spread_map = np.where(ok, T, -1)
+        pairs_part = np.flatnonzero(ok)
+        pairs_full = T[pairs_part]
+    return replace(anchors, mask=mask, spread_map=spread_map)
