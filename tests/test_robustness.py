@@ -283,6 +283,12 @@ def test_bench_fold_models_only_where_there_are_folds(capsys):
     assert rc == 2 and len(err) == 1 and "--fold-models" in err[0]
 
 
+def test_bench_spread_rounds_must_be_positive(capsys):
+    rc = main(["bench", "pfarm", "--spread-rounds", "0", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--spread-rounds" in err[0]
+
+
 def test_corrupt_checkpoint_cli(tmp_path, capsys):
     mesh = tmp_path / "full.off"
     write_mesh(mesh, icosphere(2))

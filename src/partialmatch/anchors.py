@@ -365,9 +365,9 @@ class SpreadConfig:
         rounds: ``2`` or more: the map's own pairs (image, partial vertex) are the next
             round's landmark candidates, so the landmarks spread over the whole part;
             every round's image joins the anchors and the last round's map is the map.
-            1 (the default) on held-out shapes; 2 raised the mean IoU on the 48 CUTS
-            training pairs from 0.841 to 0.853 (docs/anchors.md) but was not yet run
-            on the held-out benchmarks.
+            2 raised the mean IoU on the 48 CUTS training pairs from 0.841 to 0.853
+            and on the 120 held-out pairs from 0.728 to 0.740 (docs/anchors.md); 1 stays
+            the default until the other benchmarks are rerun with 2.
     """
 
     landmarks: int = 32

@@ -27,7 +27,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from partialmatch.anchors import AnchorConfig
+from partialmatch.anchors import AnchorConfig, SpreadConfig
 from partialmatch.errors import CheckpointError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
@@ -77,6 +77,7 @@ class BenchConfig:
     device: str = "cpu"
     geodesic_samples: int | None = 200   # partial vertices per pair whose map error is measured (0: none)
     fold_models: str = "cuts"            # shrec16-cuts without a checkpoint: which fold models (FOLD_MODELS)
+    spread: SpreadConfig = SpreadConfig()  # spreading of the methods that spread (bench --spread-rounds)
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -213,7 +214,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     partial_path, done = finished_rows(json_out, resume, log)
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
-    wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device)
+    wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device,
+                         spread=config.spread)
     rows = [done[n] for n in all_names if n in done]
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
@@ -222,7 +224,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
             ckpt = checkpoint_for_pair(dataset, pair.name, checkpoint, split, config.fold_models)
             if ckpt not in matchers:
                 matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
-                                                field=config.field, device=config.device)
+                                                field=config.field, device=config.device, spread=config.spread)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = Path(ckpt).name if ckpt else None
         rows.append(row)

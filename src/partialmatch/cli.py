@@ -105,7 +105,10 @@ def _matcher_from_args(args: argparse.Namespace):
     field = None if getattr(args, "no_field", False) else FieldConfig(embedding=getattr(args, "field", "lbo"))
     consistency = None if getattr(args, "all_anchors", False) else ConsistencyConfig()
     refine = ZoomOutConfig() if getattr(args, "zoomout", False) else None
-    spread = None if getattr(args, "no_spread", False) else SpreadConfig()
+    rounds = getattr(args, "spread_rounds", 1)
+    if rounds < 1:
+        raise PartialMatchError(f"--spread-rounds must be at least 1, got {rounds}")
+    spread = None if getattr(args, "no_spread", False) else SpreadConfig(rounds=rounds)
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
                           refine=refine, spread=spread)
 
@@ -254,7 +257,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         names = fold_names(read_split(default_split_path()), int(args.fold))[1]
     if args.fold_models is not None and args.dataset != "shrec16-cuts":
         raise PartialMatchError("--fold-models applies to shrec16-cuts and cp2p only (the fold protocols)")
-    config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models)
+    from partialmatch.anchors import SpreadConfig
+
+    if args.spread_rounds < 1:
+        raise PartialMatchError(f"--spread-rounds must be at least 1, got {args.spread_rounds}")
+    config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models,
+                         spread=SpreadConfig(rounds=args.spread_rounds))
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -362,6 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep every anchor (skip the geometric-consistency filter; docs/anchors.md, docs/p2p.md)")
     s.add_argument("--no-spread", action="store_true",
                    help="do not spread the anchors by geodesic multilateration (docs/anchors.md, docs/p2p.md)")
+    s.add_argument("--spread-rounds", type=int, default=1,
+                   help="partial-to-full: rounds of spreading (default 1; 2: CUTS 0.740 against 0.728, docs/anchors.md)")
     s.add_argument("--zoomout", action="store_true",
                    help="add the ZoomOut-refined map's image to the anchors (partial-to-full; docs/anchors.md)")
     s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
@@ -393,6 +403,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "evaluated by the checkpoint that did not train on it)")
     s.add_argument("--pairs", default=None,
                    help="cp2p only: pair list (two shape names a line; default: the shipped seed-0 test list)")
+    s.add_argument("--spread-rounds", type=int, default=1,
+                   help="partial-to-full: rounds of spreading the anchors (default 1; 2: CUTS 0.740 against 0.728, "
+                        "docs/anchors.md)")
     s.add_argument("--fold-models", default=None, choices=["cuts", "shrec16-cuts", "cuts-poses", "cp2p"],
                    help="shrec16-cuts and cp2p, without --checkpoint: which shipped fold models (shrec16-cuts: "
                         "cuts (default) or cuts-poses, trained with synthetic poses; cp2p: cp2p, fine-tuned on "
