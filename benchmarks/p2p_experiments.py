@@ -39,7 +39,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -190,9 +189,7 @@ def main() -> None:
         from partialmatch.matching import NetworkFeatures
         from partialmatch.p2p import P2PAnchorConfig, P2PMatcher
 
-        rule = P2PAnchorConfig()
-        if a.every_mutual_pair:
-            rule = replace(rule, consistency=None, spread=None)
+        rule = P2PAnchorConfig().every_mutual_pair() if a.every_mutual_pair else P2PAnchorConfig()
         matcher = P2PMatcher(NetworkFeatures(a.checkpoint), anchors=rule)
     for s1, s2 in pairs:
         o1, o2 = gt_overlap(store, s1, s2)

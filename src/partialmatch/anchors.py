@@ -412,29 +412,44 @@ def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarr
     return out, residual
 
 
-def spread_anchors(full, part, anchors: Anchors, config: SpreadConfig = SpreadConfig()) -> Anchors:
-    """``anchors`` plus the image of the part under :func:`multilateration_map` from the
-    anchors and their partners (the partial vertices whose residual is below
-    ``config.max_residual``, all by default). Sparse clustered anchors become a cover of
-    the region that the field then smooths. With fewer than ``config.min_landmarks``
-    anchors nothing is added and ``notes`` says so."""
-    if anchors.partner is None:
-        return anchors
-    idx = np.flatnonzero(anchors.mask)
-    pairs_full, pairs_part = idx, anchors.partner[idx]
-    mask = anchors.mask.copy()
-    for r in range(max(int(config.rounds), 1)):
-        T, residual = multilateration_map(full, part, pairs_full, pairs_part, config)
+def spread_image(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
+                 config: SpreadConfig = SpreadConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """The part placed on the full shape by :func:`multilateration_map` from the pairs
+    ``pairs_full`` ``(k,)`` / ``pairs_part`` ``(k,)``, in ``config.rounds`` rounds (each
+    later round takes the previous round's placed vertices and their images as its
+    pairs), keeping the partial vertices whose residual is at most
+    ``config.max_residual`` (all when ``None``).
+
+    Returns ``map`` ``(n_part,)``, the last round's (−1: not placed), and ``image``
+    ``(n_full,)`` bool, every round's placed images (all ``False``: nothing placed).
+    """
+    image = np.zeros(full.n_verts, dtype=bool)
+    out = np.full(part.n_verts, -1, dtype=np.int64)
+    pf, pp = np.asarray(pairs_full, np.int64), np.asarray(pairs_part, np.int64)
+    for _ in range(max(int(config.rounds), 1)):
+        T, residual = multilateration_map(full, part, pf, pp, config)
         ok = T >= 0
         if config.max_residual is not None:
             ok &= residual <= config.max_residual
         if not ok.any():
-            if r == 0:
-                return replace(anchors, notes=anchors.notes + (
-                    f"the anchors were not spread: no partial vertex could be placed from {len(idx)} anchors",))
             break
-        mask[T[ok]] = True
-        spread_map = np.where(ok, T, -1)
-        pairs_part = np.flatnonzero(ok)
-        pairs_full = T[pairs_part]
-    return replace(anchors, mask=mask, spread_map=spread_map)
+        image[T[ok]] = True
+        out = np.where(ok, T, -1)
+        pp = np.flatnonzero(ok)
+        pf = T[pp]
+    return out, image
+
+
+def spread_anchors(full, part, anchors: Anchors, config: SpreadConfig = SpreadConfig()) -> Anchors:
+    """``anchors`` plus the image of the part under :func:`spread_image` from the
+    anchors and their partners. Sparse clustered anchors become a cover of the region
+    that the field then smooths. With fewer than ``config.min_landmarks`` anchors
+    nothing is added and ``notes`` says so."""
+    if anchors.partner is None:
+        return anchors
+    idx = np.flatnonzero(anchors.mask)
+    T, image = spread_image(full, part, idx, anchors.partner[idx], config)
+    if not image.any():
+        return replace(anchors, notes=anchors.notes + (
+            f"the anchors were not spread: no partial vertex could be placed from {len(idx)} anchors",))
+    return replace(anchors, mask=anchors.mask | image, spread_map=T)

@@ -94,10 +94,20 @@ def _features_from_args(args: argparse.Namespace, default_checkpoint: str | None
     return NetworkFeatures(args.checkpoint or default_checkpoint, device=args.device)
 
 
+def _spread_from_args(args: argparse.Namespace):
+    """The partial-to-full SpreadConfig of --spread-rounds (at least 1)."""
+    from partialmatch.anchors import SpreadConfig
+
+    rounds = getattr(args, "spread_rounds", 1)
+    if rounds < 1:
+        raise PartialMatchError(f"--spread-rounds must be at least 1, got {rounds}")
+    return SpreadConfig(rounds=rounds)
+
+
 def _matcher_from_args(args: argparse.Namespace):
     """The PartialMatcher a command's --features/--checkpoint/--no-field/--field/--all-anchors/--no-spread/
     --zoomout/--device ask for."""
-    from partialmatch.anchors import ConsistencyConfig, SpreadConfig
+    from partialmatch.anchors import ConsistencyConfig
     from partialmatch.fields import FieldConfig
     from partialmatch.fmaps import ZoomOutConfig
     from partialmatch.matching import PartialMatcher
@@ -105,10 +115,7 @@ def _matcher_from_args(args: argparse.Namespace):
     field = None if getattr(args, "no_field", False) else FieldConfig(embedding=getattr(args, "field", "lbo"))
     consistency = None if getattr(args, "all_anchors", False) else ConsistencyConfig()
     refine = ZoomOutConfig() if getattr(args, "zoomout", False) else None
-    rounds = getattr(args, "spread_rounds", 1)
-    if rounds < 1:
-        raise PartialMatchError(f"--spread-rounds must be at least 1, got {rounds}")
-    spread = None if getattr(args, "no_spread", False) else SpreadConfig(rounds=rounds)
+    spread = None if getattr(args, "no_spread", False) else _spread_from_args(args)
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
                           refine=refine, spread=spread)
 
@@ -257,12 +264,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         names = fold_names(read_split(default_split_path()), int(args.fold))[1]
     if args.fold_models is not None and args.dataset != "shrec16-cuts":
         raise PartialMatchError("--fold-models applies to shrec16-cuts and cp2p only (the fold protocols)")
-    from partialmatch.anchors import SpreadConfig
-
-    if args.spread_rounds < 1:
-        raise PartialMatchError(f"--spread-rounds must be at least 1, got {args.spread_rounds}")
     config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models,
-                         spread=SpreadConfig(rounds=args.spread_rounds))
+                         spread=_spread_from_args(args))
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)

@@ -277,9 +277,11 @@ class PartialMatcher:
         t = time.perf_counter()
         if not region.any():
             notes.append("the region is empty; the map uses the whole full shape")
-        pmap = restricted_nearest(prep.F_full, prep.F_part, region)
-        if anc.spread_map is not None:       # multilateration is the better map where it exists
-            pmap = np.where(anc.spread_map >= 0, anc.spread_map, pmap)
+        # multilateration is the better map where it exists; features place the rest
+        pmap = anc.spread_map.copy() if anc.spread_map is not None else np.full(part.n_verts, -1, dtype=np.int64)
+        rest = np.flatnonzero(pmap < 0)
+        if len(rest):
+            pmap[rest] = restricted_nearest(prep.F_full, prep.F_part[rest], region)
         sec["map"] = time.perf_counter() - t
         sec["total"] = sum(sec.values())
         return MatchResult(region=region, probabilities=probs, anchors=anchor_mask, map=pmap, seconds=sec,

@@ -54,7 +54,7 @@ from typing import Callable, Iterable, Literal
 
 import numpy as np
 
-from partialmatch.anchors import ConsistencyConfig, SpreadConfig, consistent_subset, multilateration_map, similarity_stats
+from partialmatch.anchors import ConsistencyConfig, SpreadConfig, consistent_subset, similarity_stats, spread_image
 from partialmatch.correspondence import overlap_masks, transfer_region  # noqa: F401 (transfer_region re-exported)
 from partialmatch.datasets.cp2p import (SPLITS_DIR, default_pair_list, read_pair_list,  # noqa: F401 (re-exported)
                                         write_pair_list)
@@ -212,6 +212,11 @@ class P2PAnchorConfig:
     consistency: ConsistencyConfig | None = ConsistencyConfig(sigma=0.1, slack=1.0)
     spread: SpreadConfig | None = SpreadConfig(max_residual=0.08)   # docs/p2p.md, table F
 
+    def every_mutual_pair(self) -> "P2PAnchorConfig":
+        """This rule with every mutual pair's ends as the anchors, neither filtered nor
+        spread (the default before both; the bench's ``fields-all``)."""
+        return replace(self, consistency=None, spread=None)
+
 
 @dataclass(frozen=True)
 class P2PAnchors:
@@ -296,20 +301,20 @@ def consistent_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors,
 
 def spread_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors, config: SpreadConfig) -> P2PAnchors:
     """``anchors`` with each shape's mask grown by the image of the other shape under
-    :func:`partialmatch.anchors.multilateration_map` from the mutual pairs (shape 1 in
-    the role of the full shape for ``mask1``, shape 2 for ``mask2``), keeping only the
+    :func:`partialmatch.anchors.spread_image` from the mutual pairs (shape 1 in the role
+    of the full shape for ``mask1``, shape 2 for ``mask2``), which keeps only the
     vertices whose residual is at most ``config.max_residual``; ``notes`` says when a
     shape could not be spread."""
     if config.max_residual is None:
         raise ValueError("partial-to-partial spreading needs SpreadConfig.max_residual")
-    masks, notes = [anchors.mask1.copy(), anchors.mask2.copy()], list(anchors.notes)
+    masks, notes = [], list(anchors.notes)
     P = anchors.pairs
-    for k, (onto, src, a, b) in enumerate(((shape1, shape2, P[:, 0], P[:, 1]), (shape2, shape1, P[:, 1], P[:, 0]))):
-        T, residual = multilateration_map(onto, src, a, b, config)
-        ok = (T >= 0) & (residual <= config.max_residual)
-        if not (T >= 0).any():
+    for k, (onto, src, a, b, mask) in enumerate(((shape1, shape2, P[:, 0], P[:, 1], anchors.mask1),
+                                                  (shape2, shape1, P[:, 1], P[:, 0], anchors.mask2))):
+        _, image = spread_image(onto, src, a, b, config)
+        if not image.any():
             notes.append(f"the anchors of shape {k + 1} were not spread ({len(P)} pairs)")
-        masks[k][T[ok]] = True
+        masks.append(mask | image)
     return P2PAnchors(masks[0], masks[1], P, anchors.similarity, tuple(notes))
 
 
@@ -627,7 +632,7 @@ def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2
             n_anc, sec, notes = (int(m1.sum()), int(m2.sum())), time.perf_counter() - t, []
         else:
             # fields-all: every mutual pair, neither filtered nor spread
-            rule = replace(matcher.anchor_config, consistency=None, spread=None) if method == "fields-all" else None
+            rule = matcher.anchor_config.every_mutual_pair() if method == "fields-all" else None
             res = matcher.match_prepared(prep, anchors=rule, use_field=method != "anchors")
             regions, sec, notes = res.regions, res.seconds["total"], res.notes
             n_anc = (int(res.anchors[0].sum()), int(res.anchors[1].sum()))
