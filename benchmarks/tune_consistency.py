@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 #: name -> (ConsistencyConfig overrides or None for no filter, FieldConfig overrides, ZoomOut refinement,
-#:          SpreadConfig overrides or None for no spreading)
+#:          SpreadConfig overrides (one round unless they say) or None for no spreading)
 VARIANTS = {
     "no filter": (None, {}, False, None),
     "no filter, ZoomOut image added": (None, {}, True, None),
@@ -55,6 +55,7 @@ VARIANTS = {
     "sigma 0.02, slack 10, spread 32, residual 0.08": (dict(sigma=0.02, slack=10.0), {}, False, dict(max_residual=0.08)),
     "sigma 0.02, slack 10, spread 32, RFF field": (dict(sigma=0.02, slack=10.0), dict(embedding="rff"), False, {}),
     "sigma 0.02, slack 10, spread 32, 2 rounds": (dict(sigma=0.02, slack=10.0), {}, False, dict(rounds=2)),
+    "sigma 0.02, slack 10, spread 32, 3 rounds": (dict(sigma=0.02, slack=10.0), {}, False, dict(rounds=3)),
 }
 
 
@@ -97,7 +98,7 @@ def main(argv=None) -> int:
         for label, (cons, field, zoom, spread) in variants.items():
             res = matcher.match_prepared(prep, field=FieldConfig(**field), refine=ZoomOutConfig() if zoom else None,
                                          consistency=None if cons is None else ConsistencyConfig(**cons),
-                                         spread=None if spread is None else SpreadConfig(**spread))
+                                         spread=None if spread is None else SpreadConfig(**{"rounds": 1, **spread}))
             s = region_scores(res.region, gt, areas)
             s["anchors"], s["anchor_precision"] = int(res.anchors.sum()), float(gt[res.anchors].mean())
             row["variants"][label] = s

@@ -326,3 +326,20 @@ def test_spreading_grows_both_masks_inside_the_overlap():
         assert overlap[mask].mean() > 0.9                          # and little else
     with pytest.raises(ValueError, match="max_residual"):
         spread_p2p_anchors(p1, p2, anc, SpreadConfig())
+
+
+@pytest.mark.parametrize("text,expected", [("none", None), ("0.08", (0.08, 1)), ("0.12x2", (0.12, 2)), (" 0.08X3 ", (0.08, 3))])
+def test_parse_spread(text, expected):
+    from partialmatch.p2p import parse_spread
+
+    got = parse_spread(text)
+    assert (got if got is None else (got.max_residual, got.rounds)) == expected
+
+
+@pytest.mark.parametrize("bad", ["abc", "0.08x", "0.08x0", "x2"])
+def test_parse_spread_rejects(bad):
+    from partialmatch.errors import PartialMatchError
+    from partialmatch.p2p import parse_spread
+
+    with pytest.raises(PartialMatchError, match="spreading"):
+        parse_spread(bad)

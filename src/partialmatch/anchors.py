@@ -366,15 +366,16 @@ class SpreadConfig:
             round's landmark candidates, so the landmarks spread over the whole part;
             every round's image joins the anchors and the last round's map is the map.
             2 raised the mean IoU on the 48 CUTS training pairs from 0.841 to 0.853
-            and on the 120 held-out pairs from 0.728 to 0.740 (docs/anchors.md); 1 stays
-            the default until the other benchmarks are rerun with 2.
+            and on the 120 held-out pairs from 0.728 to 0.740 (docs/anchors.md), so 2 is
+            the default for partial-to-full matching (3 rounds: 0.855, not worth
+            the time).
     """
 
     landmarks: int = 32
     max_residual: float | None = None
     min_landmarks: int = 3
     seed: int = 0
-    rounds: int = 1
+    rounds: int = 2
 
 
 def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,

@@ -98,7 +98,7 @@ def _spread_from_args(args: argparse.Namespace):
     """The partial-to-full SpreadConfig of --spread-rounds (at least 1)."""
     from partialmatch.anchors import SpreadConfig
 
-    rounds = getattr(args, "spread_rounds", 1)
+    rounds = getattr(args, "spread_rounds", SpreadConfig.rounds)
     if rounds < 1:
         raise PartialMatchError(f"--spread-rounds must be at least 1, got {rounds}")
     return SpreadConfig(rounds=rounds)
@@ -373,8 +373,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep every anchor (skip the geometric-consistency filter; docs/anchors.md, docs/p2p.md)")
     s.add_argument("--no-spread", action="store_true",
                    help="do not spread the anchors by geodesic multilateration (docs/anchors.md, docs/p2p.md)")
-    s.add_argument("--spread-rounds", type=int, default=1,
-                   help="partial-to-full: rounds of spreading (default 1; 2: CUTS 0.740 against 0.728, docs/anchors.md)")
+    s.add_argument("--spread-rounds", type=int, default=2,
+                   help="partial-to-full: rounds of spreading (default 2; 1: CUTS 0.728 against 0.740, docs/anchors.md)")
     s.add_argument("--zoomout", action="store_true",
                    help="add the ZoomOut-refined map's image to the anchors (partial-to-full; docs/anchors.md)")
     s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
@@ -406,8 +406,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "evaluated by the checkpoint that did not train on it)")
     s.add_argument("--pairs", default=None,
                    help="cp2p only: pair list (two shape names a line; default: the shipped seed-0 test list)")
-    s.add_argument("--spread-rounds", type=int, default=1,
-                   help="partial-to-full: rounds of spreading the anchors (default 1; 2: CUTS 0.740 against 0.728, "
+    s.add_argument("--spread-rounds", type=int, default=2,
+                   help="partial-to-full: rounds of spreading the anchors (default 2; 1: CUTS 0.728 against 0.740, "
                         "docs/anchors.md)")
     s.add_argument("--fold-models", default=None, choices=["cuts", "shrec16-cuts", "cuts-poses", "cp2p"],
                    help="shrec16-cuts and cp2p, without --checkpoint: which shipped fold models (shrec16-cuts: "

@@ -210,7 +210,7 @@ class P2PAnchorConfig:
     chunk_bytes: int = 256 * 2 ** 20
     # alone, every filter lowered the IoU on training pairs (table E); with spreading σ 0.1 / slack 1 is best (table F)
     consistency: ConsistencyConfig | None = ConsistencyConfig(sigma=0.1, slack=1.0)
-    spread: SpreadConfig | None = SpreadConfig(max_residual=0.08)   # docs/p2p.md, table F
+    spread: SpreadConfig | None = SpreadConfig(max_residual=0.08, rounds=1)   # docs/p2p.md, table F
 
     def every_mutual_pair(self) -> "P2PAnchorConfig":
         """This rule with every mutual pair's ends as the anchors, neither filtered nor
@@ -820,13 +820,19 @@ def parse_filter(text: str) -> ConsistencyConfig | None:
 
 def parse_spread(text: str) -> SpreadConfig | None:
     """``"none"`` → ``None``; ``"RESIDUAL"`` (e.g. ``"0.08"``) → a
-    :class:`~partialmatch.anchors.SpreadConfig` with that ``max_residual``."""
+    :class:`~partialmatch.anchors.SpreadConfig` with that ``max_residual`` and one round;
+    ``"RESIDUALxROUNDS"`` (e.g. ``"0.08x2"``) → that many rounds."""
     if text.strip().lower() == "none":
         return None
+    residual, x, rounds = text.strip().lower().partition("x")
     try:
-        return SpreadConfig(max_residual=float(text))
+        config = SpreadConfig(max_residual=float(residual), rounds=int(rounds) if x else 1)
     except ValueError:
-        raise PartialMatchError(f"bad spreading {text!r}: use 'none' or a residual, e.g. 0.08") from None
+        raise PartialMatchError(f"bad spreading {text!r}: use 'none', a residual, e.g. 0.08, "
+                                "or a residual and rounds, e.g. 0.08x2") from None
+    if config.rounds < 1:
+        raise PartialMatchError(f"bad spreading {text!r}: at least one round")
+    return config
 
 
 # ----------------------------------------------------------------------------- script

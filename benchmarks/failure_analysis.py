@@ -1,0 +1,113 @@
+"""Why do the worst SHREC'16 CUTS pairs fail? Flips, wrong anchors, or features?
+
+Takes a ``partialmatch bench shrec16-cuts`` JSON, picks its ``--worst`` N and ``--best``
+N pairs by the main method's IoU, and reruns each with the fold checkpoint that did not
+train on it (the paper's protocol, as the bench does) and the default pipeline, printing
+per pair:
+
+* ``raw ok`` / ``kept ok``: the fraction of the similarity rule's anchors, and of those
+  the consistency filter keeps, whose partner's true image lies within 0.1 (Euclidean,
+  units of sqrt(full area)) of the anchor — are there right anchors to keep at all?
+* ``sim gt`` / ``sim map``: the mean cosine similarity of each partial vertex's feature
+  with the full shape's feature at its true image, and at its image under the returned
+  map — do the features see the part where it truly lies?
+* ``err gt`` / ``err sym``: the map's mean Euclidean error against the ground truth and
+  against the left–right symmetric ground truth (``.baryc_gt_sym``) — a flip has
+  ``err sym`` far below ``err gt``.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/failure_analysis.py docs/results/bench_shrec16_cuts.json \\
+        --worst 21 --best 10 --json docs/results/failure_analysis_cuts.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+NEAR = 0.1   # an anchor is right when its partner's true image is this close (units of sqrt(full area))
+
+
+def unit_rows(F: np.ndarray) -> np.ndarray:
+    """``F`` ``(n, d)`` with rows scaled to unit length."""
+    return F / np.maximum(np.linalg.norm(F, axis=1, keepdims=True), 1e-12)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("bench_json", help="a `partialmatch bench shrec16-cuts` JSON")
+    ap.add_argument("--method", default=None, help="rank by this method's IoU (default: the JSON's main method)")
+    ap.add_argument("--worst", type=int, default=20)
+    ap.add_argument("--best", type=int, default=10)
+    ap.add_argument("--data-dir", default=None)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+
+    import torch
+    from tqdm import tqdm
+
+    from partialmatch.bench import checkpoint_for_pair
+    from partialmatch.datasets import load_pairs
+    from partialmatch.matching import NetworkFeatures, PartialMatcher
+    from partialmatch.metrics import region_scores
+    from partialmatch.training import default_split_path, read_split
+
+    torch.set_num_threads(args.threads)
+    bench = json.loads(Path(args.bench_json).read_text())
+    method = args.method or bench["main_method"]
+    ranked = sorted(bench["pairs"], key=lambda r: r["methods"][method]["iou"])
+    chosen = {r["name"]: "worst" for r in ranked[:args.worst]}
+    chosen.update({r["name"]: "best" for r in ranked[len(ranked) - args.best:] if args.best > 0})
+    split = read_split(default_split_path())
+    matchers: dict[str, PartialMatcher] = {}
+    rows = []
+    for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=sorted(chosen)), total=len(chosen), desc="pairs"):
+        ckpt = checkpoint_for_pair("shrec16-cuts", pair.name, None, split)
+        m = matchers.setdefault(ckpt, PartialMatcher(NetworkFeatures(ckpt)))
+        prep = m.prepare(pair.full, pair.part, normalize=pair.norm is None)
+        res = m.match_prepared(prep)
+        X, gt = prep.full.vertices, pair.corr.nearest_vertex()
+        row = {"name": pair.name, "group": chosen[pair.name], "checkpoint": ckpt,
+               "iou": region_scores(res.region, pair.gt_region(), pair.full_areas)["iou"]}
+        for label, cc in (("raw", None), ("kept", m.consistency_config)):
+            anc, _ = prep.anchors(m.anchor_config, cc)
+            a = np.flatnonzero(anc.mask)
+            row[f"{label}_anchors"] = int(len(a))
+            row[f"{label}_ok"] = float(np.mean(np.linalg.norm(X[a] - X[gt[anc.partner[a]]], axis=1) <= NEAR)) if len(a) else 0.0
+        Ff, Fp = unit_rows(prep.F_full), unit_rows(prep.F_part)
+        row["sim_gt"] = float(np.mean((Ff[gt] * Fp).sum(1)))
+        row["sim_map"] = float(np.mean((Ff[res.map] * Fp).sum(1)))
+        row["err_gt"] = float(np.mean(np.linalg.norm(X[res.map] - X[gt], axis=1)))
+        sym = pair.corr_sym.nearest_vertex() if pair.corr_sym is not None else None
+        row["err_sym"] = float(np.mean(np.linalg.norm(X[res.map] - X[sym], axis=1))) if sym is not None else None
+        rows.append(row)
+
+    cols = ("iou", "raw_ok", "kept_ok", "sim_gt", "sim_map", "err_gt", "err_sym")
+    print(f"{'pair':<26} {'group':<6} " + " ".join(f"{c:>8}" for c in cols))
+    for r in sorted(rows, key=lambda r: r["iou"]):
+        print(f"{r['name']:<26} {r['group']:<6} " + " ".join(
+            f"{r[c]:>8.3f}" if r[c] is not None else f"{'-':>8}" for c in cols))
+    summary = {}
+    for g in ("worst", "best"):
+        sel = [r for r in rows if r["group"] == g]
+        if sel:
+            summary[g] = {c: float(np.mean([r[c] for r in sel if r[c] is not None])) for c in cols}
+            summary[g]["pairs"] = len(sel)
+            summary[g]["flips"] = int(sum(r["err_sym"] is not None and r["err_sym"] < 0.5 * r["err_gt"] for r in sel))
+            print(f"mean of the {len(sel)} {g}: " + ", ".join(f"{c} {summary[g][c]:.3f}" for c in cols)
+                  + f"; flips (err sym < half err gt): {summary[g]['flips']}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({"bench": args.bench_json, "method": method, "near": NEAR,
+                                               "summary": summary, "pairs": rows}, indent=1))
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    from partialmatch.errors import run_script
+
+    run_script(main)
