@@ -431,6 +431,9 @@ def run_pfarm(features: str, checkpoint: str | None, data_dir, limit: int | None
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--limit", type=int, default=None, help="the first N CUTS pairs in the fixed order (default all 120)")
+    p.add_argument("--offset", type=int, default=0,
+                   help="skip the first N pairs (before --limit): to split a run over processes, whose resume "
+                        "files then join into one")
     p.add_argument("--features", choices=["network", "wks"], default="network")
     p.add_argument("--checkpoint", default=None,
                    help="one checkpoint for every pair (default: the fold checkpoint that did not train on the pair)")
@@ -451,6 +454,7 @@ def main(argv=None) -> int:
     import torch
     from tqdm import tqdm
 
+    from partialmatch.anchors import SpreadConfig
     from partialmatch.bench import checkpoint_for_pair
     from partialmatch.datasets import list_pairs, load_pairs
     from partialmatch.errors import PartialMatchError
@@ -467,10 +471,12 @@ def main(argv=None) -> int:
         variants = ("original",) + variants
     settings = {"features": args.features, "checkpoint": args.checkpoint, "variants": list(variants),
                 "geodesic_samples": args.geodesic_samples, "remesh": RemeshConfig().__dict__,
-                "anchor_filter": "none" if args.all_anchors else "consistency, spread"}
+                "anchor_filter": "none" if args.all_anchors else "consistency, spread",
+                "spread": None if args.all_anchors else SpreadConfig().__dict__}
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
-        names = list_pairs("shrec16-cuts", args.data_dir)[:args.limit]
+        names = list_pairs("shrec16-cuts", args.data_dir)[max(args.offset, 0):]
+        names = names[:args.limit]
         split = read_split(default_split_path()) if default_split_path().exists() else None
         partial = Path(str(args.json) + ".partial.jsonl") if args.json else None
         done: dict[str, dict] = {}

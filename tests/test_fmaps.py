@@ -135,6 +135,17 @@ def test_nearest_rows_matches_brute_force():
     np.testing.assert_array_equal(nearest_rows(Q, X, chunk=16), brute)
 
 
+def test_nearest_rows_float64_far_queries_in_many_dimensions():
+    """In float64 it agrees with a k-d tree also for queries far from every point
+    (the case a k-d tree in 32 dimensions is slow on), with the default chunking."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(1)
+    X = rng.standard_normal((2000, 32))
+    Q = np.vstack([X[:50] + 1e-3 * rng.standard_normal((50, 32)), 20.0 + rng.standard_normal((50, 32))])
+    np.testing.assert_array_equal(nearest_rows(Q, X, dtype=torch.float64), cKDTree(X).query(Q)[1])
+
+
 def test_pointwise_map_of_the_true_fmap_is_the_true_map(isometry):
     ops, opp, perm = isometry
     C = gt_fmap(ops.evecs, opp.evecs, opp.mass, perm)

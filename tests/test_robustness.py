@@ -590,6 +590,17 @@ def test_bench_resumes_and_skips_finished_pairs(tmp_path, monkeypatch):
     assert r2["n_pairs"] == 2 and r2["pairs"][0] == r1["pairs"][0]
     assert json.loads(out.read_text())["n_pairs"] == 2
     assert 0 <= r2["iou"] <= 1
+    # other settings: the rows of the earlier runs are not reused
+    logged = []
+    other = bench.BenchConfig(methods=("wks+lbo",), anchors=AnchorConfig(), field=FieldConfig(steps=10, batch=None))
+    bench.run_benchmark("synthetic", limit=2, config=other, json_out=out, progress=False, log=logged.append)
+    assert computed[2:] == [r1["pairs"][0]["name"], "articulated_pose1_cut1"]
+    assert any("2 rows of other settings ignored" in line for line in logged)
+    # the device is not a setting that changes the rows
+    same = bench.BenchConfig(methods=("wks+lbo",), anchors=AnchorConfig(), field=FieldConfig(steps=10, batch=None),
+                             device="cpu")
+    bench.run_benchmark("synthetic", limit=2, config=same, json_out=out, progress=False, log=lambda s: None)
+    assert len(computed) == 4
 
 
 def test_outputs_get_the_usual_file_mode(tmp_path):

@@ -393,7 +393,7 @@ def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarr
     ``config.min_landmarks`` landmarks) and ``residual`` ``(n_part,)``, the RMS signature
     difference (``inf`` where unmapped).
     """
-    from scipy.spatial import cKDTree
+    from partialmatch.fmaps import nearest_rows
 
     pf, pp = np.asarray(pairs_full, np.int64), np.asarray(pairs_part, np.int64)
     out, residual = np.full(part.n_verts, -1, dtype=np.int64), np.full(part.n_verts, np.inf)
@@ -405,11 +405,13 @@ def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarr
         if len(rows) < config.min_landmarks:
             continue
         members = np.flatnonzero(comp == c)
-        # a k-d tree: the signatures of the part lie near the full shape's, so queries are
-        # fast (10× brute force on CUTS pairs)
-        d, j = cKDTree(Df[rows].T).query(Dp[rows][:, members].T)
+        # brute force, not a k-d tree: with a wrong map the partial signatures lie far
+        # from every full one, and a 32-dimensional k-d tree then searched for minutes on
+        # a 200k-vertex mesh (docs/robustness.md)
+        sig_full, sig_part = Df[rows].T, Dp[rows][:, members].T
+        j = nearest_rows(sig_part, sig_full, dtype=torch.float64)
         out[members] = j
-        residual[members] = d / np.sqrt(len(rows))
+        residual[members] = np.linalg.norm(sig_full[j] - sig_part, axis=1) / np.sqrt(len(rows))
     return out, residual
 
 

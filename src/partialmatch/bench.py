@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, is_dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -152,20 +152,42 @@ def plot_iou_curves(rows: list[dict], methods: Iterable[str], path: str | os.Pat
     log(f"wrote {path}")
 
 
-def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callable[[str], None] = print
-                  ) -> tuple[Path | None, dict[str, dict]]:
+def run_settings(**parts) -> dict:
+    """The settings a benchmark run's rows depend on, as plain JSON values (dataclasses
+    as dicts; ``device`` left out: it does not change what is computed), for
+    :func:`finished_rows` to tell a resumable row from one of another run."""
+    def plain(v):
+        if is_dataclass(v) and not isinstance(v, type):
+            v = asdict(v)
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items() if k != "device"}
+        return v
+    return json.loads(json.dumps(plain(parts), default=str))
+
+
+def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callable[[str], None] = print,
+                  settings: dict | None = None) -> tuple[Path | None, dict[str, dict]]:
     """The resume file ``<json_out>.partial.jsonl`` (``None`` without ``json_out``) and the
     rows it already holds, by ``name`` (none when ``resume`` is false). A line cut by
-    an interruption is skipped."""
+    an interruption is skipped, and so is a row written under other ``settings``
+    (:func:`run_settings`; the log says how many), so changing a setting never reuses
+    stale rows."""
     partial_path = Path(str(json_out) + ".partial.jsonl") if json_out else None
     done: dict[str, dict] = {}
+    other = 0
     if resume and partial_path and partial_path.exists():
         for line in partial_path.read_text().splitlines():
             try:
                 row = json.loads(line)
-                done[row["name"]] = row
-            except (json.JSONDecodeError, KeyError):
+                name = row["name"]
+            except (json.JSONDecodeError, KeyError, TypeError):
                 continue
+            if row.pop("settings", None) != settings:
+                other += 1
+                continue
+            done[name] = row
+        if other:
+            log(f"resume file {partial_path}: {other} rows of other settings ignored")
         if done:
             log(f"resuming: {len(done)} pairs already done")
     elif partial_path and partial_path.exists():
@@ -173,12 +195,18 @@ def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callabl
     return partial_path, done
 
 
-def append_row(partial_path: Path | None, row: dict) -> None:
-    """Append one finished pair to the resume file (one JSON line)."""
+def append_row(partial_path: Path | None, row: dict, settings: dict | None = None) -> None:
+    """Append one finished pair, with the run's ``settings``, to the resume file (one JSON
+    line; after a line cut by an interruption, on a line of its own)."""
     if partial_path:
         partial_path.parent.mkdir(parents=True, exist_ok=True)
-        with open(partial_path, "a") as fh:
-            fh.write(json.dumps(row) + "\n")
+        with open(partial_path, "ab+") as fh:       # appends go to the end whatever the position
+            end = fh.seek(0, os.SEEK_END)
+            if end:
+                fh.seek(end - 1)
+                if fh.read(1) != b"\n":
+                    fh.write(b"\n")
+            fh.write((json.dumps({**row, "settings": settings}) + "\n").encode())
 
 
 def write_result(json_out: str | os.PathLike | None, result: dict, log: Callable[[str], None] = print) -> None:
@@ -211,7 +239,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     if limit is not None:
         all_names = all_names[:limit]
     split = read_split(default_split_path()) if default_split_path().exists() else None
-    partial_path, done = finished_rows(json_out, resume, log)
+    settings = run_settings(dataset=dataset, checkpoint=checkpoint, config=config)
+    partial_path, done = finished_rows(json_out, resume, log, settings)
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
     wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device,
@@ -228,7 +257,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = Path(ckpt).name if ckpt else None
         rows.append(row)
-        append_row(partial_path, row)
+        append_row(partial_path, row, settings)
         bar.update(1)
         bar.set_postfix(iou=f"{row['methods'].get(MAIN_METHOD, {}).get('iou', float('nan')):.3f}")
     bar.close()

@@ -179,20 +179,27 @@ class ZoomOutConfig:
 
 
 def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int | None = None,
-                 chunk_bytes: int = 256 * 2 ** 20) -> np.ndarray:
+                 chunk_bytes: int = 256 * 2 ** 20, dtype: torch.dtype = torch.float32) -> np.ndarray:
     """For each row of ``queries`` ``(n_q, d)`` the index of the nearest row of
-    ``points`` ``(n, d)`` in Euclidean distance; ``(n_q,)`` int64. Queries go in chunks
-    of ``chunk`` rows (default: as many as keep one ``(chunk, n)`` float32 block within
-    ``chunk_bytes``), so memory stays bounded for large meshes."""
-    X = torch.as_tensor(np.asarray(points), dtype=torch.float32)
-    Q = torch.as_tensor(np.asarray(queries), dtype=torch.float32)
+    ``points`` ``(n, d)`` in Euclidean distance; ``(n_q,)`` int64. Brute force by matrix
+    products in ``dtype`` (float64 for ties as exact as a k-d tree's), so the cost is
+    ``n_q · n · d`` whatever the data, where a k-d tree in many dimensions can approach
+    it from far queries anyway. Queries go in chunks of ``chunk`` rows (default: as many
+    as keep one ``(chunk, n)`` block within ``chunk_bytes``), so memory stays bounded
+    for large meshes."""
+    X = torch.as_tensor(np.asarray(points), dtype=dtype)
+    Q = torch.as_tensor(np.asarray(queries), dtype=dtype)
     if chunk is None:
-        chunk = max(1, min(4096, int(chunk_bytes // (8 * max(len(X), 1)))))
+        chunk = max(1, min(4096, int(chunk_bytes // (2 * X.element_size() * max(len(X), 1)))))
     xx = (X * X).sum(dim=1)
+    Xt = X.T.contiguous()
     out = np.empty(len(Q), dtype=np.int64)
     with torch.no_grad():
         for s in range(0, len(Q), chunk):
-            out[s:s + chunk] = (xx[None, :] - 2.0 * Q[s:s + chunk] @ X.T).argmin(dim=1).numpy()
+            q = Q[s:s + chunk]
+            # |x|² − 2 q·x in one fused product (half the memory traffic of two steps)
+            d = torch.addmm(xx[None, :].expand(len(q), -1), q, Xt, beta=1.0, alpha=-2.0)
+            out[s:s + chunk] = d.argmin(dim=1).numpy()
     return out
 
 

@@ -201,7 +201,8 @@ class P2PAnchorConfig:
             mutual pairs (:func:`spread_p2p_anchors`; ``None``: the pairs' own ends only).
             ``max_residual`` must be set: it is what keeps a vertex outside the overlap
             (whose distances to the landmarks no vertex of the other shape shares) from
-            being sent somewhere.
+            being sent somewhere. 0.08 chosen in table F, two rounds in table H (mean
+            IoU 0.661 → 0.666 on 71 training pairs).
     """
 
     threshold: float | None = None  # no threshold beat none on training pairs (docs/p2p.md, table C)
@@ -210,7 +211,7 @@ class P2PAnchorConfig:
     chunk_bytes: int = 256 * 2 ** 20
     # alone, every filter lowered the IoU on training pairs (table E); with spreading σ 0.1 / slack 1 is best (table F)
     consistency: ConsistencyConfig | None = ConsistencyConfig(sigma=0.1, slack=1.0)
-    spread: SpreadConfig | None = SpreadConfig(max_residual=0.08, rounds=1)   # docs/p2p.md, table F
+    spread: SpreadConfig | None = SpreadConfig(max_residual=0.08, rounds=2)   # docs/p2p.md, tables F and H
 
     def every_mutual_pair(self) -> "P2PAnchorConfig":
         """This rule with every mutual pair's ends as the anchors, neither filtered nor
@@ -674,7 +675,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     ``<json_out>.partial.jsonl`` and are skipped on a rerun."""
     from tqdm import tqdm
 
-    from partialmatch.bench import append_row, finished_rows, plot_iou_curves, summarise, write_result
+    from partialmatch.bench import append_row, finished_rows, plot_iou_curves, run_settings, summarise, write_result
     from partialmatch.training import default_split_path, read_split
 
     config = config or CP2PConfig()
@@ -685,7 +686,8 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     store = ShapeStore(data_dir)
     store.check([n for ab in pairs for n in ab], pairs_file)
     split = read_split(default_split_path()) if default_split_path().exists() else None
-    partial_path, done = finished_rows(json_out, resume, log)
+    settings = run_settings(dataset="cp2p", features=features, checkpoint=checkpoint, config=config)
+    partial_path, done = finished_rows(json_out, resume, log, settings)
     names = [f"{a} {b}" for a, b in pairs]
     todo = [(a, b) for a, b in pairs if f"{a} {b}" not in done]
     matchers: dict[str, P2PMatcher] = {}
@@ -701,7 +703,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
         row["checkpoint"] = Path(ckpt).name if ckpt else "wks"
         row["fold"] = _shape_fold(split, a, b)
         rows.append(row)
-        append_row(partial_path, row)
+        append_row(partial_path, row, settings)
         bar.update(1)
         bar.set_postfix(iou=f"{row['methods'].get(MAIN_METHOD, {}).get('iou', float('nan')):.3f}")
         # pairs are grouped by class in the shipped lists: free shapes no later pair needs
@@ -881,7 +883,8 @@ def main(argv: list[str] | None = None) -> int:
             res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, config=cfg,
                                  stride=a.stride, folds=folds, filters=filters, spreads=spreads)
             labels = [f"threshold {t}, filter " + ("none" if f is None else f"{f['sigma']:g}/{f['slack']:g}")
-                      + ", spread " + ("none" if sp is None else f"{sp['max_residual']:g}")
+                      + ", spread " + ("none" if sp is None else f"{sp['max_residual']:g}"
+                                       + (f"x{sp['rounds']}" if sp["rounds"] > 1 else ""))
                       for t, f, sp in zip(res["thresholds"], res["filters"], res["spreads"])]
             for lab, i, pr, n in zip(labels, res["iou"], res["anchor_precision"], res["anchors"]):
                 print(f"{lab}: IoU {i:.3f}, anchor precision {pr:.3f}, anchors per shape {n:.0f}")
