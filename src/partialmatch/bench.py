@@ -31,7 +31,7 @@ from partialmatch.anchors import AnchorConfig, SpreadConfig
 from partialmatch.errors import CheckpointError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
-from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
+from partialmatch.matching import NetworkFeatures, OrientationSearch, PartialMatcher, WKSFeatures
 from partialmatch.metrics import geodesic_errors, region_scores
 
 METHODS = ("anchors", "lbo", "lbo-nospread", "lbo-all", "rff", "wks+lbo")
@@ -78,6 +78,7 @@ class BenchConfig:
     geodesic_samples: int | None = 200   # partial vertices per pair whose map error is measured (0: none)
     fold_models: str = "cuts"            # shrec16-cuts without a checkpoint: which fold models (FOLD_MODELS)
     spread: SpreadConfig = SpreadConfig()  # spreading of the methods that spread (bench --spread-rounds)
+    orientation: OrientationSearch | None = None   # the network methods' orientation search (bench --orientation-search)
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -253,7 +254,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
             ckpt = checkpoint_for_pair(dataset, pair.name, checkpoint, split, config.fold_models)
             if ckpt not in matchers:
                 matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
-                                                field=config.field, device=config.device, spread=config.spread)
+                                                field=config.field, device=config.device, spread=config.spread,
+                                                orientation=config.orientation)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = Path(ckpt).name if ckpt else None
         rows.append(row)

@@ -106,18 +106,19 @@ def _spread_from_args(args: argparse.Namespace):
 
 def _matcher_from_args(args: argparse.Namespace):
     """The PartialMatcher a command's --features/--checkpoint/--no-field/--field/--all-anchors/--no-spread/
-    --zoomout/--device ask for."""
+    --spread-rounds/--zoomout/--orientation-search/--device ask for."""
     from partialmatch.anchors import ConsistencyConfig
     from partialmatch.fields import FieldConfig
     from partialmatch.fmaps import ZoomOutConfig
-    from partialmatch.matching import PartialMatcher
+    from partialmatch.matching import OrientationSearch, PartialMatcher
 
     field = None if getattr(args, "no_field", False) else FieldConfig(embedding=getattr(args, "field", "lbo"))
     consistency = None if getattr(args, "all_anchors", False) else ConsistencyConfig()
     refine = ZoomOutConfig() if getattr(args, "zoomout", False) else None
     spread = None if getattr(args, "no_spread", False) else _spread_from_args(args)
+    orientation = OrientationSearch() if getattr(args, "orientation_search", False) else None
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
-                          refine=refine, spread=spread)
+                          refine=refine, spread=spread, orientation=orientation)
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -209,6 +210,10 @@ def _cmd_match_p2p(args: argparse.Namespace) -> int:
     from partialmatch.mesh import vertex_areas
     from partialmatch.p2p import P2PAnchorConfig, P2PMatcher
 
+    partial_to_full_only = [flag for flag, on in (("--zoomout", args.zoomout), ("--orientation-search",
+                                                   args.orientation_search)) if on]
+    if partial_to_full_only:
+        raise PartialMatchError(f"{', '.join(partial_to_full_only)}: partial-to-full only, not with --p2p")
     s1, s2 = _read_match_inputs(args, P2P_OUTPUTS)
     rule = P2PAnchorConfig()
     rule = replace(rule, consistency=None if args.all_anchors else rule.consistency,
@@ -264,8 +269,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         names = fold_names(read_split(default_split_path()), int(args.fold))[1]
     if args.fold_models is not None and args.dataset != "shrec16-cuts":
         raise PartialMatchError("--fold-models applies to shrec16-cuts and cp2p only (the fold protocols)")
+    from partialmatch.matching import OrientationSearch
+
     config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models,
-                         spread=_spread_from_args(args))
+                         spread=_spread_from_args(args),
+                         orientation=OrientationSearch() if args.orientation_search else None)
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -377,6 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="partial-to-full: rounds of spreading (default 2; 1: CUTS 0.728 against 0.740, docs/anchors.md)")
     s.add_argument("--zoomout", action="store_true",
                    help="add the ZoomOut-refined map's image to the anchors (partial-to-full; docs/anchors.md)")
+    s.add_argument("--orientation-search", action="store_true",
+                   help="partial-to-full: try the part's features in 24 orientations and keep the best, for a part "
+                        "in another frame than the full shape (a scan); 24 feature passes (docs/status.md)")
     s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--p2p", action="store_true",
@@ -409,6 +420,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--spread-rounds", type=int, default=2,
                    help="partial-to-full: rounds of spreading the anchors (default 2; 1: CUTS 0.728 against 0.740, "
                         "docs/anchors.md)")
+    s.add_argument("--orientation-search", action="store_true",
+                   help="partial-to-full, network methods: search the part's orientation (as match)")
     s.add_argument("--fold-models", default=None, choices=["cuts", "shrec16-cuts", "cuts-poses", "cp2p"],
                    help="shrec16-cuts and cp2p, without --checkpoint: which shipped fold models (shrec16-cuts: "
                         "cuts (default) or cuts-poses, trained with synthetic poses; cp2p: cp2p, fine-tuned on "

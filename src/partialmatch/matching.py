@@ -45,6 +45,7 @@ class WKSFeatures:
     n_descr: int = 100
     k: int = 100
     name: str = "wks"
+    rotation_invariant: bool = True   # an orientation search has nothing to choose
 
     @property
     def k_operators(self) -> int:
@@ -167,6 +168,87 @@ def restricted_nearest(F_full: np.ndarray, F_part: np.ndarray, region: np.ndarra
     return idx[nearest_rows(unit(F_part), unit(F_full[idx]), chunk=chunk)]
 
 
+def octahedral_rotations() -> np.ndarray:
+    """The 24 rotations of the cube ``(24, 3, 3)`` (signed permutation matrices of
+    determinant 1), the identity first. Every rotation lies within 62.8° of one of them."""
+    from itertools import permutations, product
+
+    out = []
+    for perm in permutations(range(3)):
+        for signs in product((1.0, -1.0), repeat=3):
+            R = np.zeros((3, 3))
+            R[np.arange(3), perm] = signs
+            if np.linalg.det(R) > 0:
+                out.append(R)
+    return np.stack(out)
+
+
+@dataclass(frozen=True)
+class OrientationSearch:
+    """Extract the part's features in each of the 24 octahedral orientations (rotated
+    about its centroid) and keep those that find the most mutual nearest neighbours on
+    the full shape. Not in the paper: the xyz-input network expects both shapes in one
+    upright frame (trained with ±45° about the up axis), and scans come in their own
+    frames. Off by default: 24 feature passes cost several seconds per pair, and it did
+    not help PFARM; on randomly rotated CUTS training parts it recovered 40–55 % of
+    what the rotation cost (docs/status.md, ``match --orientation-search``)."""
+
+    rotations: str = "octahedral"   # the only set so far: :func:`octahedral_rotations`
+    score: str = "mutual"           # "mutual": mutual_fraction; "consistent": consistent mutual pairs
+
+    def matrices(self) -> np.ndarray:
+        """The candidate rotations ``(m, 3, 3)``, the identity first."""
+        if self.rotations != "octahedral":
+            raise ValueError(f"unknown rotation set {self.rotations!r} (use 'octahedral')")
+        return octahedral_rotations()
+
+
+def mutual_fraction(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> float:
+    """The fraction of partial vertices ``F_part`` ``(n_part, d)`` whose most similar full
+    vertex (cosine, ``F_full`` ``(n_full, d)``) has them as its most similar partial vertex."""
+    from partialmatch.anchors import similarity_stats
+
+    st = similarity_stats(F_full, F_part, normalize=True, chunk_bytes=chunk_bytes, with_mass=False)
+    return float(np.mean(st["nn_part"][st["nn_full"]] == np.arange(len(st["nn_full"]))))
+
+
+def consistent_fraction(full: Mesh, part: Mesh, F_full: np.ndarray, F_part: np.ndarray) -> float:
+    """The mutual-nearest-neighbour anchors of ``F_full`` / ``F_part`` that the default
+    consistency filter keeps, as a fraction of the partial vertices (a symmetric but
+    not isometric confusion, such as a body turned front to back, finds mutual pairs
+    that do not agree with each other)."""
+    a = find_anchors(F_full, F_part, AnchorConfig(min_anchors=0))
+    idx = np.flatnonzero(a.mask)
+    if len(idx) == 0:
+        return 0.0
+    from partialmatch.anchors import consistent_subset
+
+    keep, _ = consistent_subset(full, part, idx, a.partner[idx], ConsistencyConfig(min_anchors=0))
+    return float(keep.sum() / part.n_verts)
+
+
+def search_orientation(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
+                       F_full: np.ndarray, config: OrientationSearch = OrientationSearch()
+                       ) -> tuple[int, np.ndarray, np.ndarray]:
+    """The rotation of ``config.matrices()`` ``(m, 3, 3)`` in which ``part``'s features
+    score best against the full shape's ``F_full`` ``(n_full, d)`` (``config.score``:
+    :func:`mutual_fraction` or :func:`consistent_fraction`; ties: the first). Returns its
+    index, the part's features in it ``(n_part, d)`` and every rotation's score ``(m,)``."""
+    if config.score not in ("mutual", "consistent"):
+        raise ValueError(f"unknown orientation score {config.score!r} (use 'mutual' or 'consistent')")
+    v = part.vertices
+    c = v.mean(axis=0)
+    rotations = config.matrices()
+    best, best_F, scores = 0, None, np.zeros(len(rotations))
+    for i, R in enumerate(rotations):
+        F = features(part.with_vertices((v - c) @ R.T + c), ops_part)
+        scores[i] = (mutual_fraction(F_full, F) if config.score == "mutual"
+                     else consistent_fraction(full, part, F_full, F))
+        if best_F is None or scores[i] > scores[best]:
+            best, best_F = i, F
+    return best, best_F, scores
+
+
 class PartialMatcher:
     """Finds where a partial shape lies on a full shape.
 
@@ -187,6 +269,9 @@ class PartialMatcher:
             over the part. Off by default: with the filter it raised the mean IoU on
             48 CUTS training pairs only from 0.811 to 0.820, and on this project's CPU
             it costs several seconds per CUTS pair (docs/anchors.md). ``match --zoomout``.
+        orientation: try the part's features in several orientations and keep the best
+            (:class:`OrientationSearch`; ``None``: as given, the default). For parts in
+            another frame than the full shape.
         field: the neural field's settings (:class:`~partialmatch.fields.FieldConfig`);
             ``None`` skips the field and returns the anchors as the region.
         k_operators: eigenpairs computed per shape (at least what the features and
@@ -197,8 +282,10 @@ class PartialMatcher:
     def __init__(self, features: FeatureExtractor, anchors: AnchorConfig | None = None,
                  field: FieldConfig | None = FieldConfig(), k_operators: int | None = None,
                  device: str = "cpu", cache=True, consistency: ConsistencyConfig | None = ConsistencyConfig(),
-                 refine: ZoomOutConfig | None = None, spread: SpreadConfig | None = SpreadConfig()):
+                 refine: ZoomOutConfig | None = None, spread: SpreadConfig | None = SpreadConfig(),
+                 orientation: OrientationSearch | None = None):
         self.features = features
+        self.orientation = orientation
         self.anchor_config = anchors or AnchorConfig()
         self.consistency_config = consistency
         self.spread_config = spread
@@ -233,9 +320,18 @@ class PartialMatcher:
         ops_f, ops_p = self.operators(full), self.operators(part)
         sec["operators"] = time.perf_counter() - t
         t = time.perf_counter()
-        F_f, F_p = self.features(full, ops_f), self.features(part, ops_p)
+        F_f = self.features(full, ops_f)
+        notes: list[str] = []
+        if self.orientation is None or getattr(self.features, "rotation_invariant", False):
+            F_p = self.features(part, ops_p)
+        else:
+            i, F_p, scores = search_orientation(self.features, full, part, ops_p, F_f, self.orientation)
+            angle = np.degrees(np.arccos(np.clip((np.trace(self.orientation.matrices()[i]) - 1) / 2, -1, 1)))
+            what = "mutual pairs" if self.orientation.score == "mutual" else "consistent mutual pairs"
+            notes.append(f"orientation search: the part's features rotated by {angle:.0f}° (orientation {i}), "
+                         f"{scores[i]:.1%} of partial vertices in {what} against {scores[0]:.1%} as given")
         sec["features"] = time.perf_counter() - t
-        return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec)
+        return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes=notes)
 
     def match_prepared(self, prep: "Prepared", anchors: AnchorConfig | None = None,
                        field: FieldConfig | None | str = "default",
@@ -246,7 +342,7 @@ class PartialMatcher:
         ``refine``, ``consistency`` and ``spread`` override the matcher's settings for
         this call (``None``: that stage off)."""
         sec = dict(prep.seconds)
-        notes: list[str] = []
+        notes: list[str] = list(prep.notes)
         full, part = prep.full, prep.part
         fc = self.field_config if isinstance(field, str) else field
         rc = self.refine_config if isinstance(refine, str) else refine
@@ -307,6 +403,7 @@ class Prepared:
     F_full: np.ndarray
     F_part: np.ndarray
     seconds: dict[str, float]
+    notes: list[str] = field(default_factory=list)          # from the feature stage (orientation search)
     _memo: dict = field(default_factory=dict, repr=False)   # anchors and refined maps, by setting
 
     def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None,

@@ -1,0 +1,83 @@
+"""The matcher's orientation search: the candidate rotations, and recovering a part
+given in another frame."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from partialmatch.matching import OrientationSearch, PartialMatcher, octahedral_rotations, search_orientation
+from partialmatch.synthetic import icosphere, submesh
+
+
+class _XYZ:
+    """A coordinate-dependent extractor (like the xyz-input network): the positions."""
+
+    k_operators = 10
+
+    def __call__(self, mesh, ops):
+        return np.asarray(mesh.vertices, dtype=float)
+
+
+def _sphere_and_cap():
+    """A cap about a direction no cube rotation fixes, so no other orientation fits it."""
+    full = icosphere(3)
+    return full, submesh(full, full.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3)
+
+
+def _rotated(mesh, R):
+    c = mesh.vertices.mean(axis=0)
+    return mesh.with_vertices((mesh.vertices - c) @ R.T + c)
+
+
+def test_octahedral_rotations_are_the_cube_group():
+    R = octahedral_rotations()
+    assert R.shape == (24, 3, 3)
+    np.testing.assert_array_equal(R[0], np.eye(3))
+    np.testing.assert_allclose(np.einsum("kij,kil->kjl", R, R), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0)
+    keys = {tuple(r.round().astype(int).ravel()) for r in R}
+    assert len(keys) == 24
+    assert all(tuple((a @ b).round().astype(int).ravel()) in keys for a in R for b in R)   # closed
+
+
+@pytest.mark.parametrize("score", ["mutual", "consistent"])
+def test_search_undoes_a_rotation_of_the_part(score):
+    """The cap rotated by each of three cube rotations: the search picks the inverse
+    rotation, where every partial vertex is in a mutual pair again (and, the pairs
+    being exact, the consistency filter keeps nearly all of them)."""
+    full, cap = _sphere_and_cap()
+    F_full = _XYZ()(full, None)
+    R = octahedral_rotations()
+    for k in (5, 11, 17):
+        best, F, scores = search_orientation(_XYZ(), full, _rotated(cap, R[k]), None, F_full,
+                                             OrientationSearch(score=score))
+        np.testing.assert_allclose(R[best] @ R[k], np.eye(3), atol=1e-12)
+        assert scores[best] >= (1.0 if score == "mutual" else 0.9) and scores.max() == scores[best]
+        np.testing.assert_allclose(F, cap.vertices, atol=1e-12)
+
+
+def test_search_rejects_an_unknown_score():
+    full, cap = _sphere_and_cap()
+    with pytest.raises(ValueError, match="orientation score"):
+        search_orientation(_XYZ(), full, cap, None, _XYZ()(full, None), OrientationSearch(score="best"))
+
+
+def test_matcher_notes_the_search_and_skips_it_for_invariant_features():
+    from partialmatch.matching import WKSFeatures
+
+    full, cap = _sphere_and_cap()
+    prep = PartialMatcher(_XYZ(), field=None, orientation=OrientationSearch(), cache=False).prepare(
+        full, _rotated(cap, octahedral_rotations()[7]))
+    assert any(n.startswith("orientation search") for n in prep.notes)
+    prep = PartialMatcher(WKSFeatures(k=20, n_descr=10), field=None, orientation=OrientationSearch(),
+                          cache=False).prepare(full, cap)
+    assert prep.notes == []
+
+
+def test_cli_orientation_search_is_partial_to_full_only(capsys):
+    from partialmatch.cli import main
+
+    rc = main(["match", "a.off", "b.off", "--p2p", "--orientation-search"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--orientation-search" in err[0]
