@@ -78,6 +78,8 @@ def test_matcher_notes_the_search_and_skips_it_for_invariant_features():
 def test_cli_orientation_search_is_partial_to_full_only(capsys):
     from partialmatch.cli import main
 
-    rc = main(["match", "a.off", "b.off", "--p2p", "--orientation-search"])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and "--orientation-search" in err[0]
+    for argv in (["match", "a.off", "b.off", "--p2p", "--orientation-search"],
+                 ["bench", "cp2p", "--orientation-search", "--quiet"]):
+        rc = main(argv)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and "--orientation-search" in err[0]

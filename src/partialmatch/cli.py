@@ -284,6 +284,8 @@ def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
     """``partialmatch bench cp2p``: the CP2P-style partial-to-partial benchmark."""
     from partialmatch.p2p import METHODS, CP2PConfig, run_benchmark
 
+    if args.orientation_search:
+        raise PartialMatchError("--orientation-search: partial-to-full only, not with bench cp2p")
     methods = _methods_from_args(args, METHODS, "cp2p ")
     config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or CP2PConfig.fold_models)
     run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=args.features or "network",

@@ -21,7 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, SpreadConfig, consistent_anchors,
-                                  find_anchors, spread_anchors)
+                                  consistent_subset, find_anchors, similarity_stats, spread_anchors)
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import Operators, get_operators
@@ -206,8 +206,6 @@ class OrientationSearch:
 def mutual_fraction(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> float:
     """The fraction of partial vertices ``F_part`` ``(n_part, d)`` whose most similar full
     vertex (cosine, ``F_full`` ``(n_full, d)``) has them as its most similar partial vertex."""
-    from partialmatch.anchors import similarity_stats
-
     st = similarity_stats(F_full, F_part, normalize=True, chunk_bytes=chunk_bytes, with_mass=False)
     return float(np.mean(st["nn_part"][st["nn_full"]] == np.arange(len(st["nn_full"]))))
 
@@ -221,8 +219,6 @@ def consistent_fraction(full: Mesh, part: Mesh, F_full: np.ndarray, F_part: np.n
     idx = np.flatnonzero(a.mask)
     if len(idx) == 0:
         return 0.0
-    from partialmatch.anchors import consistent_subset
-
     keep, _ = consistent_subset(full, part, idx, a.partner[idx], ConsistencyConfig(min_anchors=0))
     return float(keep.sum() / part.n_verts)
 
