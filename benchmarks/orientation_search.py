@@ -48,6 +48,7 @@ def main(argv=None) -> int:
 
     from partialmatch.datasets import list_pairs, load_pairs
     from partialmatch.matching import NetworkFeatures, OrientationSearch, PartialMatcher
+    from partialmatch.mesh import rotated_about_centroid
     from partialmatch.metrics import region_scores
     from partialmatch.training import checkpoint_path, load_fold_checkpoint, trained_on
 
@@ -73,8 +74,7 @@ def main(argv=None) -> int:
         if args.dataset == "shrec16-cuts":
             row["upright"], _ = iou(plain, part)
             R = Rotation.random(random_state=int(rng.integers(2 ** 31))).as_matrix()
-            c = part.vertices.mean(axis=0)
-            part = part.with_vertices((part.vertices - c) @ R.T + c)
+            part = rotated_about_centroid(part, R)
             row["angle"] = float(np.degrees(Rotation.from_matrix(R).magnitude()))
             row["rotated"], _ = iou(plain, part)
         else:

@@ -49,6 +49,7 @@ def main(argv=None) -> int:
     from partialmatch.datasets import load_pairs
     from partialmatch.matching import NetworkFeatures, PartialMatcher, Prepared
     from partialmatch.metrics import region_scores
+    from partialmatch.mesh import rotated_about_centroid
     from partialmatch.training import held_out, load_fold_checkpoint
 
     torch.set_num_threads(args.threads)
@@ -60,9 +61,7 @@ def main(argv=None) -> int:
         """``prep`` with its part rotated by ``R`` about the part's centroid. The operators
         are intrinsic, so they and the full shape's features are kept; only the part's
         (xyz-input) features are recomputed."""
-        v = prep.part.vertices
-        c = v.mean(axis=0)
-        part = prep.part.with_vertices((v - c) @ R.T + c)
+        part = rotated_about_centroid(prep.part, R)
         return Prepared(prep.full, part, prep.ops_full, prep.ops_part, prep.F_full,
                         matcher.features(part, prep.ops_part), dict(prep.seconds))
 

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+FILTER = dict(sigma=0.02, slack=10.0)   # the chosen filter (the default ConsistencyConfig)
+
 #: name -> (ConsistencyConfig overrides or None for no filter, FieldConfig overrides, ZoomOut refinement,
 #:          SpreadConfig overrides (one round unless they say) or None for no spreading)
 VARIANTS = {
@@ -38,24 +40,23 @@ VARIANTS = {
     "sigma 0.02, slack 1": (dict(sigma=0.02, slack=1.0), {}, False, None),
     "sigma 0.02, slack 3": (dict(sigma=0.02, slack=3.0), {}, False, None),
     "sigma 0.01, slack 3": (dict(sigma=0.01, slack=3.0), {}, False, None),
-    "sigma 0.02, slack 10": (dict(sigma=0.02, slack=10.0), {}, False, None),
+    "sigma 0.02, slack 10": (FILTER, {}, False, None),
     "no filter, area weight 1": (None, dict(area_weight=1.0), False, None),
-    "sigma 0.02, slack 10, area weight 1": (dict(sigma=0.02, slack=10.0), dict(area_weight=1.0), False, None),
-    "sigma 0.02, slack 10, ZoomOut image added": (dict(sigma=0.02, slack=10.0), {}, True, None),
-    "sigma 0.02, slack 10, LBO k 8": (dict(sigma=0.02, slack=10.0), dict(k=8), False, None),
-    "sigma 0.02, slack 10, LBO k 30": (dict(sigma=0.02, slack=10.0), dict(k=30), False, None),
-    "sigma 0.02, slack 10, unlabelled weight 0.03": (dict(sigma=0.02, slack=10.0), dict(pu_weight=0.03), False, None),
-    "sigma 0.02, slack 10, unlabelled weight 0.3": (dict(sigma=0.02, slack=10.0), dict(pu_weight=0.3), False, None),
-    "sigma 0.02, slack 10, RFF field": (dict(sigma=0.02, slack=10.0), dict(embedding="rff"), False, None),
-    "sigma 0.02, slack 10, spread 16 landmarks": (dict(sigma=0.02, slack=10.0), {}, False, dict(landmarks=16)),
-    "sigma 0.02, slack 10, spread 32 landmarks": (dict(sigma=0.02, slack=10.0), {}, False, {}),
-    "sigma 0.02, slack 10, spread 16, residual 0.04": (dict(sigma=0.02, slack=10.0), {}, False,
-                                                     dict(landmarks=16, max_residual=0.04)),
-    "sigma 0.02, slack 10, spread 32, residual 0.04": (dict(sigma=0.02, slack=10.0), {}, False, dict(max_residual=0.04)),
-    "sigma 0.02, slack 10, spread 32, residual 0.08": (dict(sigma=0.02, slack=10.0), {}, False, dict(max_residual=0.08)),
-    "sigma 0.02, slack 10, spread 32, RFF field": (dict(sigma=0.02, slack=10.0), dict(embedding="rff"), False, {}),
-    "sigma 0.02, slack 10, spread 32, 2 rounds": (dict(sigma=0.02, slack=10.0), {}, False, dict(rounds=2)),
-    "sigma 0.02, slack 10, spread 32, 3 rounds": (dict(sigma=0.02, slack=10.0), {}, False, dict(rounds=3)),
+    "sigma 0.02, slack 10, area weight 1": (FILTER, dict(area_weight=1.0), False, None),
+    "sigma 0.02, slack 10, ZoomOut image added": (FILTER, {}, True, None),
+    "sigma 0.02, slack 10, LBO k 8": (FILTER, dict(k=8), False, None),
+    "sigma 0.02, slack 10, LBO k 30": (FILTER, dict(k=30), False, None),
+    "sigma 0.02, slack 10, unlabelled weight 0.03": (FILTER, dict(pu_weight=0.03), False, None),
+    "sigma 0.02, slack 10, unlabelled weight 0.3": (FILTER, dict(pu_weight=0.3), False, None),
+    "sigma 0.02, slack 10, RFF field": (FILTER, dict(embedding="rff"), False, None),
+    "sigma 0.02, slack 10, spread 16 landmarks": (FILTER, {}, False, dict(landmarks=16)),
+    "sigma 0.02, slack 10, spread 32 landmarks": (FILTER, {}, False, {}),
+    "sigma 0.02, slack 10, spread 16, residual 0.04": (FILTER, {}, False, dict(landmarks=16, max_residual=0.04)),
+    "sigma 0.02, slack 10, spread 32, residual 0.04": (FILTER, {}, False, dict(max_residual=0.04)),
+    "sigma 0.02, slack 10, spread 32, residual 0.08": (FILTER, {}, False, dict(max_residual=0.08)),
+    "sigma 0.02, slack 10, spread 32, RFF field": (FILTER, dict(embedding="rff"), False, {}),
+    "sigma 0.02, slack 10, spread 32, 2 rounds": (FILTER, {}, False, dict(rounds=2)),
+    "sigma 0.02, slack 10, spread 32, 3 rounds": (FILTER, {}, False, dict(rounds=3)),
 }
 
 

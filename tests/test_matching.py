@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from partialmatch.matching import OrientationSearch, PartialMatcher, octahedral_rotations, search_orientation
+from partialmatch.mesh import rotated_about_centroid
 from partialmatch.synthetic import icosphere, submesh
 
 
@@ -23,11 +24,6 @@ def _sphere_and_cap():
     """A cap about a direction no cube rotation fixes, so no other orientation fits it."""
     full = icosphere(3)
     return full, submesh(full, full.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3)
-
-
-def _rotated(mesh, R):
-    c = mesh.vertices.mean(axis=0)
-    return mesh.with_vertices((mesh.vertices - c) @ R.T + c)
 
 
 def test_octahedral_rotations_are_the_cube_group():
@@ -50,7 +46,7 @@ def test_search_undoes_a_rotation_of_the_part(score):
     F_full = _XYZ()(full, None)
     R = octahedral_rotations()
     for k in (5, 11, 17):
-        best, F, scores = search_orientation(_XYZ(), full, _rotated(cap, R[k]), None, F_full,
+        best, F, scores = search_orientation(_XYZ(), full, rotated_about_centroid(cap, R[k]), None, F_full,
                                              OrientationSearch(score=score))
         np.testing.assert_allclose(R[best] @ R[k], np.eye(3), atol=1e-12)
         assert scores[best] >= (1.0 if score == "mutual" else 0.9) and scores.max() == scores[best]
@@ -68,7 +64,7 @@ def test_matcher_notes_the_search_and_skips_it_for_invariant_features():
 
     full, cap = _sphere_and_cap()
     prep = PartialMatcher(_XYZ(), field=None, orientation=OrientationSearch(), cache=False).prepare(
-        full, _rotated(cap, octahedral_rotations()[7]))
+        full, rotated_about_centroid(cap, octahedral_rotations()[7]))
     assert any(n.startswith("orientation search") for n in prep.notes)
     prep = PartialMatcher(WKSFeatures(k=20, n_descr=10), field=None, orientation=OrientationSearch(),
                           cache=False).prepare(full, cap)

@@ -3,6 +3,8 @@ rule, and an end-to-end match on two overlapping parts of a sphere."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -343,3 +345,21 @@ def test_parse_spread_rejects(bad):
 
     with pytest.raises(PartialMatchError, match="spreading"):
         parse_spread(bad)
+
+
+def test_prepared_anchors_are_computed_once_per_rule_and_stage():
+    """A rule's anchors are reused (the same object, the same seconds); a rule that
+    differs only in its later stages shares the earlier ones; each result owns its
+    anchor masks."""
+    null, p1, _, p2, _ = _two_caps()
+    m = P2PMatcher(_ParentFeatures(null.n_verts))
+    prep = m.prepare(p1, p2)
+    rule = m.anchor_config
+    anc, sec = prep.anchors(rule)
+    assert prep.anchors(rule) == (anc, sec) and prep.anchors(rule)[0] is anc
+    mutual = prep.anchors(rule.every_mutual_pair())[0]
+    assert prep._memo[replace(rule, spread=None, consistency=None)][0] is mutual
+    np.testing.assert_array_equal(mutual.pairs, p2p_anchors(prep.F1, prep.F2, rule).pairs)
+    res = m.match_prepared(prep, use_field=False)
+    res.anchors[0][:] = False
+    assert anc.mask1.any()

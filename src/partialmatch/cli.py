@@ -104,6 +104,17 @@ def _spread_from_args(args: argparse.Namespace):
     return SpreadConfig(rounds=rounds)
 
 
+#: flags that only partial-to-full matching uses: (flag, argparse attribute)
+PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"))
+
+
+def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
+    """A one-line error if a partial-to-full-only flag was given to a partial-to-partial command."""
+    given = [flag for flag, attr in PARTIAL_TO_FULL_FLAGS if getattr(args, attr, False)]
+    if given:
+        raise PartialMatchError(f"{', '.join(given)}: partial-to-full only, not with {where}")
+
+
 def _matcher_from_args(args: argparse.Namespace):
     """The PartialMatcher a command's --features/--checkpoint/--no-field/--field/--all-anchors/--no-spread/
     --spread-rounds/--zoomout/--orientation-search/--device ask for."""
@@ -210,10 +221,7 @@ def _cmd_match_p2p(args: argparse.Namespace) -> int:
     from partialmatch.mesh import vertex_areas
     from partialmatch.p2p import P2PAnchorConfig, P2PMatcher
 
-    partial_to_full_only = [flag for flag, on in (("--zoomout", args.zoomout), ("--orientation-search",
-                                                   args.orientation_search)) if on]
-    if partial_to_full_only:
-        raise PartialMatchError(f"{', '.join(partial_to_full_only)}: partial-to-full only, not with --p2p")
+    _refuse_partial_to_full_flags(args, "--p2p")
     s1, s2 = _read_match_inputs(args, P2P_OUTPUTS)
     rule = P2PAnchorConfig()
     rule = replace(rule, consistency=None if args.all_anchors else rule.consistency,
@@ -284,8 +292,7 @@ def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
     """``partialmatch bench cp2p``: the CP2P-style partial-to-partial benchmark."""
     from partialmatch.p2p import METHODS, CP2PConfig, run_benchmark
 
-    if args.orientation_search:
-        raise PartialMatchError("--orientation-search: partial-to-full only, not with bench cp2p")
+    _refuse_partial_to_full_flags(args, "bench cp2p")
     methods = _methods_from_args(args, METHODS, "cp2p ")
     config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or CP2PConfig.fold_models)
     run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=args.features or "network",
@@ -371,6 +378,15 @@ def build_parser() -> argparse.ArgumentParser:
                             "match --p2p: cp2p; demo: synthetic)")
         s.add_argument("--device", default="cpu", help="cpu (default) or cuda")
 
+    def _partial_to_full_args(s):
+        s.add_argument("--spread-rounds", type=int, default=2,
+                       help="partial-to-full: rounds of spreading the anchors (default 2; 1: CUTS 0.728 against "
+                            "0.740, docs/anchors.md)")
+        s.add_argument("--orientation-search", action="store_true",
+                       help="partial-to-full, network features: try the part's features in 24 orientations and keep "
+                            "the best, for a part in another frame than the full shape (a scan); 24 feature passes "
+                            "(docs/status.md)")
+
     s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
     s.add_argument("full", help="the full shape (.off/.ply/.obj)")
     s.add_argument("part", help="the partial shape")
@@ -383,13 +399,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep every anchor (skip the geometric-consistency filter; docs/anchors.md, docs/p2p.md)")
     s.add_argument("--no-spread", action="store_true",
                    help="do not spread the anchors by geodesic multilateration (docs/anchors.md, docs/p2p.md)")
-    s.add_argument("--spread-rounds", type=int, default=2,
-                   help="partial-to-full: rounds of spreading (default 2; 1: CUTS 0.728 against 0.740, docs/anchors.md)")
+    _partial_to_full_args(s)
     s.add_argument("--zoomout", action="store_true",
                    help="add the ZoomOut-refined map's image to the anchors (partial-to-full; docs/anchors.md)")
-    s.add_argument("--orientation-search", action="store_true",
-                   help="partial-to-full: try the part's features in 24 orientations and keep the best, for a part "
-                        "in another frame than the full shape (a scan); 24 feature passes (docs/status.md)")
     s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--p2p", action="store_true",
@@ -419,11 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "evaluated by the checkpoint that did not train on it)")
     s.add_argument("--pairs", default=None,
                    help="cp2p only: pair list (two shape names a line; default: the shipped seed-0 test list)")
-    s.add_argument("--spread-rounds", type=int, default=2,
-                   help="partial-to-full: rounds of spreading the anchors (default 2; 1: CUTS 0.728 against 0.740, "
-                        "docs/anchors.md)")
-    s.add_argument("--orientation-search", action="store_true",
-                   help="partial-to-full, network methods: search the part's orientation (as match)")
+    _partial_to_full_args(s)
     s.add_argument("--fold-models", default=None, choices=["cuts", "shrec16-cuts", "cuts-poses", "cp2p"],
                    help="shrec16-cuts and cp2p, without --checkpoint: which shipped fold models (shrec16-cuts: "
                         "cuts (default) or cuts-poses, trained with synthetic poses; cp2p: cp2p, fine-tuned on "

@@ -25,7 +25,7 @@ from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, Spre
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import Operators, get_operators
-from partialmatch.mesh import Mesh, normalize_pair, total_area
+from partialmatch.mesh import Mesh, normalize_pair, rotated_about_centroid, total_area
 
 
 class FeatureExtractor(Protocol):
@@ -93,7 +93,7 @@ class MatchResult:
         anchors: ``(n_full,)`` bool, the anchors the field was fitted to.
         map: ``(n_part,)`` int, a full-shape vertex per partial vertex: its multilateration
             image where the anchors were spread (:func:`~partialmatch.anchors.spread_anchors`;
-            median geodesic error 0.061 against 0.105 on the 120 held-out CUTS pairs,
+            median geodesic error 0.051 against 0.105 on the 120 held-out CUTS pairs,
             docs/status.md), else its most similar full vertex inside the region.
         refined_map: ``(n_part,)`` int, the ZoomOut-refined feature map (``None``
             without refinement); its image is part of ``anchors``.
@@ -232,12 +232,10 @@ def search_orientation(features: "FeatureExtractor", full: Mesh, part: Mesh, ops
     index, the part's features in it ``(n_part, d)`` and every rotation's score ``(m,)``."""
     if config.score not in ("mutual", "consistent"):
         raise ValueError(f"unknown orientation score {config.score!r} (use 'mutual' or 'consistent')")
-    v = part.vertices
-    c = v.mean(axis=0)
     rotations = config.matrices()
     best, best_F, scores = 0, None, np.zeros(len(rotations))
     for i, R in enumerate(rotations):
-        F = features(part.with_vertices((v - c) @ R.T + c), ops_part)
+        F = features(rotated_about_centroid(part, R), ops_part)
         scores[i] = (mutual_fraction(F_full, F) if config.score == "mutual"
                      else consistent_fraction(full, part, F_full, F))
         if best_F is None or scores[i] > scores[best]:
@@ -255,8 +253,9 @@ class PartialMatcher:
             (:class:`~partialmatch.anchors.ConsistencyConfig`; ``None``: keep all).
         spread: spreading the (filtered) anchors over the part by geodesic
             multilateration (:class:`~partialmatch.anchors.SpreadConfig`; ``None``: the
-            rule's anchors only). On by default: it raised the mean IoU on 48 CUTS
-            training pairs from 0.812 to 0.841 (docs/anchors.md). ``match --no-spread``.
+            rule's anchors only). On by default, in two rounds: it raised the mean IoU on
+            48 CUTS training pairs from 0.812 to 0.841 (one round) and 0.853 (two;
+            docs/anchors.md). ``match --no-spread``, ``--spread-rounds``.
         refine: spectral refinement of the anchors
             (:class:`~partialmatch.fmaps.ZoomOutConfig`; ``None``: the rule's anchors
             only). Each partial vertex's most similar full vertex is refined by ZoomOut

@@ -113,6 +113,12 @@ def area_centroid(mesh: Mesh) -> np.ndarray:
     return (a[:, None] * mesh.vertices).sum(0) / a.sum()
 
 
+def rotated_about_centroid(mesh: Mesh, R: np.ndarray) -> Mesh:
+    """``mesh`` rotated by ``R`` ``(3, 3)`` about the mean of its vertices (which stays put)."""
+    c = mesh.vertices.mean(axis=0)
+    return mesh.with_vertices((mesh.vertices - c) @ np.asarray(R).T + c)
+
+
 def mean_edge_length(mesh: Mesh) -> float:
     e = edges(mesh.faces)
     return float(np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1).mean())

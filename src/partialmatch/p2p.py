@@ -413,7 +413,9 @@ class P2PResult:
 
 @dataclass
 class P2PPrepared:
-    """A pair after operators and features (meshes as scaled for the extractor)."""
+    """A pair after operators and features (meshes as scaled for the extractor). The
+    anchors of each rule are computed once per pair (:meth:`anchors`) and shared by the
+    calls that ask for them (the bench's methods, a tuning run's rules)."""
 
     shape1: Mesh
     shape2: Mesh
@@ -422,6 +424,28 @@ class P2PPrepared:
     F1: np.ndarray
     F2: np.ndarray
     seconds: dict[str, float]
+    _memo: dict = field(default_factory=dict, repr=False)   # anchors by rule
+
+    def anchors(self, rule: "P2PAnchorConfig") -> tuple["P2PAnchors", float]:
+        """The anchors under ``rule``: the mutual pairs (:func:`p2p_anchors`), filtered
+        (:func:`consistent_p2p_anchors`) and spread (:func:`spread_p2p_anchors`) where the
+        rule asks for it, and the seconds computing them took (reported again when they
+        are reused). Each stage is kept, so rules that differ only in a later stage
+        share the earlier ones."""
+        if rule not in self._memo:
+            if rule.spread is not None:
+                base, seconds = self.anchors(replace(rule, spread=None))
+                t = time.perf_counter()
+                anc = spread_p2p_anchors(self.shape1, self.shape2, base, rule.spread)
+            elif rule.consistency is not None:
+                base, seconds = self.anchors(replace(rule, consistency=None))
+                t = time.perf_counter()
+                anc = consistent_p2p_anchors(self.shape1, self.shape2, base, rule.consistency)
+            else:
+                seconds, t = 0.0, time.perf_counter()
+                anc = p2p_anchors(self.F1, self.F2, rule)
+            self._memo[rule] = (anc, seconds + time.perf_counter() - t)
+        return self._memo[rule]
 
 
 def normalize_two(shape1: Mesh, shape2: Mesh) -> tuple[Mesh, Mesh, float]:
@@ -481,24 +505,15 @@ class P2PMatcher:
         return TwoFields(self.pair_config).fit(s1, m1, s2, m2)
 
     def anchors(self, prep: P2PPrepared, rule: P2PAnchorConfig | None = None) -> P2PAnchors:
-        """The anchors of a prepared pair under ``rule`` (default: the matcher's): the
-        mutual pairs (:func:`p2p_anchors`), filtered (:func:`consistent_p2p_anchors`) and
-        spread (:func:`spread_p2p_anchors`) where the rule asks for it."""
-        ac = rule or self.anchor_config
-        anc = p2p_anchors(prep.F1, prep.F2, ac)
-        if ac.consistency is not None:
-            anc = consistent_p2p_anchors(prep.shape1, prep.shape2, anc, ac.consistency)
-        if ac.spread is not None:
-            anc = spread_p2p_anchors(prep.shape1, prep.shape2, anc, ac.spread)
-        return anc
+        """The anchors of a prepared pair under ``rule`` (default: the matcher's;
+        :meth:`P2PPrepared.anchors`)."""
+        return prep.anchors(rule or self.anchor_config)[0]
 
     def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
                        use_field: bool = True) -> P2PResult:
         """Anchors and the two fields (``use_field=False``: the anchors are the regions)."""
         sec = dict(prep.seconds)
-        t = time.perf_counter()
-        anc = self.anchors(prep, anchors)
-        sec["anchors"] = time.perf_counter() - t
+        anc, sec["anchors"] = prep.anchors(anchors or self.anchor_config)
         t = time.perf_counter()
         if use_field:
             tf = self.fit_fields(prep, anc.mask1, anc.mask2)
@@ -508,7 +523,8 @@ class P2PMatcher:
             probs = (anc.mask1.astype(float), anc.mask2.astype(float))
         sec["field"] = time.perf_counter() - t
         sec["total"] = sum(sec.values())
-        return P2PResult(regions=tuple(regions), probabilities=tuple(probs), anchors=(anc.mask1, anc.mask2),
+        # the masks are the result's own: anc is shared by the pair's other calls
+        return P2PResult(regions=tuple(regions), probabilities=tuple(probs), anchors=(anc.mask1.copy(), anc.mask2.copy()),
                          seconds=sec, notes=list(anc.notes), shapes=(prep.shape1, prep.shape2))
 
     def match(self, shape1: Mesh, shape2: Mesh, normalize: bool = True) -> P2PResult:
@@ -865,8 +881,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="consistency filters of the mutual pairs, comma-separated: none or SIGMA/SLACK "
                         "(e.g. none,0.05/1); every threshold is tried with every filter")
     s.add_argument("--spreads", default="none",
-                   help="spreading of the anchors, comma-separated: none or the largest residual kept (e.g. "
-                        "none,0.08); every combination with the filters and thresholds is tried")
+                   help="spreading of the anchors, comma-separated: none, the largest residual kept (one round; "
+                        "e.g. 0.08) or RESIDUALxROUNDS (e.g. 0.08x2); every combination with the filters and "
+                        "thresholds is tried")
     s.add_argument("--data-dir", default=None)
     s.add_argument("--json", default=None)
     a = p.parse_args(argv)
