@@ -296,3 +296,20 @@ def test_fold_checkpoint_and_its_shapes():
     assert all(int(state["split"][n]) == 1 for n in test)
     with pytest.raises(CheckpointError, match="not a fold checkpoint"):
         load_fold_checkpoint("cuts")
+
+
+@pytest.mark.data
+def test_bench_runs_the_faust_validation_pairs(data_root, tmp_path):
+    """`bench faust-cuts`, the validation set the fold models were chosen on
+    (docs/features.md), scores a pair and writes the bench's JSON keys."""
+    from partialmatch.cli import main
+
+    if not (data_root / "faust").is_dir():
+        pytest.skip("no faust/ in the data folder")
+    out = tmp_path / "faust.json"
+    rc = main(["bench", "faust-cuts", "--data-dir", str(data_root), "--checkpoint", "cuts-fold0",
+               "--methods", "anchors", "--limit", "1", "--json", str(out), "--quiet"])
+    assert rc == 0
+    d = json.loads(out.read_text())
+    assert d["dataset"] == "faust-cuts" and d["n_pairs"] == 1
+    assert 0.0 < d["precision"] <= 1.0 and 0.0 < d["iou"] <= d["precision"]

@@ -366,9 +366,9 @@ class SpreadConfig:
             round's landmark candidates, so the landmarks spread over the whole part;
             every round's image joins the anchors and the last round's map is the map.
             2 raised the mean IoU on the 48 CUTS training pairs from 0.841 to 0.853
-            and on the 120 held-out pairs from 0.728 to 0.740 (docs/anchors.md), so 2 is
-            the default for partial-to-full matching (3 rounds: 0.855, not worth
-            the time).
+            and on the 120 held-out pairs from 0.728 to 0.740 (with the fold models of
+            the time; docs/anchors.md), so 2 is the default for partial-to-full
+            matching (3 rounds: 0.855, not worth the time).
     """
 
     landmarks: int = 32

@@ -381,7 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
     def _partial_to_full_args(s):
         s.add_argument("--spread-rounds", type=int, default=2,
                        help="partial-to-full: rounds of spreading the anchors (default 2; 1: CUTS 0.728 against "
-                            "0.740, docs/anchors.md)")
+                            "0.740 with the previous fold models, docs/anchors.md)")
         s.add_argument("--orientation-search", action="store_true",
                        help="partial-to-full, network features: try the part's features in 24 orientations and keep "
                             "the best, for a part in another frame than the full shape (a scan); 24 feature passes "
@@ -413,7 +413,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="partialmatch-demo", help="output folder (default ./partialmatch-demo)")
     s.set_defaults(func=_cmd_demo)
     s = sub.add_parser("bench", help="benchmark partial-to-full matching on a data set (table, JSON, cumulative IoU plot)")
-    s.add_argument("dataset", help="shrec16-cuts, shrec16-holes, pfarm, synthetic, or cp2p (partial-to-partial)")
+    s.add_argument("dataset", help="shrec16-cuts, shrec16-holes, pfarm, faust-cuts (humans the CUTS models never saw: "
+                   "a validation set), synthetic, or cp2p (partial-to-partial)")
     s.add_argument("--data-dir", default=None, help="data folder (default: $PARTIAL_DATA_DIR or ../shared/data)")
     s.add_argument("--checkpoint", default=None,
                    help="one checkpoint (file or shipped name) for every pair (default: for shrec16-cuts the fold "
