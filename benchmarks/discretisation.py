@@ -455,7 +455,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from partialmatch.anchors import SpreadConfig
-    from partialmatch.bench import checkpoint_for_pair
+    from partialmatch.bench import append_row, checkpoint_for_pair, finished_rows, run_settings
     from partialmatch.datasets import list_pairs, load_pairs
     from partialmatch.errors import PartialMatchError
     from partialmatch.io import atomic_path
@@ -469,27 +469,16 @@ def main(argv=None) -> int:
         return 2
     if "original" not in variants:
         variants = ("original",) + variants
-    settings = {"features": args.features, "checkpoint": args.checkpoint, "variants": list(variants),
-                "geodesic_samples": args.geodesic_samples, "remesh": RemeshConfig().__dict__,
-                "anchor_filter": "none" if args.all_anchors else "consistency, spread",
-                "spread": None if args.all_anchors else SpreadConfig().__dict__}
+    settings = run_settings(features=args.features, checkpoint=args.checkpoint, variants=list(variants),
+                            geodesic_samples=args.geodesic_samples, remesh=RemeshConfig(),
+                            anchor_filter="none" if args.all_anchors else "consistency, spread",
+                            spread=None if args.all_anchors else SpreadConfig())
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         names = list_pairs("shrec16-cuts", args.data_dir)[max(args.offset, 0):]
         names = names[:args.limit]
         split = read_split(default_split_path()) if default_split_path().exists() else None
-        partial = Path(str(args.json) + ".partial.jsonl") if args.json else None
-        done: dict[str, dict] = {}
-        if partial and partial.exists() and not args.no_resume:
-            for line in partial.read_text().splitlines():
-                try:
-                    row = json.loads(line)
-                except json.JSONDecodeError:
-                    continue  # a line cut by an interruption
-                if row.get("settings") == settings:
-                    done[row["name"]] = row
-            if done:
-                print(f"resuming: {len(done)} pairs already done", file=sys.stderr)
+        partial, done = finished_rows(args.json, not args.no_resume, lambda s: print(s, file=sys.stderr), settings)
         todo = [n for n in names if n not in done]
         matchers = Matchers(args.device, args.all_anchors)
         bar = tqdm(total=len(todo), desc="discretisation", unit="pair", disable=args.quiet, file=sys.stderr)
@@ -497,12 +486,8 @@ def main(argv=None) -> int:
             ckpt = None if args.features == "wks" else checkpoint_for_pair("shrec16-cuts", pair.name,
                                                                            args.checkpoint, split)
             row = run_variants(pair, variants, args.features, ckpt, args.geodesic_samples, matchers)
-            row["settings"] = settings
             done[pair.name] = row
-            if partial:
-                partial.parent.mkdir(parents=True, exist_ok=True)
-                with open(partial, "a") as fh:
-                    fh.write(json.dumps(row) + "\n")
+            append_row(partial, row, settings)
             bar.update(1)
             bar.set_postfix({v[:6]: f"{row['variants'][v]['iou']:.2f}" for v in variants})
         bar.close()
@@ -525,7 +510,7 @@ def main(argv=None) -> int:
                   f"gap {pf['gap']:+.3f}; aim |gap| <= {AIM_PFARM_GAP})")
         result["wall_s"] = round(time.perf_counter() - t0, 1)
         result["cpu_s"] = round(time.process_time() - cpu0, 1)
-        result["pairs"] = [{k: v for k, v in r.items() if k != "settings"} for r in rows]
+        result["pairs"] = rows
         if args.json:
             with atomic_path(args.json) as tmp:
                 Path(tmp).write_text(json.dumps(result, indent=1))

@@ -134,14 +134,20 @@ def test_augment_so3_is_a_rotation():
         augment(x, TrainConfig(rotation="nope"), np.random.default_rng(0))
 
 
-def test_pairs_with_different_full_shapes_keep_their_own(data_root):
+@pytest.fixture
+def faust_data(data_root):
+    """The data folder, skipping when it has no ``faust/``."""
+    if not (data_root / "faust").is_dir():
+        pytest.skip("no faust/ in the data folder")
+    return data_root
+
+
+def test_pairs_with_different_full_shapes_keep_their_own(faust_data):
     """Each distinct full shape gets its own decimated copy (FAUST: 100 full shapes of one class)."""
     from partialmatch.datasets import load_pairs
     from partialmatch.training import prepare_pair
 
-    if not (data_root / "faust").is_dir():
-        pytest.skip("no faust/ in the data folder")
-    pairs = list(load_pairs("faust-cuts", data_root, names=["faust_000_013", "faust_001_014"]))
+    pairs = list(load_pairs("faust-cuts", faust_data, names=["faust_000_013", "faust_001_014"]))
     cache = {}
     net_cfg = DiffusionNetConfig(k_eig=16, width=8, n_blocks=1, out_channels=8)
     a, b = (prepare_pair(p, net_cfg, FMapConfig(k_full=8, k_partial=8), TrainConfig(full_verts=800), cache)
@@ -266,15 +272,13 @@ def test_export_checkpoint(tmp_path):
 
 
 @pytest.mark.data
-def test_faust_cuts_pairs(data_root):
+def test_faust_cuts_pairs(faust_data):
     """FAUST plane cuts against another shape (datasets/faust.py, used through its module
     functions so that the test does not depend on its registration)."""
     from partialmatch.datasets import faust
     from partialmatch.mesh import total_area
 
-    if not (data_root / "faust").is_dir():
-        pytest.skip("no faust/ in the data folder")
-    folder = faust.resolve_data_dir("faust-cuts", data_root)
+    folder = faust.resolve_data_dir("faust-cuts", faust_data)
     names = faust.list_pairs("faust-cuts", folder)
     assert len(names) == 100 and names[0] == "faust_000_013"
     pair = next(faust.iter_pairs("faust-cuts", folder, names[:1], True))
@@ -299,15 +303,13 @@ def test_fold_checkpoint_and_its_shapes():
 
 
 @pytest.mark.data
-def test_bench_runs_the_faust_validation_pairs(data_root, tmp_path):
+def test_bench_runs_the_faust_validation_pairs(faust_data, tmp_path):
     """`bench faust-cuts`, the validation set the fold models were chosen on
     (docs/features.md), scores a pair and writes the bench's JSON keys."""
     from partialmatch.cli import main
 
-    if not (data_root / "faust").is_dir():
-        pytest.skip("no faust/ in the data folder")
     out = tmp_path / "faust.json"
-    rc = main(["bench", "faust-cuts", "--data-dir", str(data_root), "--checkpoint", "cuts-fold0",
+    rc = main(["bench", "faust-cuts", "--data-dir", str(faust_data), "--checkpoint", "cuts-fold0",
                "--methods", "anchors", "--limit", "1", "--json", str(out), "--quiet"])
     assert rc == 0
     d = json.loads(out.read_text())
