@@ -79,3 +79,34 @@ def test_cli_orientation_search_is_partial_to_full_only(capsys):
         rc = main(argv)
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 2 and len(err) == 1 and "--orientation-search" in err[0]
+
+
+def test_checkpoint_list_reads_names_lists_and_refuses_empty_names():
+    from partialmatch.errors import CheckpointError
+    from partialmatch.training import checkpoint_list, checkpoint_path
+
+    assert checkpoint_list("cuts") == [checkpoint_path("cuts")]
+    assert checkpoint_list("cuts, cuts-fold0") == [checkpoint_path("cuts"), checkpoint_path("cuts-fold0")]
+    assert checkpoint_list(["cuts-fold1", "cuts"]) == [checkpoint_path("cuts-fold1"), checkpoint_path("cuts")]
+    with pytest.raises(CheckpointError, match="empty name"):
+        checkpoint_list("cuts,,cuts-fold0")
+
+
+def test_ensemble_cosine_is_the_mean_of_the_models_cosines():
+    """An ensemble's features are unit rows whose dot products are the mean of each
+    model's cosine similarities; one checkpoint keeps its raw features."""
+    from partialmatch.geometry import get_operators
+    from partialmatch.matching import NetworkFeatures
+
+    mesh = icosphere(2)
+    ops = get_operators(mesh, k=64, cache=False)
+    names = ["cuts-fold0", "cuts-fold1"]
+    singles = [NetworkFeatures(n)(mesh, ops) for n in names]
+    ens = NetworkFeatures(",".join(names))
+    assert ens.k_operators == 64
+    F = ens(mesh, ops)
+    assert F.shape == (mesh.n_verts, sum(s.shape[1] for s in singles))
+    np.testing.assert_allclose(np.linalg.norm(F, axis=1), 1.0, atol=1e-6)
+    unit = [s / np.linalg.norm(s, axis=1, keepdims=True) for s in singles]
+    np.testing.assert_allclose(F @ F.T, sum(u @ u.T for u in unit) / 2, atol=1e-6)
+    assert not np.allclose(np.linalg.norm(singles[0], axis=1), 1.0)   # one model: raw, not normalised

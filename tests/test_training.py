@@ -94,6 +94,8 @@ def test_shipped_checkpoints_by_name(tmp_path, monkeypatch):
     assert checkpoint_for_pair("shrec16-cuts", "cuts_cat_shape_1", None, split, "cuts-poses") == \
         str(default_checkpoint_path(2, "cuts-poses"))
     assert checkpoint_for_pair("pfarm", "x", None, split) == str(checkpoint_path(None))
+    assert checkpoint_for_pair("pfarm", "x", "cuts,cuts-fold1", split) == \
+        f"{checkpoint_path('cuts')},{checkpoint_path('cuts-fold1')}"
     monkeypatch.chdir(tmp_path)
     (tmp_path / "humans").write_bytes(b"x")
     assert checkpoint_path("humans") == Path("humans")

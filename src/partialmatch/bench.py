@@ -60,10 +60,10 @@ def checkpoint_for_pair(dataset: str, name: str, checkpoint: str | None,
     SHREC'16 CUTS the fold checkpoint of family ``fold_models`` that did not train on it
     (the paper's protocol), else the default (``"cuts"``; on PFARM it scores as the fold
     models do, and better than the ``"humans"`` model: docs/status.md)."""
-    from partialmatch.training import checkpoint_path
+    from partialmatch.training import checkpoint_list, checkpoint_path
 
     if checkpoint:
-        return str(checkpoint_path(checkpoint))
+        return ",".join(str(p) for p in checkpoint_list(checkpoint))
     if dataset == "shrec16-cuts" and split is not None and name in split:
         return fold_checkpoint(split[name], name, fold_models)
     return str(checkpoint_path(None))
@@ -257,7 +257,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
                                                 field=config.field, device=config.device, spread=config.spread,
                                                 orientation=config.orientation)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
-        row["checkpoint"] = Path(ckpt).name if ckpt else None
+        row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
         rows.append(row)
         append_row(partial_path, row, settings)
         bar.update(1)

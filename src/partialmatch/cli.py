@@ -375,7 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--checkpoint", default=None,
                        help="a DiffusionNet checkpoint: a .pt file or a shipped name (cuts, cuts-fold0..2, humans, "
                             "cp2p, cp2p-fold0..2, synthetic; default: cuts, trained on all SHREC'16 CUTS shapes; "
-                            "match --p2p: cp2p; demo: synthetic)")
+                            "match --p2p: cp2p; demo: synthetic); several joined by commas make an ensemble "
+                            "(their unit-length features averaged in cosine similarity)")
         s.add_argument("--device", default="cpu", help="cpu (default) or cuda")
 
     def _partial_to_full_args(s):
@@ -417,8 +418,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "a validation set), synthetic, or cp2p (partial-to-partial)")
     s.add_argument("--data-dir", default=None, help="data folder (default: $PARTIAL_DATA_DIR or ../shared/data)")
     s.add_argument("--checkpoint", default=None,
-                   help="one checkpoint (file or shipped name) for every pair (default: for shrec16-cuts the fold "
-                        "checkpoint that did not train on the pair; cp2p: see --fold-models; otherwise cuts)")
+                   help="one checkpoint (file or shipped name; several joined by commas: an ensemble) for every pair "
+                        "(default: for shrec16-cuts the fold checkpoint that did not train on the pair; cp2p: see "
+                        "--fold-models; otherwise cuts)")
     s.add_argument("--methods", default=None, help="comma list of anchors,lbo,lbo-nospread,lbo-all,rff,wks+lbo; cp2p: "
                         "anchors,fields,fields-all,oracle,whole (default: all)")
     s.add_argument("--limit", type=int, default=None, help="the first N pairs in the fixed order")

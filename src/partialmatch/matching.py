@@ -61,25 +61,39 @@ class WKSFeatures:
 @dataclass
 class NetworkFeatures:
     """Features from a trained DiffusionNet checkpoint: a path or a shipped name
-    (:func:`partialmatch.training.checkpoint_path`; ``None``: the default)."""
+    (:func:`partialmatch.training.checkpoint_path`; ``None``: the default).
 
-    checkpoint: str | Path | None = None
+    Several checkpoints (a list, or names joined by commas: ``"cuts,cuts-fold0"``) make
+    an ensemble: each model's features are scaled to unit length and concatenated,
+    divided by ``sqrt(n_models)``, so that the cosine similarity of two vertices is the
+    mean of the models' cosine similarities (docs/features.md, "Ensembles"). One
+    checkpoint gives its raw features.
+    """
+
+    checkpoint: str | Path | list | tuple | None = None
     device: str = "cpu"
     name: str = "diffusionnet"
 
     def __post_init__(self):
-        from partialmatch.training import load_feature_extractor
+        from partialmatch.training import checkpoint_list, load_feature_extractor
 
-        self.model = load_feature_extractor(self.checkpoint)
+        self.models = [load_feature_extractor(c) for c in checkpoint_list(self.checkpoint)]
+        self.model = self.models[0]
 
     @property
     def k_operators(self) -> int:
-        return int(self.model.cfg.k_eig)
+        return max(int(m.cfg.k_eig) for m in self.models)
 
     def __call__(self, mesh: Mesh, ops: Operators) -> np.ndarray:
+        """``(n_verts, C)`` raw features of one model; ``(n_verts, sum of C)`` unit-length
+        ensemble features of several."""
         from partialmatch.training import extract_features
 
-        return extract_features(self.model, mesh, ops=ops)
+        if len(self.models) == 1:
+            return extract_features(self.model, mesh, ops=ops)
+        parts = [extract_features(m, mesh, ops=ops) for m in self.models]
+        parts = [F / np.maximum(np.linalg.norm(F, axis=1, keepdims=True), 1e-12) for F in parts]
+        return np.concatenate(parts, axis=1) / np.sqrt(len(parts))
 
 
 @dataclass

@@ -441,6 +441,21 @@ def checkpoint_path(checkpoint: str | os.PathLike | None = None) -> Path:
     return p
 
 
+def checkpoint_list(checkpoint: str | os.PathLike | list | tuple | None = None) -> list[Path]:
+    """The checkpoint files of one checkpoint or an ensemble: a list of paths or shipped
+    names, or one string of them joined by commas (``"cuts,cuts-fold0"``; an existing
+    file whose name holds a comma is taken whole); each resolved by :func:`checkpoint_path`."""
+    if isinstance(checkpoint, (list, tuple)):
+        items = list(checkpoint)
+    elif checkpoint is not None and "," in str(checkpoint) and not Path(checkpoint).exists():
+        items = [c.strip() for c in str(checkpoint).split(",")]
+    else:
+        return [checkpoint_path(checkpoint)]
+    if not items or any(not str(c) for c in items):
+        raise CheckpointError(f"empty name in checkpoint list {checkpoint!r}", str(checkpoint))
+    return [checkpoint_path(c) for c in items]
+
+
 def load_feature_extractor(path: str | os.PathLike | None = None) -> DiffusionNet:
     """A trained :class:`DiffusionNet` in eval mode, from a path or shipped name
     (:func:`checkpoint_path`; default :data:`DEFAULT_CHECKPOINT`); raises
