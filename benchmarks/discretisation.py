@@ -353,7 +353,8 @@ class Matchers:
             # --all-anchors: the pipeline before the filter and spreading (docs/robustness.md measured it)
             self._made[key] = PartialMatcher(extractor, device=self.device,
                                              consistency=None if self.all_anchors else ConsistencyConfig(),
-                                             spread=None if self.all_anchors else SpreadConfig())
+                                             spread=None if self.all_anchors else SpreadConfig(),
+                                             region_scale=1.0)   # as measured, before region_scale
         return {"wks": self._made[key], "net": None} if features == "wks" else {"net": self._made[key], "wks": None}
 
 

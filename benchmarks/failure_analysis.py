@@ -66,7 +66,7 @@ def main(argv=None) -> int:
     rows = []
     for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=sorted(chosen)), total=len(chosen), desc="pairs"):
         ckpt = checkpoint_for_pair("shrec16-cuts", pair.name, None, split)
-        m = matchers.setdefault(ckpt, PartialMatcher(NetworkFeatures(ckpt)))
+        m = matchers.setdefault(ckpt, PartialMatcher(NetworkFeatures(ckpt), region_scale=1.0))   # as measured, before region_scale
         prep = m.prepare(pair.full, pair.part, normalize=pair.norm is None)
         res = m.match_prepared(prep)
         X, gt = prep.full.vertices, pair.corr.nearest_vertex()

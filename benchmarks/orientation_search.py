@@ -59,7 +59,8 @@ def main(argv=None) -> int:
     else:
         path, names = checkpoint_path(args.checkpoint), list_pairs("pfarm", args.data_dir)
     features = NetworkFeatures(path)
-    plain, search = PartialMatcher(features), PartialMatcher(features, orientation=OrientationSearch(score=args.score))
+    plain = PartialMatcher(features, region_scale=1.0)   # as measured, before region_scale
+    search = PartialMatcher(features, orientation=OrientationSearch(score=args.score), region_scale=1.0)
     rng = np.random.default_rng(args.seed)
     rows = []
     for pair in tqdm(load_pairs(args.dataset, args.data_dir, names=names), total=len(names), desc="pairs"):

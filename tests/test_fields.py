@@ -121,6 +121,22 @@ def test_deterministic_given_seed(sphere):
     assert not np.allclose(a, c)
 
 
+def test_region_at_a_larger_area_grows_the_fitted_region(sphere):
+    """region_at(target) is the fitted region; a larger area keeps it and adds the next
+    largest values, up to the area asked for (within one vertex)."""
+    m, areas = sphere
+    gt = m.vertices[:, 2] > 0.2
+    target = float(areas[gt].sum())
+    est = NeuralField(FieldConfig(steps=30)).fit(m, random_anchors(gt, 0.2), target_area=target)
+    assert np.array_equal(est.region_at(target), est.region_)
+    big = est.region_at(1.3 * target)
+    assert big[est.region_].all() and big.sum() > est.region_.sum()
+    assert 1.3 * target <= areas[big].sum() < 1.3 * target + areas.max()
+    assert est.probabilities_[big].min() >= est.probabilities_[~big].max()
+    with pytest.raises(RuntimeError, match="fit"):
+        NeuralField().region_at(1.0)
+
+
 def test_operators_input_matches_mesh_input(sphere):
     m, _ = sphere
     gt = m.vertices[:, 2] > 0.2

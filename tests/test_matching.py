@@ -81,6 +81,20 @@ def test_cli_orientation_search_is_partial_to_full_only(capsys):
         assert rc == 2 and len(err) == 1 and "--orientation-search" in err[0]
 
 
+def test_cli_region_scale_is_partial_to_full_and_positive(capsys, tmp_path):
+    from partialmatch.cli import main
+    from partialmatch.io import write_mesh
+
+    mesh = tmp_path / "s.off"
+    write_mesh(mesh, icosphere(1))
+    for argv, word in ((["match", str(mesh), str(mesh), "--p2p", "--region-scale", "1.2"], "--region-scale"),
+                       (["bench", "cp2p", "--region-scale", "1.2", "--quiet"], "--region-scale"),
+                       (["match", str(mesh), str(mesh), "--region-scale", "0"], "positive")):
+        rc = main(argv)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and word in err[0], err
+
+
 def test_checkpoint_list_reads_names_lists_and_refuses_empty_names():
     from partialmatch.errors import CheckpointError
     from partialmatch.training import checkpoint_list, checkpoint_path

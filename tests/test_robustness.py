@@ -316,6 +316,27 @@ def test_part_larger_than_full_is_a_note():
     assert res.target_area == pytest.approx(1.0)
 
 
+def test_region_scale_sets_the_region_area():
+    """The region covers region_scale × the part's area (within one vertex), at most the
+    whole shape, and a larger scale only adds vertices to the same fit's region."""
+    from partialmatch.mesh import total_area, vertex_areas
+    from partialmatch.synthetic import submesh
+
+    full = icosphere(3)
+    part = submesh(full, full.vertices[:, 2] > 0.3)
+    areas = vertex_areas(full.vertices, full.faces)
+    regions = {}
+    for scale in (1.0, 1.5):
+        res = _small_matcher(region_scale=scale).match(full, part, normalize=False)
+        want = scale * total_area(part)
+        assert want <= areas[res.region].sum() < want + areas.max()
+        regions[scale] = res.region
+    assert regions[1.5][regions[1.0]].all()
+    assert _small_matcher(region_scale=10.0).match(full, part, normalize=False).region.all()
+    with pytest.raises(ValueError, match="region_scale"):
+        _small_matcher(region_scale=0.0)
+
+
 def test_no_anchors_is_a_note():
     from partialmatch.anchors import AnchorConfig
 

@@ -31,7 +31,7 @@ from partialmatch.anchors import AnchorConfig, SpreadConfig
 from partialmatch.errors import CheckpointError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
-from partialmatch.matching import NetworkFeatures, OrientationSearch, PartialMatcher, WKSFeatures
+from partialmatch.matching import DEFAULT_REGION_SCALE, NetworkFeatures, OrientationSearch, PartialMatcher, WKSFeatures
 from partialmatch.metrics import geodesic_errors, region_scores
 
 METHODS = ("anchors", "lbo", "lbo-nospread", "lbo-all", "rff", "wks+lbo")
@@ -79,6 +79,7 @@ class BenchConfig:
     fold_models: str = "cuts"            # shrec16-cuts without a checkpoint: which fold models (FOLD_MODELS)
     spread: SpreadConfig = SpreadConfig()  # spreading of the methods that spread (bench --spread-rounds)
     orientation: OrientationSearch | None = None   # the network methods' orientation search (bench --orientation-search)
+    region_scale: float = DEFAULT_REGION_SCALE   # region area / part area, area threshold (PartialMatcher; --region-scale)
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -245,7 +246,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
     wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device,
-                         spread=config.spread)
+                         spread=config.spread, region_scale=config.region_scale)
     rows = [done[n] for n in all_names if n in done]
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
@@ -255,7 +256,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
             if ckpt not in matchers:
                 matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
                                                 field=config.field, device=config.device, spread=config.spread,
-                                                orientation=config.orientation)
+                                                orientation=config.orientation, region_scale=config.region_scale)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
         rows.append(row)

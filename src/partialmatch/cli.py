@@ -94,6 +94,18 @@ def _features_from_args(args: argparse.Namespace, default_checkpoint: str | None
     return NetworkFeatures(args.checkpoint or default_checkpoint, device=args.device)
 
 
+def _region_scale_from_args(args: argparse.Namespace) -> float:
+    """--region-scale (positive; default :data:`~partialmatch.matching.DEFAULT_REGION_SCALE`)."""
+    from partialmatch.matching import DEFAULT_REGION_SCALE
+
+    scale = getattr(args, "region_scale", None)
+    if scale is None:
+        return DEFAULT_REGION_SCALE
+    if not scale > 0:
+        raise PartialMatchError(f"--region-scale must be positive, got {scale}")
+    return float(scale)
+
+
 def _spread_from_args(args: argparse.Namespace):
     """The partial-to-full SpreadConfig of --spread-rounds (at least 1)."""
     from partialmatch.anchors import SpreadConfig
@@ -105,7 +117,8 @@ def _spread_from_args(args: argparse.Namespace):
 
 
 #: flags that only partial-to-full matching uses: (flag, argparse attribute)
-PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"))
+PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
+                         ("--region-scale", "region_scale"))
 
 
 def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
@@ -129,7 +142,7 @@ def _matcher_from_args(args: argparse.Namespace):
     spread = None if getattr(args, "no_spread", False) else _spread_from_args(args)
     orientation = OrientationSearch() if getattr(args, "orientation_search", False) else None
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
-                          refine=refine, spread=spread, orientation=orientation)
+                          refine=refine, spread=spread, orientation=orientation, region_scale=_region_scale_from_args(args))
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -281,7 +294,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models,
                          spread=_spread_from_args(args),
-                         orientation=OrientationSearch() if args.orientation_search else None)
+                         orientation=OrientationSearch() if args.orientation_search else None,
+                         region_scale=_region_scale_from_args(args))
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -383,6 +397,10 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--spread-rounds", type=int, default=2,
                        help="partial-to-full: rounds of spreading the anchors (default 2; 1: CUTS 0.728 against "
                             "0.740 with the previous fold models, docs/anchors.md)")
+        s.add_argument("--region-scale", type=float, default=None,
+                       help="partial-to-full: the region is the field's largest values up to this times the part's "
+                            "area (default 1.1, chosen on FAUST validation and CUTS training pairs; 1: the part's area; "
+                            "docs/fields.md)")
         s.add_argument("--orientation-search", action="store_true",
                        help="partial-to-full, network features: try the part's features in 24 orientations and keep "
                             "the best, for a part in another frame than the full shape (a scan); 24 feature passes "

@@ -407,6 +407,14 @@ class NeuralField:
     def fit_predict(self, shape, anchors, target_area=None) -> FieldPrediction:
         return self.fit(shape, anchors, target_area).predict()
 
+    def region_at(self, area: float) -> np.ndarray:
+        """``(n,)`` bool: the fitted field's largest-``f`` vertices whose areas first reach
+        ``area`` (same units as the fit's ``target_area``), e.g. a region larger than
+        the target to trade precision for recall."""
+        if not hasattr(self, "probabilities_"):
+            raise RuntimeError("call fit() before region_at()")
+        return area_threshold(self.probabilities_, self.areas_, area)[0]
+
 
 @dataclass(frozen=True)
 class PairConfig:

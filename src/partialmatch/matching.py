@@ -28,6 +28,10 @@ from partialmatch.geometry import Operators, get_operators
 from partialmatch.mesh import Mesh, normalize_pair, rotated_about_centroid, total_area
 
 
+#: region area / part area with the field's area threshold (:class:`PartialMatcher`'s ``region_scale``)
+DEFAULT_REGION_SCALE = 1.1
+
+
 class FeatureExtractor(Protocol):
     """Per-vertex features of a mesh: ``(mesh, ops) -> (n_verts, d)``."""
 
@@ -278,6 +282,16 @@ class PartialMatcher:
             over the part. Off by default: with the filter it raised the mean IoU on
             48 CUTS training pairs only from 0.811 to 0.820, and on this project's CPU
             it costs several seconds per CUTS pair (docs/anchors.md). ``match --zoomout``.
+        region_scale: with the field's area threshold, the region is its largest-``f``
+            vertices up to ``region_scale`` × the part's area (at most the whole shape).
+            Not in the paper. 1.1 chosen on pairs that are no model's test pairs: the 40
+            FAUST validation pairs (no CUTS model has seen them) and 40 CUTS training
+            pairs of each of `cuts-fold0` and `cuts-fold2`; mean IoU over the four sets
+            0.718 at 1.0, 0.729 at 1.1, 0.712 at 1.2 (docs/fields.md, "A region larger
+            than the part"). The ground-truth region is a little larger than the part
+            (1.03× on CUTS), and where the field is unsure of the boundary a larger region
+            gains more recall than it loses precision; on well-matched pairs 1.2 already
+            loses. ``match --region-scale``.
         orientation: try the part's features in several orientations and keep the best
             (:class:`OrientationSearch`; ``None``: as given, the default). For parts in
             another frame than the full shape.
@@ -292,8 +306,11 @@ class PartialMatcher:
                  field: FieldConfig | None = FieldConfig(), k_operators: int | None = None,
                  device: str = "cpu", cache=True, consistency: ConsistencyConfig | None = ConsistencyConfig(),
                  refine: ZoomOutConfig | None = None, spread: SpreadConfig | None = SpreadConfig(),
-                 orientation: OrientationSearch | None = None):
+                 orientation: OrientationSearch | None = None, region_scale: float = DEFAULT_REGION_SCALE):
+        if not region_scale > 0:
+            raise ValueError(f"region_scale must be positive, got {region_scale}")
         self.features = features
+        self.region_scale = float(region_scale)
         self.orientation = orientation
         self.anchor_config = anchors or AnchorConfig()
         self.consistency_config = consistency
@@ -377,7 +394,10 @@ class PartialMatcher:
         else:
             reuse = fc.embedding == "lbo" and fc.boundary == "neumann" and fc.laplacian_kind == "cotan"
             shape = prep.ops_full if reuse else full   # reuse the eigenpairs already computed
-            probs, region = NeuralField(fc).fit(shape, anchor_mask, target_area=target).predict()
+            nf = NeuralField(fc).fit(shape, anchor_mask, target_area=target)
+            probs, region = nf.predict()
+            if fc.threshold == "area" and self.region_scale != 1.0:
+                region = nf.region_at(min(self.region_scale * target, full_area))
         sec["field"] = time.perf_counter() - t
         t = time.perf_counter()
         if not region.any():
