@@ -33,28 +33,29 @@ def pair_names(dataset: str, data_dir, train_of_fold: int | None, limit: int | N
     """The pairs of ``dataset``; with ``train_of_fold`` F, every other CUTS shape outside
     fold F (the training shapes of the fold-F model, spread over the classes)."""
     from partialmatch.datasets import list_pairs
-    from partialmatch.training import default_split_path, read_split
+    from partialmatch.training import default_split_path, fold_names, read_split
 
     names = list_pairs(dataset, data_dir)
     if train_of_fold is not None:
-        split = read_split(default_split_path())
-        names = [n for n in names if split.get(n) != train_of_fold][::2]
+        train = set(fold_names(read_split(default_split_path()), train_of_fold)[0])
+        names = [n for n in names if n in train][::2]
     return names[:limit]
 
 
 def scale_ious(matcher, pair, scales) -> dict:
     """``{"name", "iou": {scale: IoU}}`` of one pair: one fit, cut at each scale."""
-    from partialmatch.fields import NeuralField
+    from partialmatch.fields import area_threshold
     from partialmatch.metrics import region_scores
 
     prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
     res = matcher.match_prepared(prep)           # region_scale=1: the field cut at the part's area
     gt, areas = pair.gt_region(), pair.full_areas
-    nf = NeuralField(matcher.field_config)
-    nf.probabilities_, nf.areas_ = res.probabilities, areas
+
+    def cut(s: float) -> np.ndarray:             # as the matcher cuts at region_scale s
+        return area_threshold(res.probabilities, areas, min(s * res.target_area, 1.0) * areas.sum())[0]
+
     return {"name": pair.name,
-            "iou": {str(s): region_scores(nf.region_at(min(s * res.target_area, 1.0) * areas.sum()), gt, areas)["iou"]
-                    for s in scales},
+            "iou": {str(s): region_scores(cut(s), gt, areas)["iou"] for s in scales},
             "iou_at_1": region_scores(res.region, gt, areas)["iou"]}
 
 

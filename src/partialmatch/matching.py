@@ -32,6 +32,11 @@ from partialmatch.mesh import Mesh, normalize_pair, rotated_about_centroid, tota
 DEFAULT_REGION_SCALE = 1.1
 
 
+def unit_rows(F: np.ndarray) -> np.ndarray:
+    """``F`` ``(n, d)`` with each row scaled to unit length (zero rows stay zero)."""
+    return F / np.maximum(np.linalg.norm(F, axis=1, keepdims=True), 1e-12)
+
+
 class FeatureExtractor(Protocol):
     """Per-vertex features of a mesh: ``(mesh, ops) -> (n_verts, d)``."""
 
@@ -95,8 +100,7 @@ class NetworkFeatures:
 
         if len(self.models) == 1:
             return extract_features(self.model, mesh, ops=ops)
-        parts = [extract_features(m, mesh, ops=ops) for m in self.models]
-        parts = [F / np.maximum(np.linalg.norm(F, axis=1, keepdims=True), 1e-12) for F in parts]
+        parts = [unit_rows(extract_features(m, mesh, ops=ops)) for m in self.models]
         return np.concatenate(parts, axis=1) / np.sqrt(len(parts))
 
 
@@ -178,12 +182,8 @@ def restricted_nearest(F_full: np.ndarray, F_part: np.ndarray, region: np.ndarra
     the region is empty). Between unit vectors the nearest is the most cosine-similar.
     """
     idx = np.flatnonzero(region) if region.any() else np.arange(len(F_full))
-
-    def unit(F):
-        F = np.asarray(F, dtype=np.float32)
-        return F / np.maximum(np.linalg.norm(F, axis=1, keepdims=True), 1e-12)
-
-    return idx[nearest_rows(unit(F_part), unit(F_full[idx]), chunk=chunk)]
+    Fp, Ff = (unit_rows(np.asarray(F, dtype=np.float32)) for F in (F_part, F_full[idx]))
+    return idx[nearest_rows(Fp, Ff, chunk=chunk)]
 
 
 def octahedral_rotations() -> np.ndarray:
