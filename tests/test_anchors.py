@@ -196,3 +196,37 @@ def test_a_second_round_of_spreading_only_adds_and_places_no_worse():
     assert not (one.mask & ~two.mask).any()
     e1, e2 = (_geodesic_error(full, o.spread_map, part.vertex_map) for o in (one, two))
     assert e2 <= e1 + 1e-9 and e2 < 0.03
+
+
+def _sphere_with_two_consistent_sets():
+    """A cap of a sphere with two sets of exactly isometric pairs: the true one (each
+    partial vertex to where it came from), many but clustered in a small patch, and a
+    wrong one (each partial vertex to its place after a rotation of the sphere), few but
+    spread over the whole cap. Returns the meshes, the pairs and which are true."""
+    from partialmatch.synthetic import icosphere, plane_cut, random_rotation, submesh
+    from scipy.spatial import cKDTree
+
+    full = icosphere(4)
+    part = submesh(full, plane_cut(full, [0.0, 0.0, 1.0], 0.2))
+    rng = np.random.default_rng(0)
+    centre = part.vertices[np.argmax(part.vertices[:, 0])]           # a patch at the cap's edge
+    near = np.flatnonzero(np.linalg.norm(part.vertices - centre, axis=1) < 0.35)
+    true_part = rng.choice(near, min(120, near.size), replace=False)
+    wrong_part = rng.choice(np.setdiff1d(np.arange(part.n_verts), near), 40, replace=False)
+    R = random_rotation(3)
+    _, wrong_full = cKDTree(full.vertices).query(part.vertices[wrong_part] @ R.T)
+    pf = np.r_[part.vertex_map[true_part], wrong_full]
+    pp = np.r_[true_part, wrong_part]
+    return full, part, pf, pp, np.r_[np.ones(true_part.size, bool), np.zeros(wrong_part.size, bool)]
+
+
+def test_competing_consistent_sets_keep_the_larger_one():
+    """With one candidate the filter keeps the set that dominates its farthest-point
+    samples (the wide, wrong one); weighing competing sets keeps the one with more pairs."""
+    from partialmatch.anchors import ConsistencyConfig, consistent_subset
+
+    full, part, pf, pp, true = _sphere_with_two_consistent_sets()     # radius 1: sigma 0.2 is 0.06 sqrt(area)
+    one, _ = consistent_subset(full, part, pf, pp, ConsistencyConfig(sigma=0.2, slack=1.0))
+    three, _ = consistent_subset(full, part, pf, pp, ConsistencyConfig(sigma=0.2, slack=1.0, candidates=3))
+    assert one[~true].mean() > 0.8 and one[true].mean() < 0.5
+    assert three[true].mean() > 0.9 and three[~true].mean() < 0.1

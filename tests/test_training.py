@@ -317,3 +317,19 @@ def test_bench_runs_the_faust_validation_pairs(faust_data, tmp_path):
     d = json.loads(out.read_text())
     assert d["dataset"] == "faust-cuts" and d["n_pairs"] == 1
     assert 0.0 < d["precision"] <= 1.0 and 0.0 < d["iou"] <= d["precision"]
+
+
+@pytest.mark.data
+def test_tuning_names_never_include_a_fold_models_test_shapes(data_root):
+    """The pairs for choosing a setting: with ``train_of_fold`` F, CUTS shapes outside
+    fold F only, spread over every class; otherwise the data set's first pairs."""
+    from partialmatch.datasets import list_pairs
+    from partialmatch.training import tuning_names
+
+    split = read_split(default_split_path())
+    for f in (0, 1, 2):
+        names = tuning_names("shrec16-cuts", data_root, train_of_fold=f, limit=40)
+        assert len(names) == 40 and len(set(names)) == 40
+        assert all(split[n] != f for n in names)
+        assert len({n.split("_")[1] for n in names}) == 8
+    assert tuning_names("faust-cuts", data_root, limit=5) == list_pairs("faust-cuts", data_root)[:5]

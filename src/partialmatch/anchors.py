@@ -218,6 +218,11 @@ class ConsistencyConfig:
         min_anchors: never fewer than this many (the most consistent are kept).
         iterations: power iterations for the dominant set.
         seed: the farthest-point sample's first anchor.
+        candidates: how many competing consistent sets to weigh. The first is the
+            dominant set of the samples; each next one is the dominant set of the
+            samples that no earlier set keeps. The set that keeps the most anchors
+            (of all of them, not only the samples) wins. ``1``: the dominant set of the
+            samples, which weighs the anchors' extent rather than their number.
     """
 
     samples: int = 64
@@ -227,6 +232,7 @@ class ConsistencyConfig:
     min_anchors: int = 10
     iterations: int = 100
     seed: int = 0
+    candidates: int = 1
 
 
 def farthest_points(points: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
@@ -279,7 +285,8 @@ def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
         ``r = d_p(s', j) − d_f(s, i)`` and ``t = σ`` (``slack · σ`` where ``r > 0``), over
         the sampled pairs ``(s, s')`` whose partner lies in the same connected component
         of the part, weighted by the leading eigenvector of those samples' own
-        consistency matrix; and ``reference`` ``(n,)``: the median score of the dominant
+        consistency matrix (of the competing sets of ``config.candidates``, the one that
+        keeps the most pairs); and ``reference`` ``(n,)``: the median score of the dominant
         half of those samples. Pairs in a component of the part with fewer than three
         samples cannot be judged: their score equals their reference.
     """
@@ -299,14 +306,31 @@ def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
         K = K_all[:, own]
         K = 0.5 * (K + K.T)
         np.fill_diagonal(K, 0.0)
-        x = np.ones(len(rows))
-        for _ in range(config.iterations):
-            x = K @ x
-            x /= np.linalg.norm(x) + 1e-300
-        w = x / max(x.sum(), 1e-300)
-        score[members] = w @ K_all
-        ref[members] = float(np.median(score[members][own][x >= np.median(x)]))
+        best, free = None, np.ones(len(rows), dtype=bool)          # samples no set has kept yet
+        for _ in range(max(int(config.candidates), 1)):
+            if free.sum() < 3:
+                break
+            x = _dominant_vector(K * np.outer(free, free), free, config.iterations)
+            if best is not None and not (x > 0).any():           # the rest agree with nothing
+                break
+            sc = (x / max(x.sum(), 1e-300)) @ K_all                 # (n_members,)
+            rf = float(np.median(sc[own][free & (x >= np.median(x[free]))]))
+            kept = sc >= config.keep * rf
+            if best is None or kept.sum() > best[2].sum():
+                best = (sc, rf, kept)
+            free &= ~kept[own]
+        score[members], ref[members] = best[0], best[1]
     return score, ref
+
+
+def _dominant_vector(K: np.ndarray, active: np.ndarray, iterations: int) -> np.ndarray:
+    """Leading eigenvector ``(m,)`` of the non-negative symmetric ``K`` ``(m, m)`` by
+    power iteration from the indicator of ``active`` ``(m,)`` (zero elsewhere)."""
+    x = active.astype(np.float64)
+    for _ in range(iterations):
+        x = K @ x
+        x /= np.linalg.norm(x) + 1e-300
+    return x
 
 
 def consistent_subset(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,

@@ -79,7 +79,8 @@ class BenchConfig:
     fold_models: str = "cuts"            # shrec16-cuts without a checkpoint: which fold models (FOLD_MODELS)
     spread: SpreadConfig = SpreadConfig()  # spreading of the methods that spread (bench --spread-rounds)
     orientation: OrientationSearch | None = None   # the network methods' orientation search (bench --orientation-search)
-    region_scale: float = DEFAULT_REGION_SCALE   # region area / part area, area threshold (PartialMatcher; --region-scale)
+    region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE   # region area / part area: bounds on the
+    #                                              field's level set, or one fixed scale (PartialMatcher; --region-scale)
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -217,6 +218,36 @@ def write_result(json_out: str | os.PathLike | None, result: dict, log: Callable
         with atomic_path(json_out) as tmp:
             Path(tmp).write_text(json.dumps(result, indent=1))
         log(f"wrote {json_out}")
+
+
+def add_tuning_arguments(ap) -> None:
+    """The arguments of a script that chooses a setting on pairs that are no model's test
+    pairs (:func:`partialmatch.training.tuning_names`): ``--dataset`` (default
+    ``faust-cuts``), ``--checkpoint``, ``--data-dir``, ``--train-of-fold``, ``--limit``
+    (default 40), ``--threads`` and ``--json``."""
+    ap.add_argument("--dataset", default="faust-cuts")
+    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--data-dir", default=None)
+    ap.add_argument("--train-of-fold", type=int, default=None, choices=[0, 1, 2],
+                    help="shrec16-cuts: the training shapes of this fold's model (every other one)")
+    ap.add_argument("--limit", type=int, default=40)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--json", default=None)
+
+
+def tuning_rows(args, matcher: PartialMatcher, row: Callable) -> list[dict]:
+    """``row(matcher, pair)`` for each pair named by the arguments of
+    :func:`add_tuning_arguments`, with a progress bar, on ``args.threads`` torch threads."""
+    import torch
+    from tqdm import tqdm
+
+    from partialmatch.datasets import load_pairs
+    from partialmatch.training import tuning_names
+
+    torch.set_num_threads(args.threads)
+    names = tuning_names(args.dataset, args.data_dir, args.train_of_fold, args.limit)
+    return [row(matcher, pair)
+            for pair in tqdm(load_pairs(args.dataset, args.data_dir, names=names), total=len(names), desc="pairs")]
 
 
 def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, limit: int | None = None,

@@ -131,6 +131,21 @@ def held_out(state: dict) -> list[str]:
     return _state_folds(state)[1]
 
 
+def tuning_names(dataset: str, data_dir=None, train_of_fold: int | None = None,
+                 limit: int | None = None) -> list[str]:
+    """Pairs on which to choose a setting without touching a fold model's test pairs:
+    the first ``limit`` pairs of ``dataset`` (e.g. ``faust-cuts``, which no CUTS model
+    has seen) or, with ``train_of_fold`` F, every other CUTS shape outside fold F (the
+    fold-F model's training shapes, spread over the classes)."""
+    from partialmatch.datasets import list_pairs
+
+    names = list_pairs(dataset, data_dir)
+    if train_of_fold is not None:
+        train = set(fold_names(read_split(default_split_path()), train_of_fold)[0])
+        names = [n for n in names if n in train][::2]
+    return names[:limit]
+
+
 def trained_on(state: dict, per_class: int | None = None) -> list[str]:
     """The shapes a fold checkpoint (its loaded ``state``) trained on, from its split and
     held-out fold; with ``per_class``, only the ``per_class`` lowest-numbered shapes of
