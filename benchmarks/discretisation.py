@@ -59,6 +59,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from partialmatch.correspondence import Correspondence
+from partialmatch.matching import DEFAULT_REGION_SCALE, region_bounds
 from partialmatch.mesh import Mesh, boundary_vertices, clean, edges, face_areas, total_area
 
 VARIANTS = ("original", "decimate_0.25", "decimate_0.5", "subdivide", "remesh")
@@ -338,6 +339,7 @@ class Matchers:
 
     device: str = "cpu"
     all_anchors: bool = False
+    region_scale: float | tuple[float, float] = 1.0
 
     def __post_init__(self):
         self._made: dict = {}
@@ -354,7 +356,7 @@ class Matchers:
             self._made[key] = PartialMatcher(extractor, device=self.device,
                                              consistency=None if self.all_anchors else ConsistencyConfig(),
                                              spread=None if self.all_anchors else SpreadConfig(),
-                                             region_scale=1.0)   # as measured, before region_scale
+                                             region_scale=self.region_scale)
         return {"wks": self._made[key], "net": None} if features == "wks" else {"net": self._made[key], "wks": None}
 
 
@@ -449,6 +451,9 @@ def main(argv=None) -> int:
     p.add_argument("--no-resume", action="store_true", help="recompute pairs finished by an earlier run")
     p.add_argument("--all-anchors", action="store_true",
                    help="keep every anchor, neither filtered nor spread (the pipeline before both existed)")
+    p.add_argument("--region-scale", default=",".join(map(str, DEFAULT_REGION_SCALE)), metavar="S|LOW,HIGH",
+                   help="the region's area / the part's, as `match --region-scale` (default the matcher's; "
+                        "1: the runs made before that setting existed)")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
 
@@ -470,10 +475,15 @@ def main(argv=None) -> int:
         return 2
     if "original" not in variants:
         variants = ("original",) + variants
+    try:
+        args.region_scale = region_bounds(args.region_scale)
+    except ValueError as e:
+        print(f"error: --region-scale: {e}", file=sys.stderr)
+        return 2
     settings = run_settings(features=args.features, checkpoint=args.checkpoint, variants=list(variants),
                             geodesic_samples=args.geodesic_samples, remesh=RemeshConfig(),
                             anchor_filter="none" if args.all_anchors else "consistency, spread",
-                            spread=None if args.all_anchors else SpreadConfig())
+                            spread=None if args.all_anchors else SpreadConfig(), region_scale=args.region_scale)
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         names = list_pairs("shrec16-cuts", args.data_dir)[max(args.offset, 0):]
@@ -481,7 +491,7 @@ def main(argv=None) -> int:
         split = read_split(default_split_path()) if default_split_path().exists() else None
         partial, done = finished_rows(args.json, not args.no_resume, lambda s: print(s, file=sys.stderr), settings)
         todo = [n for n in names if n not in done]
-        matchers = Matchers(args.device, args.all_anchors)
+        matchers = Matchers(args.device, args.all_anchors, args.region_scale)
         bar = tqdm(total=len(todo), desc="discretisation", unit="pair", disable=args.quiet, file=sys.stderr)
         for pair in load_pairs("shrec16-cuts", args.data_dir, names=todo) if todo else []:
             ckpt = None if args.features == "wks" else checkpoint_for_pair("shrec16-cuts", pair.name,

@@ -3,10 +3,12 @@ model's test pairs.
 
 The default pipeline is run once per pair with ``region_scale=1`` (the region has the
 part's area); its field is then cut at ``s ×`` the part's area for every ``s`` of
-``--scales`` (:meth:`partialmatch.fields.NeuralField.region_at`; the fit itself does
-not depend on ``s``), and each region is scored against the ground truth.
+``--scales`` (:meth:`partialmatch.fields.NeuralField.region_at`), and at its own level
+set ``h(f) ≥ ½`` held within each ``(low, high)`` of :data:`BOUNDS` × the part's area
+(:meth:`~partialmatch.fields.NeuralField.region_within`); the fit itself does not depend
+on either. Each region is scored against the ground truth.
 
-Two kinds of pairs (docs/fields.md, "A region larger than the part"):
+Two kinds of pairs (docs/fields.md, "The region's area"):
 
     # the FAUST validation pairs, which no CUTS model has seen
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_region_scale.py --dataset faust-cuts \
@@ -15,76 +17,61 @@ Two kinds of pairs (docs/fields.md, "A region larger than the part"):
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_region_scale.py --dataset shrec16-cuts \
         --checkpoint cuts-fold0 --train-of-fold 0 --limit 40 --json docs/results/tune_region_scale_cutstrain_fold0.json
 
-Prints the mean IoU per scale (and for the pairs above / below IoU 0.8 at scale 1).
+Prints the mean IoU per scale (and for the pairs above / below IoU 0.8 at scale 1) and
+per pair of bounds.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 import numpy as np
 
 SCALES = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.5)
+#: (low, high): the field's level set held within low..high × the part's area
+BOUNDS = ((1.0, 1.2), (1.0, 1.3), (1.0, 1.4), (1.0, 1.5), (1.0, 2.0), (0.9, 1.5), (1.05, 1.5), (1.1, 1.5),
+          (0.5, 3.0))
 
 
-def pair_names(dataset: str, data_dir, train_of_fold: int | None, limit: int | None) -> list[str]:
-    """The pairs of ``dataset``; with ``train_of_fold`` F, every other CUTS shape outside
-    fold F (the training shapes of the fold-F model, spread over the classes)."""
-    from partialmatch.datasets import list_pairs
-    from partialmatch.training import default_split_path, fold_names, read_split
-
-    names = list_pairs(dataset, data_dir)
-    if train_of_fold is not None:
-        train = set(fold_names(read_split(default_split_path()), train_of_fold)[0])
-        names = [n for n in names if n in train][::2]
-    return names[:limit]
+def bounds_label(lo: float, hi: float) -> str:
+    return f"{lo:g}-{hi:g}"
 
 
-def scale_ious(matcher, pair, scales) -> dict:
-    """``{"name", "iou": {scale: IoU}}`` of one pair: one fit, cut at each scale."""
-    from partialmatch.fields import area_threshold
+def scale_ious(matcher, pair, scales, bounds=BOUNDS) -> dict:
+    """``{"name", "iou": {scale: IoU}, "level": level-set area / part area,
+    "iou_bounds": {"lo-hi": IoU}}`` of one pair: one fit, cut at each fixed scale and
+    at the level set held within each of ``bounds``."""
+    from partialmatch.fields import area_threshold, level_set_area
     from partialmatch.metrics import region_scores
 
     prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
     res = matcher.match_prepared(prep)           # region_scale=1: the field cut at the part's area
     gt, areas = pair.gt_region(), pair.full_areas
+    level = level_set_area(res.probabilities, areas, matcher.field_config) / (res.target_area * areas.sum())
 
-    def cut(s: float) -> np.ndarray:             # as the matcher cuts at region_scale s
+    def cut(s: float) -> np.ndarray:             # as the matcher cuts at region_scale s (or within bounds)
         return area_threshold(res.probabilities, areas, min(s * res.target_area, 1.0) * areas.sum())[0]
 
     return {"name": pair.name,
             "iou": {str(s): region_scores(cut(s), gt, areas)["iou"] for s in scales},
-            "iou_at_1": region_scores(res.region, gt, areas)["iou"]}
+            "iou_at_1": region_scores(res.region, gt, areas)["iou"],
+            "level": float(level),
+            "iou_bounds": {bounds_label(lo, hi): region_scores(cut(min(max(level, lo), hi)), gt, areas)["iou"]
+                           for lo, hi in bounds}}
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--dataset", default="faust-cuts")
-    ap.add_argument("--checkpoint", required=True)
-    ap.add_argument("--data-dir", default=None)
-    ap.add_argument("--train-of-fold", type=int, default=None, choices=[0, 1, 2],
-                    help="shrec16-cuts: the training shapes of this fold's model (every other one)")
-    ap.add_argument("--limit", type=int, default=40)
-    ap.add_argument("--scales", default=",".join(map(str, SCALES)))
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--json", default=None)
-    args = ap.parse_args(argv)
-
-    import torch
-    from tqdm import tqdm
-
-    from partialmatch.datasets import load_pairs
-    from partialmatch.io import atomic_path
+    from partialmatch.bench import add_tuning_arguments, tuning_rows, write_result
     from partialmatch.matching import PartialMatcher
 
-    torch.set_num_threads(args.threads)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_tuning_arguments(ap)
+    ap.add_argument("--scales", default=",".join(map(str, SCALES)))
+    args = ap.parse_args(argv)
+
     scales = [float(s) for s in args.scales.split(",")]
-    names = pair_names(args.dataset, args.data_dir, args.train_of_fold, args.limit)
     matcher = PartialMatcher.from_pretrained(args.checkpoint, region_scale=1.0)
-    rows = [scale_ious(matcher, pair, scales)
-            for pair in tqdm(load_pairs(args.dataset, args.data_dir, names=names), total=len(names), desc="pairs")]
+    rows = tuning_rows(args, matcher, lambda m, pair: scale_ious(m, pair, scales))
     iou = np.array([[r["iou"][str(s)] for s in scales] for r in rows])
     good = iou[:, scales.index(1.0)] >= 0.8 if 1.0 in scales else np.zeros(len(rows), bool)
     means = {"all": iou.mean(0), "iou>=0.8 at 1": iou[good].mean(0) if good.any() else None,
@@ -96,12 +83,15 @@ def main(argv=None) -> int:
         if v is not None:
             n = len(rows) if k == "all" else int(good.sum() if ">=" in k else (~good).sum())
             print(f"{k:<16}{n:>4} " + " ".join(f"{x:>6.3f}" for x in v))
+    labels = [bounds_label(lo, hi) for lo, hi in BOUNDS]
+    mean_bounds = {k: float(np.mean([r["iou_bounds"][k] for r in rows])) for k in labels}
+    print("the level set held within low-high × the part's area: " +
+          ", ".join(f"{k} {v:.3f}" for k, v in mean_bounds.items()))
     if args.json:
         out = {"dataset": args.dataset, "checkpoint": args.checkpoint, "train_of_fold": args.train_of_fold,
-               "scales": scales, "mean_iou": dict(zip(map(str, scales), means["all"].tolist())), "pairs": rows}
-        with atomic_path(args.json) as tmp:
-            Path(tmp).write_text(json.dumps(out, indent=1))
-        print(f"wrote {args.json}")
+               "scales": scales, "mean_iou": dict(zip(map(str, scales), means["all"].tolist())),
+               "mean_iou_bounds": mean_bounds, "pairs": rows}
+        write_result(args.json, out)
     return 0
 
 

@@ -248,3 +248,12 @@ def test_represent_command_on_one_real_pair(data_root, tmp_path, capsys):
     for key in ("precision", "recall", "iou", "seconds_per_fit"):
         assert 0.0 <= doc[key] and doc[key] == doc["embeddings"]["xyz"][key]
     assert [p["name"] for p in doc["pairs"]] == ["cuts_cat_shape_1"] and doc["iou"] >= 0.85
+
+
+def test_level_set_area_sums_the_areas_at_or_above_the_half_step():
+    from partialmatch.fields import FieldConfig, level_set_area
+
+    probs = np.array([0.9, 0.5, 0.49, 0.1, 0.7])
+    areas = np.array([1.0, 2.0, 4.0, 8.0, 16.0])
+    assert level_set_area(probs, areas, FieldConfig()) == pytest.approx(19.0)          # h corrected: f >= 1/2
+    assert level_set_area(probs, areas, FieldConfig(h="printed", alpha=5.0)) == pytest.approx(31.0)   # f >= 0.1

@@ -89,10 +89,22 @@ def test_cli_region_scale_is_partial_to_full_and_positive(capsys, tmp_path):
     write_mesh(mesh, icosphere(1))
     for argv, word in ((["match", str(mesh), str(mesh), "--p2p", "--region-scale", "1.2"], "--region-scale"),
                        (["bench", "cp2p", "--region-scale", "1.2", "--quiet"], "--region-scale"),
-                       (["match", str(mesh), str(mesh), "--region-scale", "0"], "positive")):
+                       (["match", str(mesh), str(mesh), "--region-scale", "0"], "positive"),
+                       (["match", str(mesh), str(mesh), "--region-scale", "1.5,1"], "LOW <= HIGH"),
+                       (["match", str(mesh), str(mesh), "--region-scale", "a"], "positive")):
         rc = main(argv)
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 2 and len(err) == 1 and word in err[0], err
+
+
+def test_region_bounds_read_one_scale_or_two_bounds():
+    from partialmatch.matching import region_bounds
+
+    assert region_bounds(1.1) == region_bounds("1.1") == (1.1, 1.1)
+    assert region_bounds((1, 1.5)) == region_bounds("1,1.5") == region_bounds([1.0, 1.5]) == (1.0, 1.5)
+    for bad in (0, -1.0, "1.5,1", "1,2,3", "a", (0.0, 1.0)):
+        with pytest.raises(ValueError):
+            region_bounds(bad)
 
 
 def test_checkpoint_list_reads_names_lists_and_refuses_empty_names():

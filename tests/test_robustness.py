@@ -337,6 +337,29 @@ def test_region_scale_sets_the_region_area():
         _small_matcher(region_scale=0.0)
 
 
+def test_region_bounds_hold_the_fields_level_set():
+    """With bounds (low, high) the region is the field's level set h(f) >= 1/2 when its
+    area lies between low and high times the part's area, else grown or shrunk to the
+    nearer bound; equal bounds give the fixed scale's region."""
+    from partialmatch.mesh import total_area, vertex_areas
+    from partialmatch.synthetic import submesh
+
+    full = icosphere(3)
+    part = submesh(full, full.vertices[:, 2] > 0.3)
+    areas, target = vertex_areas(full.vertices, full.faces), total_area(part)
+    wide = _small_matcher(region_scale=(0.01, 100.0)).match(full, part, normalize=False)
+    np.testing.assert_array_equal(wide.region, wide.probabilities >= 0.5)
+    level = areas[wide.region].sum() / target
+    assert level > 0
+    for lo, hi in ((0.5 * level, 0.8 * level), (1.2 * level, 2.0 * level)):
+        res = _small_matcher(region_scale=(lo, hi)).match(full, part, normalize=False)
+        want = (hi if hi < level else lo) * target
+        assert want <= areas[res.region].sum() < want + areas.max()
+    fixed = _small_matcher(region_scale=1.3).match(full, part, normalize=False)
+    np.testing.assert_array_equal(fixed.region, _small_matcher(region_scale=(1.3, 1.3)).match(
+        full, part, normalize=False).region)
+
+
 def test_no_anchors_is_a_note():
     from partialmatch.anchors import AnchorConfig
 

@@ -94,16 +94,17 @@ def _features_from_args(args: argparse.Namespace, default_checkpoint: str | None
     return NetworkFeatures(args.checkpoint or default_checkpoint, device=args.device)
 
 
-def _region_scale_from_args(args: argparse.Namespace) -> float:
-    """--region-scale (positive; default :data:`~partialmatch.matching.DEFAULT_REGION_SCALE`)."""
-    from partialmatch.matching import DEFAULT_REGION_SCALE
+def _region_scale_from_args(args: argparse.Namespace) -> tuple[float, float]:
+    """--region-scale ``S`` or ``LOW,HIGH`` (default :data:`~partialmatch.matching.DEFAULT_REGION_SCALE`)."""
+    from partialmatch.matching import DEFAULT_REGION_SCALE, region_bounds
 
-    scale = getattr(args, "region_scale", None)
-    if scale is None:
+    text = getattr(args, "region_scale", None)
+    if text is None:
         return DEFAULT_REGION_SCALE
-    if not scale > 0:
-        raise PartialMatchError(f"--region-scale must be positive, got {scale}")
-    return float(scale)
+    try:
+        return region_bounds(text)
+    except ValueError:
+        raise PartialMatchError(f"--region-scale takes a positive S or LOW,HIGH (0 < LOW <= HIGH), got {text!r}") from None
 
 
 def _spread_from_args(args: argparse.Namespace):
@@ -397,10 +398,11 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--spread-rounds", type=int, default=2,
                        help="partial-to-full: rounds of spreading the anchors (default 2; 1: CUTS 0.728 against "
                             "0.740 with the previous fold models, docs/anchors.md)")
-        s.add_argument("--region-scale", type=float, default=None,
-                       help="partial-to-full: the region is the field's largest values up to this times the part's "
-                            "area (default 1.1, chosen on FAUST validation and CUTS training pairs; 1: the part's area; "
-                            "docs/fields.md)")
+        s.add_argument("--region-scale", default=None, metavar="S|LOW,HIGH",
+                       help="partial-to-full: the region's area as a multiple of the part's: LOW,HIGH takes the "
+                            "field's level set h(f) >= 1/2 held between LOW and HIGH times the part's area (default "
+                            "1,1.5, chosen on FAUST validation and CUTS training pairs); S: exactly S times (1: the "
+                            "part's area; 1.1: the previous default); docs/fields.md")
         s.add_argument("--orientation-search", action="store_true",
                        help="partial-to-full, network features: try the part's features in 24 orientations and keep "
                             "the best, for a part in another frame than the full shape (a scan); 24 feature passes "

@@ -28,8 +28,23 @@ from partialmatch.geometry import Operators, get_operators
 from partialmatch.mesh import Mesh, normalize_pair, rotated_about_centroid, total_area
 
 
-#: region area / part area with the field's area threshold (:class:`PartialMatcher`'s ``region_scale``)
-DEFAULT_REGION_SCALE = 1.1
+#: bounds on the region's area / the part's area with the field's area threshold
+#: (:class:`PartialMatcher`'s ``region_scale``): the field's level set, held within them
+DEFAULT_REGION_SCALE = (1.0, 1.5)
+
+
+def region_bounds(scale: float | str | tuple[float, float] | list[float]) -> tuple[float, float]:
+    """``(low, high)`` from a ``region_scale``: one number ``s`` is ``(s, s)`` (a region
+    of exactly ``s`` × the part's area); a string is ``"S"`` or ``"LOW,HIGH"`` (the
+    command line's). Raises ``ValueError`` unless ``0 < low <= high``."""
+    values = [float(v) for v in scale.split(",")] if isinstance(scale, str) else scale
+    values = [values] if np.ndim(values) == 0 else list(values)
+    if len(values) not in (1, 2):
+        raise ValueError(f"region_scale takes one number or two (low, high); got {scale!r}")
+    lo, hi = float(values[0]), float(values[-1])
+    if not 0 < lo <= hi:
+        raise ValueError(f"region_scale must be positive with low <= high; got {scale!r}")
+    return lo, hi
 
 
 def unit_rows(F: np.ndarray) -> np.ndarray:
@@ -282,16 +297,21 @@ class PartialMatcher:
             over the part. Off by default: with the filter it raised the mean IoU on
             48 CUTS training pairs only from 0.811 to 0.820, and on this project's CPU
             it costs several seconds per CUTS pair (docs/anchors.md). ``match --zoomout``.
-        region_scale: with the field's area threshold, the region is its largest-``f``
-            vertices up to ``region_scale`` × the part's area (at most the whole shape).
-            Not in the paper. 1.1 chosen on pairs that are no model's test pairs: the 40
-            FAUST validation pairs (no CUTS model has seen them) and 40 CUTS training
-            pairs of each of `cuts-fold0` and `cuts-fold2`; mean IoU over the four sets
-            0.718 at 1.0, 0.729 at 1.1, 0.712 at 1.2 (docs/fields.md, "A region larger
-            than the part"). The ground-truth region is a little larger than the part
-            (1.03× on CUTS), and where the field is unsure of the boundary a larger region
-            gains more recall than it loses precision; on well-matched pairs 1.2 already
-            loses. ``match --region-scale``.
+        region_scale: with the field's area threshold, the region's area as a multiple
+            of the part's area: ``(low, high)`` takes the field's own level set
+            ``{h(f) ≥ ½}`` (the paper's region) and grows or shrinks it, largest ``f``
+            first, to between ``low`` and ``high`` × the part's area
+            (:meth:`~partialmatch.fields.NeuralField.region_within`); one number ``s``:
+            exactly ``s`` × (``1``: the fit's own cut at the part's area). At most the
+            whole shape. Not in the paper. The default ``(1.0, 1.5)`` was chosen on pairs
+            that are no model's test pairs: the 40 FAUST validation pairs (no CUTS model
+            has seen them) and 40 CUTS training pairs of each of `cuts-fold0` and
+            `cuts-fold2`. Mean IoU over the four sets: 0.718 with the part's area, 0.729
+            at 1.1× (the previous default), 0.749 with the level set held in
+            [1.0, 1.5]× (docs/fields.md, "The region's area"). Where the field is sure,
+            its level set has about the part's area; where it is unsure, the level set
+            is larger, and the larger region gains more recall than it loses precision.
+            ``match --region-scale``.
         orientation: try the part's features in several orientations and keep the best
             (:class:`OrientationSearch`; ``None``: as given, the default). For parts in
             another frame than the full shape.
@@ -306,11 +326,10 @@ class PartialMatcher:
                  field: FieldConfig | None = FieldConfig(), k_operators: int | None = None,
                  device: str = "cpu", cache=True, consistency: ConsistencyConfig | None = ConsistencyConfig(),
                  refine: ZoomOutConfig | None = None, spread: SpreadConfig | None = SpreadConfig(),
-                 orientation: OrientationSearch | None = None, region_scale: float = DEFAULT_REGION_SCALE):
-        if not region_scale > 0:
-            raise ValueError(f"region_scale must be positive, got {region_scale}")
+                 orientation: OrientationSearch | None = None,
+                 region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE):
+        self.region_scale = region_bounds(region_scale)
         self.features = features
-        self.region_scale = float(region_scale)
         self.orientation = orientation
         self.anchor_config = anchors or AnchorConfig()
         self.consistency_config = consistency
@@ -396,8 +415,9 @@ class PartialMatcher:
             shape = prep.ops_full if reuse else full   # reuse the eigenpairs already computed
             nf = NeuralField(fc).fit(shape, anchor_mask, target_area=target)
             probs, region = nf.predict()
-            if fc.threshold == "area" and self.region_scale != 1.0:
-                region = nf.region_at(min(self.region_scale * target, full_area))
+            if fc.threshold == "area" and self.region_scale != (1.0, 1.0):
+                lo, hi = self.region_scale
+                region = nf.region_within(min(lo * target, full_area), min(hi * target, full_area))
         sec["field"] = time.perf_counter() - t
         t = time.perf_counter()
         if not region.any():
