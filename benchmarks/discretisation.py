@@ -339,7 +339,7 @@ class Matchers:
 
     device: str = "cpu"
     all_anchors: bool = False
-    region_scale: float | tuple[float, float] = 1.0
+    region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE
 
     def __post_init__(self):
         self._made: dict = {}

@@ -30,11 +30,6 @@ import numpy as np
 NEAR = 0.1   # an anchor is right when its partner's true image is this close (units of sqrt(full area))
 
 
-def unit_rows(F: np.ndarray) -> np.ndarray:
-    """``F`` ``(n, d)`` with rows scaled to unit length."""
-    return F / np.maximum(np.linalg.norm(F, axis=1, keepdims=True), 1e-12)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bench_json", help="a `partialmatch bench shrec16-cuts` JSON")
@@ -51,8 +46,8 @@ def main(argv=None) -> int:
 
     from partialmatch.bench import checkpoint_for_pair
     from partialmatch.datasets import load_pairs
-    from partialmatch.matching import NetworkFeatures, PartialMatcher
-    from partialmatch.metrics import region_scores
+    from partialmatch.matching import NetworkFeatures, PartialMatcher, unit_rows
+    from partialmatch.metrics import anchor_accuracy, region_scores
     from partialmatch.training import default_split_path, read_split
 
     torch.set_num_threads(args.threads)
@@ -76,7 +71,7 @@ def main(argv=None) -> int:
             anc, _ = prep.anchors(m.anchor_config, cc)
             a = np.flatnonzero(anc.mask)
             row[f"{label}_anchors"] = int(len(a))
-            row[f"{label}_ok"] = float(np.mean(np.linalg.norm(X[a] - X[gt[anc.partner[a]]], axis=1) <= NEAR)) if len(a) else 0.0
+            row[f"{label}_ok"] = anchor_accuracy(X, a, anc.partner[a], gt, NEAR) if len(a) else 0.0
         Ff, Fp = unit_rows(prep.F_full), unit_rows(prep.F_part)
         row["sim_gt"] = float(np.mean((Ff[gt] * Fp).sum(1)))
         row["sim_map"] = float(np.mean((Ff[res.map] * Fp).sum(1)))

@@ -19,7 +19,6 @@ partner's true image within 0.1 sqrt(area) of the anchor) and the pairs that cha
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import replace
 
 import numpy as np
@@ -27,21 +26,9 @@ import numpy as np
 CANDIDATES = (1, 2, 3)
 
 
-def anchors_right(prep, kept, corr) -> float:
-    """Share of the ``kept`` anchors whose partner's ground-truth image lies within 0.1
-    (units of sqrt(full area); the pair is normalised) of the anchor."""
-    idx = np.flatnonzero(kept.mask)
-    if idx.size == 0:
-        return float("nan")
-    img = corr.nearest_vertex()[kept.partner[idx]]
-    ok = img >= 0
-    d = np.linalg.norm(prep.full.vertices[idx[ok]] - prep.full.vertices[img[ok]], axis=1)
-    return float((d <= 0.1).sum() / idx.size)
-
-
 def pair_row(matcher, pair, candidates) -> dict:
     """``{"name", "iou": {C: IoU}, "right": {C: share of kept anchors right}}`` of one pair."""
-    from partialmatch.metrics import region_scores
+    from partialmatch.metrics import anchor_accuracy, region_scores
 
     prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
     gt, areas = pair.gt_region(), pair.full_areas
@@ -51,16 +38,16 @@ def pair_row(matcher, pair, candidates) -> dict:
         res = matcher.match_prepared(prep, consistency=cc)
         kept, _ = prep.anchors(matcher.anchor_config, cc)
         row["iou"][str(c)] = region_scores(res.region, gt, areas)["iou"]
-        row["right"][str(c)] = anchors_right(prep, kept, pair.corr)
+        idx = np.flatnonzero(kept.mask)
+        row["right"][str(c)] = anchor_accuracy(prep.full.vertices, idx, kept.partner[idx], pair.corr.nearest_vertex())
     return row
 
 
 def main(argv=None) -> int:
-    from partialmatch.bench import add_tuning_arguments, tuning_rows, write_result
+    from partialmatch.bench import tuning_parser, tuning_rows, write_result
     from partialmatch.matching import PartialMatcher
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_tuning_arguments(ap)
+    ap = tuning_parser(__doc__)
     ap.add_argument("--candidates", default=",".join(map(str, CANDIDATES)))
     args = ap.parse_args(argv)
 

@@ -23,7 +23,6 @@ per pair of bounds.
 
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
 
@@ -41,31 +40,33 @@ def scale_ious(matcher, pair, scales, bounds=BOUNDS) -> dict:
     """``{"name", "iou": {scale: IoU}, "level": level-set area / part area,
     "iou_bounds": {"lo-hi": IoU}}`` of one pair: one fit, cut at each fixed scale and
     at the level set held within each of ``bounds``."""
-    from partialmatch.fields import area_threshold, level_set_area
+    from partialmatch.fields import area_threshold, level_region, level_set_area
     from partialmatch.metrics import region_scores
 
     prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
     res = matcher.match_prepared(prep)           # region_scale=1: the field cut at the part's area
     gt, areas = pair.gt_region(), pair.full_areas
-    level = level_set_area(res.probabilities, areas, matcher.field_config) / (res.target_area * areas.sum())
+    fc, total, target = matcher.field_config, areas.sum(), res.target_area * areas.sum()
 
-    def cut(s: float) -> np.ndarray:             # as the matcher cuts at region_scale s (or within bounds)
-        return area_threshold(res.probabilities, areas, min(s * res.target_area, 1.0) * areas.sum())[0]
+    def cut(s: float) -> np.ndarray:             # as the matcher cuts at region_scale s
+        return area_threshold(res.probabilities, areas, min(s * target, total))[0]
+
+    def within(lo: float, hi: float) -> np.ndarray:   # as the matcher cuts at region_scale (lo, hi)
+        return level_region(res.probabilities, areas, fc, min(lo * target, total), min(hi * target, total))
 
     return {"name": pair.name,
             "iou": {str(s): region_scores(cut(s), gt, areas)["iou"] for s in scales},
             "iou_at_1": region_scores(res.region, gt, areas)["iou"],
-            "level": float(level),
-            "iou_bounds": {bounds_label(lo, hi): region_scores(cut(min(max(level, lo), hi)), gt, areas)["iou"]
+            "level": level_set_area(res.probabilities, areas, fc) / target,
+            "iou_bounds": {bounds_label(lo, hi): region_scores(within(lo, hi), gt, areas)["iou"]
                            for lo, hi in bounds}}
 
 
 def main(argv=None) -> int:
-    from partialmatch.bench import add_tuning_arguments, tuning_rows, write_result
+    from partialmatch.bench import tuning_parser, tuning_rows, write_result
     from partialmatch.matching import PartialMatcher
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_tuning_arguments(ap)
+    ap = tuning_parser(__doc__)
     ap.add_argument("--scales", default=",".join(map(str, SCALES)))
     args = ap.parse_args(argv)
 

@@ -250,6 +250,20 @@ def test_represent_command_on_one_real_pair(data_root, tmp_path, capsys):
     assert [p["name"] for p in doc["pairs"]] == ["cuts_cat_shape_1"] and doc["iou"] >= 0.85
 
 
+def test_level_region_is_the_level_set_held_within_the_bounds():
+    from partialmatch.fields import FieldConfig, level_region
+
+    probs = np.array([0.9, 0.8, 0.6, 0.4, 0.2])
+    areas = np.ones(5)                               # level set {0.9, 0.8, 0.6}: area 3
+    cfg = FieldConfig()
+    np.testing.assert_array_equal(level_region(probs, areas, cfg, 1.0, 5.0), probs >= 0.5)
+    np.testing.assert_array_equal(level_region(probs, areas, cfg, 4.0, 5.0), probs >= 0.4)   # grown to 4
+    np.testing.assert_array_equal(level_region(probs, areas, cfg, 1.0, 2.0), probs >= 0.8)   # shrunk to 2
+    np.testing.assert_array_equal(level_region(probs, areas, cfg, 1.0, 1.0), probs >= 0.9)   # fixed area
+    with pytest.raises(ValueError, match="min_area"):
+        level_region(probs, areas, cfg, 2.0, 1.0)
+
+
 def test_level_set_area_sums_the_areas_at_or_above_the_half_step():
     from partialmatch.fields import FieldConfig, level_set_area
 

@@ -101,3 +101,17 @@ def test_plot_error_curve_writes_png(tmp_path):
 
     p = plot_cumulative({"map": [0.01, 0.05, np.inf]}, tmp_path / "e.png", xlabel="geodesic error", at_most=True)
     assert p.stat().st_size > 1000
+
+
+def test_anchor_accuracy_on_a_hand_made_case():
+    """Right when the partner's true image is within `near` of the anchor; a partner
+    without ground truth counts as wrong; no anchors: nan."""
+    from partialmatch.metrics import anchor_accuracy
+
+    X = np.array([[0.0, 0, 0], [0.05, 0, 0], [1.0, 0, 0], [2.0, 0, 0]])
+    gt_map = np.array([1, 3, -1])                  # partial vertex -> full vertex
+    anchors, partners = np.array([0, 2, 3, 0]), np.array([0, 1, 1, 2])
+    # 0 -> image 1 (0.05 away: right); 2 -> image 3 (1.0 away); 3 -> image 3 (right); 0 -> none
+    assert anchor_accuracy(X, anchors, partners, gt_map, near=0.1) == pytest.approx(0.5)
+    assert anchor_accuracy(X, anchors, partners, gt_map, near=1.0) == pytest.approx(0.75)
+    assert np.isnan(anchor_accuracy(X, np.zeros(0, int), np.zeros(0, int), gt_map))

@@ -316,19 +316,24 @@ def test_part_larger_than_full_is_a_note():
     assert res.target_area == pytest.approx(1.0)
 
 
-def test_region_scale_sets_the_region_area():
-    """The region covers region_scale × the part's area (within one vertex), at most the
-    whole shape, and a larger scale only adds vertices to the same fit's region."""
+def _cap_of_sphere():
+    """A sphere, a cap of it, the sphere's vertex areas and the cap's area."""
     from partialmatch.mesh import total_area, vertex_areas
     from partialmatch.synthetic import submesh
 
     full = icosphere(3)
     part = submesh(full, full.vertices[:, 2] > 0.3)
-    areas = vertex_areas(full.vertices, full.faces)
+    return full, part, vertex_areas(full.vertices, full.faces), total_area(part)
+
+
+def test_region_scale_sets_the_region_area():
+    """The region covers region_scale × the part's area (within one vertex), at most the
+    whole shape, and a larger scale only adds vertices to the same fit's region."""
+    full, part, areas, target = _cap_of_sphere()
     regions = {}
     for scale in (1.0, 1.5):
         res = _small_matcher(region_scale=scale).match(full, part, normalize=False)
-        want = scale * total_area(part)
+        want = scale * target
         assert want <= areas[res.region].sum() < want + areas.max()
         regions[scale] = res.region
     assert regions[1.5][regions[1.0]].all()
@@ -341,12 +346,7 @@ def test_region_bounds_hold_the_fields_level_set():
     """With bounds (low, high) the region is the field's level set h(f) >= 1/2 when its
     area lies between low and high times the part's area, else grown or shrunk to the
     nearer bound; equal bounds give the fixed scale's region."""
-    from partialmatch.mesh import total_area, vertex_areas
-    from partialmatch.synthetic import submesh
-
-    full = icosphere(3)
-    part = submesh(full, full.vertices[:, 2] > 0.3)
-    areas, target = vertex_areas(full.vertices, full.faces), total_area(part)
+    full, part, areas, target = _cap_of_sphere()
     wide = _small_matcher(region_scale=(0.01, 100.0)).match(full, part, normalize=False)
     np.testing.assert_array_equal(wide.region, wide.probabilities >= 0.5)
     level = areas[wide.region].sum() / target

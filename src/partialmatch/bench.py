@@ -220,11 +220,14 @@ def write_result(json_out: str | os.PathLike | None, result: dict, log: Callable
         log(f"wrote {json_out}")
 
 
-def add_tuning_arguments(ap) -> None:
-    """The arguments of a script that chooses a setting on pairs that are no model's test
-    pairs (:func:`partialmatch.training.tuning_names`): ``--dataset`` (default
-    ``faust-cuts``), ``--checkpoint``, ``--data-dir``, ``--train-of-fold``, ``--limit``
-    (default 40), ``--threads`` and ``--json``."""
+def tuning_parser(description: str):
+    """The argument parser of a script that chooses a setting on pairs that are no
+    model's test pairs (:func:`partialmatch.training.tuning_names`): ``--dataset``
+    (default ``faust-cuts``), ``--checkpoint``, ``--data-dir``, ``--train-of-fold``,
+    ``--limit`` (default 40), ``--threads`` and ``--json``; the script adds its own."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dataset", default="faust-cuts")
     ap.add_argument("--checkpoint", required=True)
     ap.add_argument("--data-dir", default=None)
@@ -233,11 +236,12 @@ def add_tuning_arguments(ap) -> None:
     ap.add_argument("--limit", type=int, default=40)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--json", default=None)
+    return ap
 
 
 def tuning_rows(args, matcher: PartialMatcher, row: Callable) -> list[dict]:
     """``row(matcher, pair)`` for each pair named by the arguments of
-    :func:`add_tuning_arguments`, with a progress bar, on ``args.threads`` torch threads."""
+    :func:`tuning_parser`, with a progress bar, on ``args.threads`` torch threads."""
     import torch
     from tqdm import tqdm
 

@@ -154,6 +154,17 @@ def level_set_area(probabilities: np.ndarray, areas: np.ndarray, config: FieldCo
     return float(np.asarray(areas, dtype=np.float64)[np.asarray(probabilities) >= t].sum())
 
 
+def level_region(probabilities: np.ndarray, areas: np.ndarray, config: FieldConfig,
+                 min_area: float, max_area: float) -> np.ndarray:
+    """``(n,)`` bool: the level set ``{h(f) ≥ ½}`` of a field's ``probabilities`` ``(n,)``,
+    grown or shrunk (by :func:`area_threshold`, largest ``f`` first) so that its area
+    lies in ``[min_area, max_area]``; ``min_area == max_area``: the region of that area."""
+    if not 0 < min_area <= max_area:
+        raise ValueError(f"need 0 < min_area <= max_area, got {min_area}, {max_area}")
+    area = min(max(level_set_area(probabilities, areas, config), min_area), max_area)
+    return area_threshold(probabilities, areas, area)[0]
+
+
 # ---------------------------------------------------------------- embeddings
 
 def _normalized_coords(vertices: np.ndarray, areas: np.ndarray) -> np.ndarray:
@@ -423,20 +434,12 @@ class NeuralField:
             raise RuntimeError("call fit() before region_at()")
         return area_threshold(self.probabilities_, self.areas_, area)[0]
 
-    def level_area(self) -> float:
-        """The area of the fitted field's own level set (:func:`level_set_area`), in the
-        units of ``areas_``."""
-        if not hasattr(self, "probabilities_"):
-            raise RuntimeError("call fit() before level_area()")
-        return level_set_area(self.probabilities_, self.areas_, self.config)
-
     def region_within(self, min_area: float, max_area: float) -> np.ndarray:
-        """``(n,)`` bool: the fitted field's level set ``{h(f) ≥ ½}``, grown or shrunk
-        (by :meth:`region_at`, largest ``f`` first) so that its area lies in
-        ``[min_area, max_area]``. ``min_area == max_area``: the region of that area."""
-        if not 0 < min_area <= max_area:
-            raise ValueError(f"need 0 < min_area <= max_area, got {min_area}, {max_area}")
-        return self.region_at(min(max(self.level_area(), min_area), max_area))
+        """``(n,)`` bool: the fitted field's level set, its area held within
+        ``[min_area, max_area]`` (:func:`level_region`)."""
+        if not hasattr(self, "probabilities_"):
+            raise RuntimeError("call fit() before region_within()")
+        return level_region(self.probabilities_, self.areas_, self.config, min_area, max_area)
 
 
 @dataclass(frozen=True)

@@ -415,7 +415,7 @@ class PartialMatcher:
             shape = prep.ops_full if reuse else full   # reuse the eigenpairs already computed
             nf = NeuralField(fc).fit(shape, anchor_mask, target_area=target)
             probs, region = nf.predict()
-            if fc.threshold == "area" and self.region_scale != (1.0, 1.0):
+            if fc.threshold == "area":            # the fit cut at the part's area; cut again as region_scale says
                 lo, hi = self.region_scale
                 region = nf.region_within(min(lo * target, full_area), min(hi * target, full_area))
         sec["field"] = time.perf_counter() - t

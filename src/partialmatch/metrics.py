@@ -62,6 +62,23 @@ def cumulative_curve(values: np.ndarray, thresholds: np.ndarray | None = None) -
     return t, frac
 
 
+def anchor_accuracy(full_vertices: np.ndarray, anchors: np.ndarray, partners: np.ndarray,
+                    gt_map: np.ndarray, near: float = 0.1) -> float:
+    """Share of anchor pairs that are right: full vertex ``anchors[i]`` (``(k,)``) and
+    partial vertex ``partners[i]`` (``(k,)``), right when the partner's ground-truth image
+    ``gt_map[partners[i]]`` (``gt_map`` ``(n_part,)`` full vertex indices, ``-1``: none,
+    counted wrong) lies within ``near`` (Euclidean, in the units of ``full_vertices``
+    ``(n_full, 3)``; 0.1 of ``sqrt(full area)`` on a normalised pair) of the anchor.
+    ``nan`` without anchors."""
+    anchors, partners = np.asarray(anchors, np.int64), np.asarray(partners, np.int64)
+    if anchors.size == 0:
+        return float("nan")
+    img = np.asarray(gt_map, np.int64)[partners]
+    ok = img >= 0
+    d = np.linalg.norm(full_vertices[anchors[ok]] - full_vertices[img[ok]], axis=1)
+    return float((d <= near).sum() / anchors.size)
+
+
 def geodesic_errors(vertices: np.ndarray, faces: np.ndarray, pred: np.ndarray, gt: np.ndarray,
                     max_sources: int | None = 200, seed: int = 0) -> np.ndarray:
     """Geodesic error of a point-to-point map on the full shape (SHREC'16 protocol).
