@@ -632,7 +632,9 @@ def test_bench_resumes_and_skips_finished_pairs(tmp_path, monkeypatch):
     r2 = bench.run_benchmark("synthetic", limit=2, config=cfg, json_out=out, progress=False, log=lambda s: None)
     assert computed == [r1["pairs"][0]["name"], "articulated_pose1_cut1"]
     assert r2["n_pairs"] == 2 and r2["pairs"][0] == r1["pairs"][0]
-    assert json.loads(out.read_text())["n_pairs"] == 2
+    written = json.loads(out.read_text())
+    assert written["n_pairs"] == 2
+    assert written["settings"]["config"]["region_scale"] == list(bench.DEFAULT_REGION_SCALE)   # what ran, recorded
     assert 0 <= r2["iou"] <= 1
     # other settings: the rows of the earlier runs are not reused
     logged = []

@@ -260,9 +260,10 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
                   resume: bool = True, progress: bool = True, log: Callable[[str], None] = print) -> dict:
     """Run ``config.methods`` on the pairs of ``dataset``; print a table, write JSON and a plot.
 
-    The JSON holds per-pair results (``pairs``), per-method means (``methods``) and, at
-    the top level, the main method's means under ``precision``, ``recall``, ``iou``
-    and ``seconds_per_pair``. Finished pairs are kept in ``<json_out>.partial.jsonl``
+    The JSON holds per-pair results (``pairs``), per-method means (``methods``), the
+    run's settings (``settings``: the checkpoint asked for and the :class:`BenchConfig`,
+    e.g. ``settings["config"]["region_scale"]``) and, at the top level, the main
+    method's means under ``precision``, ``recall``, ``iou`` and ``seconds_per_pair``. Finished pairs are kept in ``<json_out>.partial.jsonl``
     and skipped on a rerun (``resume=True``).
     """
     from tqdm import tqdm
@@ -301,7 +302,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     bar.close()
     order = {n: i for i, n in enumerate(all_names)}
     rows.sort(key=lambda r: order.get(r["name"], 0))
-    result = {"dataset": dataset, **summarise(rows, config.methods, MAIN_METHOD), "pairs": rows}
+    result = {"dataset": dataset, **summarise(rows, config.methods, MAIN_METHOD), "settings": settings,
+              "pairs": rows}
     log(format_table(result))
     write_result(json_out, result, log)
     if plot:

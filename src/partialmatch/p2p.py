@@ -733,7 +733,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
               "anchor_threshold": config.anchors.threshold, "anchor_centre": config.anchors.centre,
               "region_rule": config.region.__dict__, "features": features,
               "checkpoint": None if features == "wks" else str(checkpoint or f"{config.fold_models} fold checkpoints"),
-              "pairs": rows}
+              "settings": settings, "pairs": rows}
     log(format_table(result))
     write_result(json_out, result, log)
     if plot:
