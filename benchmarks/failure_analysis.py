@@ -90,7 +90,8 @@ def main(argv=None) -> int:
             a = np.flatnonzero(anc.mask)
             row[f"{label}_anchors"] = int(len(a))
             row[f"{label}_ok"] = anchor_accuracy(X, a, anc.partner[a], gt, NEAR) if len(a) else 0.0
-        row["kept_in"] = float(gt_region[a].mean()) if len(a) else 0.0
+            if label == "kept":
+                row["kept_in"] = float(gt_region[a].mean()) if len(a) else 0.0
         Ff, Fp = unit_rows(prep.F_full), unit_rows(prep.F_part)
         row["sim_gt"] = float(np.mean((Ff[gt] * Fp).sum(1)))
         row["sim_map"] = float(np.mean((Ff[res.map] * Fp).sum(1)))

@@ -263,8 +263,9 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     The JSON holds per-pair results (``pairs``), per-method means (``methods``), the
     run's settings (``settings``: the checkpoint asked for and the :class:`BenchConfig`,
     e.g. ``settings["config"]["region_scale"]``) and, at the top level, the main
-    method's means under ``precision``, ``recall``, ``iou`` and ``seconds_per_pair``. Finished pairs are kept in ``<json_out>.partial.jsonl``
-    and skipped on a rerun (``resume=True``).
+    method's means under ``precision``, ``recall``, ``iou`` and ``seconds_per_pair``.
+    Finished pairs are kept in ``<json_out>.partial.jsonl`` and skipped on a rerun
+    (``resume=True``).
     """
     from tqdm import tqdm
 
