@@ -59,7 +59,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from partialmatch.correspondence import Correspondence
-from partialmatch.matching import DEFAULT_REGION_SCALE, region_bounds
+from partialmatch.matching import DEFAULT_REGION_SCALE, region_scale_option
 from partialmatch.mesh import Mesh, boundary_vertices, clean, edges, face_areas, total_area
 
 VARIANTS = ("original", "decimate_0.25", "decimate_0.5", "subdivide", "remesh")
@@ -451,7 +451,7 @@ def main(argv=None) -> int:
     p.add_argument("--no-resume", action="store_true", help="recompute pairs finished by an earlier run")
     p.add_argument("--all-anchors", action="store_true",
                    help="keep every anchor, neither filtered nor spread (the pipeline before both existed)")
-    p.add_argument("--region-scale", default=",".join(map(str, DEFAULT_REGION_SCALE)), metavar="S|LOW,HIGH",
+    p.add_argument("--region-scale", default=None, metavar="S|LOW,HIGH",
                    help="the region's area / the part's, as `match --region-scale` (default the matcher's; "
                         "1: the runs made before that setting existed)")
     p.add_argument("--quiet", action="store_true")
@@ -475,11 +475,7 @@ def main(argv=None) -> int:
         return 2
     if "original" not in variants:
         variants = ("original",) + variants
-    try:
-        args.region_scale = region_bounds(args.region_scale)
-    except ValueError as e:
-        print(f"error: --region-scale: {e}", file=sys.stderr)
-        return 2
+    args.region_scale = region_scale_option(args.region_scale)
     settings = run_settings(features=args.features, checkpoint=args.checkpoint, variants=list(variants),
                             geodesic_samples=args.geodesic_samples, remesh=RemeshConfig(),
                             anchor_filter="none" if args.all_anchors else "consistency, spread",
@@ -533,4 +529,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from partialmatch.errors import run_script
+
+    run_script(main)

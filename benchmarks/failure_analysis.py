@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -57,15 +56,11 @@ def main(argv=None) -> int:
 
     from partialmatch.bench import checkpoint_for_pair
     from partialmatch.datasets import load_pairs
-    from partialmatch.matching import DEFAULT_REGION_SCALE, NetworkFeatures, PartialMatcher, region_bounds, unit_rows
+    from partialmatch.matching import NetworkFeatures, PartialMatcher, region_scale_option, unit_rows
     from partialmatch.metrics import anchor_accuracy, region_scores
     from partialmatch.training import default_split_path, read_split
 
-    try:
-        region_scale = region_bounds(args.region_scale) if args.region_scale else DEFAULT_REGION_SCALE
-    except ValueError as e:
-        print(f"error: --region-scale: {e}", file=sys.stderr)
-        return 2
+    region_scale = region_scale_option(args.region_scale)
     torch.set_num_threads(args.threads)
     bench = json.loads(Path(args.bench_json).read_text())
     dataset = bench["dataset"]

@@ -3,10 +3,10 @@ model's test pairs.
 
 The default pipeline is run once per pair with ``region_scale=1`` (the region has the
 part's area); its field is then cut at ``s ×`` the part's area for every ``s`` of
-``--scales`` (:meth:`partialmatch.fields.NeuralField.region_at`), and at its own level
-set ``h(f) ≥ ½`` held within each ``(low, high)`` of :data:`BOUNDS` × the part's area
-(:meth:`~partialmatch.fields.NeuralField.region_within`); the fit itself does not depend
-on either. Each region is scored against the ground truth.
+``--scales``, and at its own level set ``h(f) ≥ ½`` held within each ``(low, high)`` of
+:data:`BOUNDS` × the part's area, both as the matcher cuts
+(:func:`partialmatch.fields.level_region`; a fixed ``s`` is the bounds ``(s, s)``); the
+fit itself does not depend on either. Each region is scored against the ground truth.
 
 Two kinds of pairs (docs/fields.md, "The region's area"):
 
@@ -40,22 +40,19 @@ def scale_ious(matcher, pair, scales, bounds=BOUNDS) -> dict:
     """``{"name", "iou": {scale: IoU}, "level": level-set area / part area,
     "iou_bounds": {"lo-hi": IoU}}`` of one pair: one fit, cut at each fixed scale and
     at the level set held within each of ``bounds``."""
-    from partialmatch.fields import area_threshold, level_region, level_set_area
+    from partialmatch.fields import level_region, level_set_area
     from partialmatch.metrics import region_scores
 
     prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
     res = matcher.match_prepared(prep)           # region_scale=1: the field cut at the part's area
     gt, areas = pair.gt_region(), pair.full_areas
-    fc, total, target = matcher.field_config, areas.sum(), res.target_area * areas.sum()
+    fc, target = matcher.field_config, res.target_area * areas.sum()
 
-    def cut(s: float) -> np.ndarray:             # as the matcher cuts at region_scale s
-        return area_threshold(res.probabilities, areas, min(s * target, total))[0]
-
-    def within(lo: float, hi: float) -> np.ndarray:   # as the matcher cuts at region_scale (lo, hi)
-        return level_region(res.probabilities, areas, fc, min(lo * target, total), min(hi * target, total))
+    def within(lo: float, hi: float) -> np.ndarray:   # as the matcher cuts at region_scale (lo, hi); s is (s, s)
+        return level_region(res.probabilities, areas, fc, lo * target, hi * target)
 
     return {"name": pair.name,
-            "iou": {str(s): region_scores(cut(s), gt, areas)["iou"] for s in scales},
+            "iou": {str(s): region_scores(within(s, s), gt, areas)["iou"] for s in scales},
             "iou_at_1": region_scores(res.region, gt, areas)["iou"],
             "level": level_set_area(res.probabilities, areas, fc) / target,
             "iou_bounds": {bounds_label(lo, hi): region_scores(within(lo, hi), gt, areas)["iou"]

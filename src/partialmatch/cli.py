@@ -95,16 +95,10 @@ def _features_from_args(args: argparse.Namespace, default_checkpoint: str | None
 
 
 def _region_scale_from_args(args: argparse.Namespace) -> tuple[float, float]:
-    """--region-scale ``S`` or ``LOW,HIGH`` (default :data:`~partialmatch.matching.DEFAULT_REGION_SCALE`)."""
-    from partialmatch.matching import DEFAULT_REGION_SCALE, region_bounds
+    """--region-scale ``S`` or ``LOW,HIGH`` (:func:`~partialmatch.matching.region_scale_option`)."""
+    from partialmatch.matching import region_scale_option
 
-    text = getattr(args, "region_scale", None)
-    if text is None:
-        return DEFAULT_REGION_SCALE
-    try:
-        return region_bounds(text)
-    except ValueError:
-        raise PartialMatchError(f"--region-scale takes a positive S or LOW,HIGH (0 < LOW <= HIGH), got {text!r}") from None
+    return region_scale_option(getattr(args, "region_scale", None))
 
 
 def _spread_from_args(args: argparse.Namespace):

@@ -158,7 +158,8 @@ def level_region(probabilities: np.ndarray, areas: np.ndarray, config: FieldConf
                  min_area: float, max_area: float) -> np.ndarray:
     """``(n,)`` bool: the level set ``{h(f) ≥ ½}`` of a field's ``probabilities`` ``(n,)``,
     grown or shrunk (by :func:`area_threshold`, largest ``f`` first) so that its area
-    lies in ``[min_area, max_area]``; ``min_area == max_area``: the region of that area."""
+    lies in ``[min_area, max_area]``; ``min_area == max_area``: the region of that area. An
+    area at or beyond the shape's gives the whole shape."""
     if not 0 < min_area <= max_area:
         raise ValueError(f"need 0 < min_area <= max_area, got {min_area}, {max_area}")
     area = min(max(level_set_area(probabilities, areas, config), min_area), max_area)

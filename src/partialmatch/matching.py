@@ -47,6 +47,20 @@ def region_bounds(scale: float | str | tuple[float, float] | list[float]) -> tup
     return lo, hi
 
 
+def region_scale_option(text: str | None) -> tuple[float, float]:
+    """``--region-scale`` as the command line and the benchmark scripts take it: ``"S"`` or
+    ``"LOW,HIGH"`` (:func:`region_bounds`), ``None``: :data:`DEFAULT_REGION_SCALE`. A bad
+    value raises a one-line :class:`~partialmatch.errors.PartialMatchError`."""
+    from partialmatch.errors import PartialMatchError
+
+    if text is None:
+        return DEFAULT_REGION_SCALE
+    try:
+        return region_bounds(text)
+    except ValueError:
+        raise PartialMatchError(f"--region-scale takes a positive S or LOW,HIGH (0 < LOW <= HIGH), got {text!r}") from None
+
+
 def unit_rows(F: np.ndarray) -> np.ndarray:
     """``F`` ``(n, d)`` with each row scaled to unit length (zero rows stay zero)."""
     return F / np.maximum(np.linalg.norm(F, axis=1, keepdims=True), 1e-12)
@@ -417,7 +431,7 @@ class PartialMatcher:
             probs, region = nf.predict()
             if fc.threshold == "area":            # the fit cut at the part's area; cut again as region_scale says
                 lo, hi = self.region_scale
-                region = nf.region_within(min(lo * target, full_area), min(hi * target, full_area))
+                region = nf.region_within(lo * target, hi * target)
         sec["field"] = time.perf_counter() - t
         t = time.perf_counter()
         if not region.any():
