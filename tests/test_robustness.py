@@ -649,6 +649,36 @@ def test_bench_resumes_and_skips_finished_pairs(tmp_path, monkeypatch):
     assert len(computed) == 4
 
 
+def test_bench_resume_ignores_rows_of_other_weights(tmp_path, monkeypatch):
+    """A checkpoint file replaced between two runs (same name, same settings, other
+    weights, as when shipped models are retrained) makes its finished rows stale."""
+    import shutil
+
+    import partialmatch.bench as bench
+    import partialmatch.datasets.synthetic as syn
+    from partialmatch.training import checkpoint_path, load_checkpoint, save_checkpoint
+
+    real_make = syn.make_pair
+    monkeypatch.setattr(syn, "make_pair", lambda pose, cut: real_make(pose, cut, subdivisions=3))
+    ckpt = tmp_path / "model.pt"
+    shutil.copy(checkpoint_path("synthetic"), ckpt)
+    cfg = bench.BenchConfig(methods=("anchors",), geodesic_samples=0)
+    out = tmp_path / "bench.json"
+    kw = dict(checkpoint=str(ckpt), limit=1, config=cfg, json_out=out, progress=False)
+    r1 = bench.run_benchmark("synthetic", log=lambda s: None, **kw)
+    assert r1["pairs"][0]["weights"] == bench.weights_id(str(ckpt))
+    logged = []
+    bench.run_benchmark("synthetic", log=logged.append, **kw)
+    assert any("resuming: 1 pairs already done" in line for line in logged)
+    state = load_checkpoint(ckpt)
+    state["state_dict"] = {k: v + 0.01 if v.is_floating_point() else v for k, v in state["state_dict"].items()}
+    save_checkpoint(ckpt, state)
+    logged.clear()
+    r3 = bench.run_benchmark("synthetic", log=logged.append, **kw)
+    assert any("1 rows of other weights ignored" in line for line in logged)
+    assert r3["pairs"][0]["weights"] == bench.weights_id(str(ckpt)) != r1["pairs"][0]["weights"]
+
+
 def test_outputs_get_the_usual_file_mode(tmp_path):
     """Atomic writes go through mkstemp (mode 0600); the result must have the mode a
     plain open() gives (0666 & ~umask), so shared outputs and caches stay readable."""

@@ -124,6 +124,16 @@ def test_augment_rotates_about_up_axis_only():
     torch.testing.assert_close(y[:, :2].norm(dim=1), x[:, :2].norm(dim=1))
 
 
+def test_augment_turns_about_the_pairs_own_up_axis():
+    """``up_axis`` (a pair standing along y, e.g. FAUST) overrides the configured z."""
+    cfg = TrainConfig(scale_range=(1.0, 1.0), translate=0.0, noise=0.0, yaw_deg=90)
+    x = torch.randn(20, 3, dtype=torch.float64)
+    y = augment(x, cfg, np.random.default_rng(0), up_axis=1)
+    torch.testing.assert_close(y[:, 1], x[:, 1])
+    torch.testing.assert_close(y[:, [0, 2]].norm(dim=1), x[:, [0, 2]].norm(dim=1))
+    assert not torch.allclose(y[:, 2], x[:, 2])
+
+
 def test_augment_so3_is_a_rotation():
     cfg = TrainConfig(scale_range=(1.0, 1.0), translate=0.0, noise=0.0, rotation="so3")
     x = torch.randn(20, 3, dtype=torch.float64)
@@ -288,6 +298,42 @@ def test_faust_cuts_pairs(faust_data):
     assert pair.corr.matched.mean() > 0.95
     assert total_area(pair.full) == pytest.approx(1.0)
     assert 0.15 < total_area(pair.part) < 0.9
+
+
+def test_faust_training_pairs_share_no_shape_with_validation_or_pfarm(faust_data):
+    """``train --extra faust-cuts`` adds only pairs whose shapes are of persons that no
+    validation pair (the first 40) shows, and none that a PFARM scan was cut from."""
+    from partialmatch.datasets import list_pairs, training_names, up_axis
+    from partialmatch.datasets.faust import PFARM_SHAPES, SHAPES_PER_PERSON, VALIDATION_PAIRS
+
+    def shapes(n):
+        return {int(n[6:9]), int(n[10:13])}
+
+    extra = training_names("faust-cuts", faust_data)
+    val = list_pairs("faust-cuts", faust_data)[:VALIDATION_PAIRS]
+    val_persons = {s // SHAPES_PER_PERSON for n in val for s in shapes(n)}
+    assert len(extra) == 26 and set(extra) <= set(list_pairs("faust-cuts", faust_data))
+    for n in extra:
+        assert not {s // SHAPES_PER_PERSON for s in shapes(n)} & val_persons
+        assert not shapes(n) & PFARM_SHAPES
+    assert up_axis("faust-cuts") == 1 and up_axis("shrec16-cuts") is None
+
+
+def test_train_with_extra_pairs_records_and_resumes_them(faust_data, tmp_path):
+    """``--extra faust-cuts`` trains on CUTS and FAUST pairs together; the checkpoint names
+    the extra pairs, a resume keeps them, and the data set itself is refused as extra."""
+    from partialmatch.cli import main
+
+    base = ["train", "--dataset", "shrec16-cuts", "--data-dir", str(faust_data), "--fold", "0",
+            "--limit-shapes", "1", "--width", "8", "--blocks", "1", "--out-channels", "8", "--k-eig", "16",
+            "--full-verts", "500", "--extra", "faust-cuts", "--quiet"]
+    a = tmp_path / "a.pt"
+    assert main(base + ["--out", str(a), "--max-epochs", "1"]) == 0
+    assert load_checkpoint(a)["extra"] == {"faust-cuts": ["faust_060_073"]}
+    assert main(base + ["--out", str(a), "--max-epochs", "2", "--resume"]) == 0
+    state = load_checkpoint(a)
+    assert state["epoch"] == 2 and state["extra"] == {"faust-cuts": ["faust_060_073"]}
+    assert main(base[:-3] + ["--extra", "cuts", "--out", str(tmp_path / "b.pt"), "--max-epochs", "1"]) == 2
 
 
 def test_fold_checkpoint_and_its_shapes():

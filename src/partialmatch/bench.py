@@ -198,6 +198,15 @@ def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callabl
     return partial_path, done
 
 
+def weights_id(checkpoint: str) -> str:
+    """A short content hash of the checkpoint file(s) ``checkpoint`` (paths joined by
+    commas), so that a resumed benchmark can tell rows of other weights under the same
+    name (a shipped checkpoint replaced between the runs)."""
+    import hashlib
+
+    return ",".join(hashlib.sha1(Path(c).read_bytes()).hexdigest()[:12] for c in checkpoint.split(","))
+
+
 def append_row(partial_path: Path | None, row: dict, settings: dict | None = None) -> None:
     """Append one finished pair, with the run's ``settings``, to the resume file (one JSON
     line; after a line cut by an interruption, on a line of its own)."""
@@ -280,6 +289,14 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     split = read_split(default_split_path()) if default_split_path().exists() else None
     settings = run_settings(dataset=dataset, checkpoint=checkpoint, config=config)
     partial_path, done = finished_rows(json_out, resume, log, settings)
+    network = any(not m.startswith("wks") for m in config.methods)    # WKS-only runs need no network
+    if network:
+        stale = [n for n, r in done.items() if r.get("weights")
+                 != weights_id(checkpoint_for_pair(dataset, n, checkpoint, split, config.fold_models))]
+        for n in stale:
+            del done[n]
+        if stale:
+            log(f"resume file {partial_path}: {len(stale)} rows of other weights ignored")
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
     wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device,
@@ -288,7 +305,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
         ckpt = None
-        if any(not m.startswith("wks") for m in config.methods):  # WKS-only runs need no network
+        if network:
             ckpt = checkpoint_for_pair(dataset, pair.name, checkpoint, split, config.fold_models)
             if ckpt not in matchers:
                 matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
@@ -296,6 +313,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
                                                 orientation=config.orientation, region_scale=config.region_scale)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
+        row["weights"] = weights_id(ckpt) if ckpt else None
         rows.append(row)
         append_row(partial_path, row, settings)
         bar.update(1)

@@ -227,6 +227,7 @@ class PreparedPair:
     C_gt: torch.Tensor
     overlap: torch.Tensor
     gt_idx: torch.Tensor | None = None  # (n_p,) ground-truth full vertex per partial vertex, -1 = none
+    up_axis: int | None = None          # the axis the pair stands along, if not TrainConfig.up_axis
 
 
 def prepare_pair(pair, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig, train_cfg: TrainConfig,
@@ -266,7 +267,9 @@ def prepare_pair(pair, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig, train_
 
 
 def prepare_pairs(dataset: str, names: Sequence[str], data_dir, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig,
-                  train_cfg: TrainConfig, progress: bool = True) -> list[PreparedPair]:
+                  train_cfg: TrainConfig, progress: bool = True, up_axis: int | None = None) -> list[PreparedPair]:
+    """:func:`prepare_pair` of each named pair; ``up_axis``: the axis they stand along
+    where it is not ``train_cfg.up_axis`` (the yaw augmentation turns about it)."""
     from tqdm import tqdm
 
     from partialmatch.datasets import load_pairs
@@ -275,16 +278,19 @@ def prepare_pairs(dataset: str, names: Sequence[str], data_dir, net_cfg: Diffusi
     out = []
     it = load_pairs(dataset, data_dir, names=list(names))
     for pair in tqdm(it, total=len(names), desc="preparing", file=sys.stderr, disable=not progress, leave=False):
-        out.append(prepare_pair(pair, net_cfg, fmap_cfg, train_cfg, full_cache))
+        p = prepare_pair(pair, net_cfg, fmap_cfg, train_cfg, full_cache)
+        p.up_axis = up_axis
+        out.append(p)
     return out
 
 
 # ----------------------------------------------------------------------------- augmentation, loss
 
 
-def augment(x: torch.Tensor, cfg: TrainConfig, rng: np.random.Generator) -> torch.Tensor:
-    """Random rotation (``cfg.rotation``: yaw about ``cfg.up_axis`` or uniform over SO(3)),
-    scale, translation and jitter of xyz inputs ``(n, 3)``."""
+def augment(x: torch.Tensor, cfg: TrainConfig, rng: np.random.Generator, up_axis: int | None = None) -> torch.Tensor:
+    """Random rotation (``cfg.rotation``: yaw about ``up_axis``, default ``cfg.up_axis``,
+    or uniform over SO(3)), scale, translation and jitter of xyz inputs ``(n, 3)``."""
+    up = cfg.up_axis if up_axis is None else up_axis
     if cfg.rotation == "so3":
         q, r = np.linalg.qr(rng.standard_normal((3, 3)))
         R = q * np.sign(np.diag(r))
@@ -293,7 +299,7 @@ def augment(x: torch.Tensor, cfg: TrainConfig, rng: np.random.Generator) -> torc
     elif cfg.rotation == "yaw":
         a = math.radians(rng.uniform(-cfg.yaw_deg, cfg.yaw_deg))
         c, s = math.cos(a), math.sin(a)
-        i, j = [k for k in range(3) if k != cfg.up_axis]
+        i, j = [k for k in range(3) if k != up]
         R = np.eye(3)
         R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
     else:
@@ -331,7 +337,7 @@ def pair_loss(net: DiffusionNet, fmap: FMapLayer, p: PreparedPair, train_cfg: Tr
         if train_cfg.pose_blend > 0 and p.gt_idx is not None and rng.random() < train_cfg.pose_blend:
             xp = blend_pose(xp, xf, p.gt_idx, float(rng.uniform(*train_cfg.pose_blend_range)), p.part,
                             train_cfg.pose_blend_k)
-        xf, xp = augment(xf, train_cfg, rng), augment(xp, train_cfg, rng)
+        xf, xp = augment(xf, train_cfg, rng, p.up_axis), augment(xp, train_cfg, rng, p.up_axis)
     ff, fp = net(xf, p.full), net(xp, p.part)
     C = fmap(ff, fp, p.full.evecs, p.full.mass, p.full.evals, p.part.evecs, p.part.mass, p.part.evals,
              p.overlap if train_cfg.overlap_mask else None)
@@ -539,7 +545,7 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
           split_path: str | os.PathLike | None = None, split_seed: int = DEFAULT_SPLIT_SEED,
           net_cfg: DiffusionNetConfig | None = None, fmap_cfg: FMapConfig | None = None,
           train_cfg: TrainConfig | None = None, max_minutes: float | None = None, progress: bool = True,
-          init: str | os.PathLike | None = None) -> dict:
+          init: str | os.PathLike | None = None, extra: Sequence[str] = ()) -> dict:
     """Train a feature extractor; returns the final checkpoint state.
 
     Writes ``out`` (checkpoint, every epoch, atomically), ``out.log.jsonl`` (one JSON
@@ -549,14 +555,17 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     ``max_minutes`` stops after the epoch that passes that wall time (of this call: a
     resumed run counts afresh). ``init``: start
     from the weights of this checkpoint (a path or shipped name: fine-tuning); its
-    network configuration replaces ``net_cfg``.
+    network configuration replaces ``net_cfg``. ``extra``: data sets whose pairs are
+    added to the training pairs (not to the held-out ones), each with
+    :func:`partialmatch.datasets.training_names` (``faust-cuts``: the 26 pairs sharing
+    no shape with its validation pairs or PFARM) and standing along its own up axis.
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise PartialMatchError("--device cuda was asked for, but torch finds no CUDA device (use --device cpu)")
     torch.set_num_threads(max(int(threads), 1))
     from tqdm import tqdm
 
-    from partialmatch.datasets import check_fold, default_split, list_pairs
+    from partialmatch.datasets import canonical_dataset, check_fold, default_split, list_pairs, training_names, up_axis
 
     out = Path(out)
     state = None
@@ -568,6 +577,7 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
                                    for k, v in state["train_config"].items() if k in TrainConfig.__dataclass_fields__})
         split = {k: int(v) for k, v in state["split"].items()}
         fold, seed = state["fold"], state["seed"]
+        extra_names = dict(state.get("extra") or {})
     else:
         init_state = load_checkpoint(checkpoint_path(init)) if init is not None else None
         net_cfg = DiffusionNetConfig.from_dict(init_state["net_config"]) if init_state else net_cfg or DiffusionNetConfig()
@@ -586,16 +596,22 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
         missing = sorted(set(split) - set(names))
         if missing:
             raise DatasetError(f"split names not in the data set: {', '.join(missing[:5])}")
+        extra_names = {d: training_names(d, data_dir) for d in dict.fromkeys(canonical_dataset(e) for e in extra)}
+        if canonical_dataset(dataset) in extra_names:
+            raise DatasetError(f"--extra {dataset} is the training data set itself")
     check_fold(dataset, fold)                 # (after --resume, whose fold is the checkpoint's)
     write_split(out.with_name(out.name + ".split.txt"), split,
                 comment=f"split used for {out.name}; fold {fold} held out")
     train_names, test_names = fold_names(split, fold)
     if limit_shapes is not None:
         train_names, test_names = train_names[:limit_shapes], test_names[:limit_shapes]
+        extra_names = {d: ns[:limit_shapes] for d, ns in extra_names.items()}
     val_names = test_names[: train_cfg.max_val_pairs]
 
     t_prep = time.time()
     train_data = prepare_pairs(dataset, train_names, data_dir, net_cfg, fmap_cfg, train_cfg, progress)
+    for d, ns in extra_names.items():
+        train_data += prepare_pairs(d, ns, data_dir, net_cfg, fmap_cfg, train_cfg, progress, up_axis(d))
     val_data = prepare_pairs(dataset, val_names, data_dir, net_cfg, fmap_cfg, train_cfg, progress) if val_names else []
     t_prep = time.time() - t_prep
     dev = torch.device(device)
@@ -672,7 +688,8 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
             "net_config": net_cfg.to_dict(), "fmap_config": fmap_cfg.to_dict(), "train_config": train_cfg.to_dict(),
             "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
             "optimizer": opt.state_dict(), "epoch": epoch + 1, "split": split, "fold": fold, "seed": seed,
-            "dataset": dataset, "train_names": train_names, "losses": losses, "wall_s": wall, "prep_s": t_prep,
+            "dataset": dataset, "train_names": train_names, "extra": extra_names, "losses": losses, "wall_s": wall,
+            "prep_s": t_prep,
             "threads": threads, "limit_shapes": limit_shapes, "init": None if init is None else str(init),
         }
         save_checkpoint(out, state)
@@ -696,7 +713,7 @@ def export_checkpoint(src: str | os.PathLike, dst: str | os.PathLike, notes: dic
         "file": dst.name, "format": CHECKPOINT_FORMAT, "version": state.get("version"),
         "dataset": state.get("dataset"), "fold_held_out": state.get("fold"), "seed": state.get("seed"),
         "epochs": state.get("epoch"), "train_wall_s": state.get("wall_s"), "threads": state.get("threads"),
-        "init": state.get("init"),
+        "init": state.get("init"), "extra": state.get("extra") or {},
         "final_train_loss": last.get("train_loss"), "final_val_loss": last.get("val_loss"),
         "net_config": state.get("net_config"), "fmap_config": state.get("fmap_config"),
         "train_config": state.get("train_config"),

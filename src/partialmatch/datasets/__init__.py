@@ -167,6 +167,21 @@ def default_split(dataset: str, names: list[str]) -> dict[str, int] | None:
     return own(names) if own else None
 
 
+def training_names(dataset: str, data_dir: str | os.PathLike | None = None) -> list[str]:
+    """The pairs of ``dataset`` that may be added to another data set's training
+    (``train --extra``): the data set's own rule where it has one (``faust-cuts``: the
+    pairs that share no shape with its validation pairs or with PFARM), else all."""
+    d, mod = _module(dataset)
+    names = mod.list_pairs(d, mod.resolve_data_dir(d, data_dir))
+    own = getattr(mod, "training_names", None)
+    return own(names) if own else names
+
+
+def up_axis(dataset: str) -> int | None:
+    """The axis ``dataset``'s shapes stand along where it says (``faust-cuts``: 1 = y), else ``None``."""
+    return getattr(_module(dataset)[1], "UP_AXIS", None)
+
+
 def check_fold(dataset: str, fold: int | str) -> None:
     """Raise :class:`DatasetError` if ``dataset`` cannot hold out ``fold`` (``cp2p-all``
     has no fold structure: ``fold="all"`` only). Data sets without such a rule accept any."""

@@ -22,6 +22,13 @@ from partialmatch.errors import DatasetError
 
 N_SHAPES = 100
 OFFSET = 13
+UP_AXIS = 1                   # FAUST humans stand along y (SHREC'16: z)
+SHAPES_PER_PERSON = 10        # tr_reg_<10 p + q>: person p in pose q
+#: the first 40 pairs (shapes 0–52, persons 0–5) are the validation pairs on which the
+#: CUTS models and the pipeline's settings are chosen (``bench faust-cuts --limit 40``)
+VALIDATION_PAIRS = 40
+#: FAUST shapes that PFARM's partial scans are cuts of (``cut-1--19-tr-scan-094``)
+PFARM_SHAPES = frozenset({94})
 
 
 def resolve_data_dir(dataset: str, data_dir) -> Path:
@@ -33,6 +40,21 @@ def resolve_data_dir(dataset: str, data_dir) -> Path:
 def list_pairs(dataset: str, folder: Path) -> list[str]:
     names = [f"faust_{i:03d}_{(i + OFFSET) % N_SHAPES:03d}" for i in range(N_SHAPES)]
     return [n for n in names if (folder / "shapes" / f"tr_reg_{n[6:9]}.off").exists()]
+
+
+def training_names(names: list[str]) -> list[str]:
+    """The pairs that may be added to another data set's training (``train --extra
+    faust-cuts``) without touching a validation or benchmark shape: both shapes of
+    persons no validation pair shows (persons 6–9, shapes 60–99) and neither a shape
+    that a PFARM scan was cut from. Of the 100 pairs, 26 (``faust_060_073`` …
+    ``faust_086_099`` without ``faust_081_094``)."""
+    first = (VALIDATION_PAIRS - 1 + OFFSET) // SHAPES_PER_PERSON * SHAPES_PER_PERSON + SHAPES_PER_PERSON
+    out = []
+    for n in names:
+        i, j = int(n[6:9]), int(n[10:13])
+        if min(i, j) >= first and not {i, j} & PFARM_SHAPES:
+            out.append(n)
+    return out
 
 
 def _read_vts(path: Path) -> np.ndarray:
