@@ -461,7 +461,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from partialmatch.anchors import SpreadConfig
-    from partialmatch.bench import append_row, checkpoint_for_pair, finished_rows, run_settings
+    from partialmatch.bench import append_row, checkpoint_for_pair, drop_stale, finished_rows, run_settings, weights_id
     from partialmatch.datasets import list_pairs, load_pairs
     from partialmatch.errors import PartialMatchError
     from partialmatch.io import atomic_path
@@ -486,6 +486,9 @@ def main(argv=None) -> int:
         names = names[:args.limit]
         split = read_split(default_split_path()) if default_split_path().exists() else None
         partial, done = finished_rows(args.json, not args.no_resume, lambda s: print(s, file=sys.stderr), settings)
+        if args.features != "wks":
+            drop_stale(done, lambda n: checkpoint_for_pair("shrec16-cuts", n, args.checkpoint, split), partial,
+                       lambda s: print(s, file=sys.stderr))
         todo = [n for n in names if n not in done]
         matchers = Matchers(args.device, args.all_anchors, args.region_scale)
         bar = tqdm(total=len(todo), desc="discretisation", unit="pair", disable=args.quiet, file=sys.stderr)
@@ -493,6 +496,7 @@ def main(argv=None) -> int:
             ckpt = None if args.features == "wks" else checkpoint_for_pair("shrec16-cuts", pair.name,
                                                                            args.checkpoint, split)
             row = run_variants(pair, variants, args.features, ckpt, args.geodesic_samples, matchers)
+            row["weights"] = weights_id(ckpt) if ckpt else None
             done[pair.name] = row
             append_row(partial, row, settings)
             bar.update(1)

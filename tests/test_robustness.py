@@ -679,6 +679,26 @@ def test_bench_resume_ignores_rows_of_other_weights(tmp_path, monkeypatch):
     assert r3["pairs"][0]["weights"] == bench.weights_id(str(ckpt)) != r1["pairs"][0]["weights"]
 
 
+def test_drop_stale_keeps_only_rows_of_the_current_weights(tmp_path):
+    """The resume check that bench, bench cp2p and the discretisation script share: a row
+    stays only if it records the hash of the checkpoint that would score it now; a row
+    without a record goes, a row with no network to check stays; a missing file is the
+    project's error."""
+    from partialmatch.bench import drop_stale, weights_id
+
+    a, b = tmp_path / "a.pt", tmp_path / "b.pt"
+    a.write_bytes(b"one")
+    b.write_bytes(b"two")
+    done = {"p1": {"weights": weights_id(str(a))}, "p2": {"weights": weights_id(str(a))}, "p3": {}, "p4": {}}
+    which = {"p1": str(a), "p2": str(b), "p3": str(a), "p4": None}
+    logged = []
+    drop_stale(done, which.get, tmp_path / "x.partial.jsonl", logged.append)
+    assert sorted(done) == ["p1", "p4"] and "2 rows of other weights ignored" in logged[0]
+    assert weights_id(f"{a},{b}") == f"{weights_id(str(a))},{weights_id(str(b))}"
+    with pytest.raises(CheckpointError, match="not found"):
+        weights_id(str(tmp_path / "gone.pt"))
+
+
 def test_outputs_get_the_usual_file_mode(tmp_path):
     """Atomic writes go through mkstemp (mode 0600); the result must have the mode a
     plain open() gives (0666 & ~umask), so shared outputs and caches stay readable."""

@@ -199,12 +199,31 @@ def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callabl
 
 
 def weights_id(checkpoint: str) -> str:
-    """A short content hash of the checkpoint file(s) ``checkpoint`` (paths joined by
-    commas), so that a resumed benchmark can tell rows of other weights under the same
-    name (a shipped checkpoint replaced between the runs)."""
+    """A short content hash of the checkpoint file(s) ``checkpoint`` (paths or shipped
+    names, joined by commas), so that a resumed benchmark can tell rows of other weights
+    under the same name (a shipped checkpoint replaced between the runs)."""
     import hashlib
 
-    return ",".join(hashlib.sha1(Path(c).read_bytes()).hexdigest()[:12] for c in checkpoint.split(","))
+    from partialmatch.training import checkpoint_list
+
+    paths = checkpoint_list(checkpoint)
+    for p in paths:
+        if not p.is_file():
+            raise CheckpointError("checkpoint file not found", p)
+    return ",".join(hashlib.sha1(p.read_bytes()).hexdigest()[:12] for p in paths)
+
+
+def drop_stale(done: dict[str, dict], checkpoint_of: Callable[[str], str | None], partial_path: Path | None,
+               log: Callable[[str], None] = print) -> None:
+    """Remove from ``done`` (finished rows by name, :func:`finished_rows`) each row whose
+    recorded ``weights`` are not those of the checkpoint that would score it now
+    (``checkpoint_of(name)``, a path; ``None``: no network, nothing to check). Rows
+    without a record are dropped too."""
+    stale = [n for n, r in done.items() if (c := checkpoint_of(n)) is not None and r.get("weights") != weights_id(c)]
+    for n in stale:
+        del done[n]
+    if stale:
+        log(f"resume file {partial_path}: {len(stale)} rows of other weights ignored")
 
 
 def append_row(partial_path: Path | None, row: dict, settings: dict | None = None) -> None:
@@ -291,12 +310,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     partial_path, done = finished_rows(json_out, resume, log, settings)
     network = any(not m.startswith("wks") for m in config.methods)    # WKS-only runs need no network
     if network:
-        stale = [n for n, r in done.items() if r.get("weights")
-                 != weights_id(checkpoint_for_pair(dataset, n, checkpoint, split, config.fold_models))]
-        for n in stale:
-            del done[n]
-        if stale:
-            log(f"resume file {partial_path}: {len(stale)} rows of other weights ignored")
+        drop_stale(done, lambda n: checkpoint_for_pair(dataset, n, checkpoint, split, config.fold_models),
+                   partial_path, log)
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
     wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device,

@@ -691,7 +691,8 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     ``<json_out>.partial.jsonl`` and are skipped on a rerun."""
     from tqdm import tqdm
 
-    from partialmatch.bench import append_row, finished_rows, plot_iou_curves, run_settings, summarise, write_result
+    from partialmatch.bench import (append_row, drop_stale, finished_rows, plot_iou_curves, run_settings, summarise,
+                                    weights_id, write_result)
     from partialmatch.training import default_split_path, read_split
 
     config = config or CP2PConfig()
@@ -704,6 +705,9 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     split = read_split(default_split_path()) if default_split_path().exists() else None
     settings = run_settings(dataset="cp2p", features=features, checkpoint=checkpoint, config=config)
     partial_path, done = finished_rows(json_out, resume, log, settings)
+    if features != "wks":
+        drop_stale(done, lambda n: _checkpoint_for(*n.split(), checkpoint, split, config.fold_models),
+                   partial_path, log)
     names = [f"{a} {b}" for a, b in pairs]
     todo = [(a, b) for a, b in pairs if f"{a} {b}" not in done]
     matchers: dict[str, P2PMatcher] = {}
@@ -717,6 +721,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
                                        pair=config.pair, device=config.device, region=config.region)
         row = run_pair(store, a, b, matchers[key], config)
         row["checkpoint"] = Path(ckpt).name if ckpt else "wks"
+        row["weights"] = weights_id(ckpt) if ckpt else None
         row["fold"] = _shape_fold(split, a, b)
         rows.append(row)
         append_row(partial_path, row, settings)
