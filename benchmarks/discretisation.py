@@ -486,17 +486,19 @@ def main(argv=None) -> int:
         names = names[:args.limit]
         split = read_split(default_split_path()) if default_split_path().exists() else None
         partial, done = finished_rows(args.json, not args.no_resume, lambda s: print(s, file=sys.stderr), settings)
-        if args.features != "wks":
-            drop_stale(done, lambda n: checkpoint_for_pair("shrec16-cuts", n, args.checkpoint, split), partial,
-                       lambda s: print(s, file=sys.stderr))
+
+        def checkpoint_of(name: str) -> str | None:
+            return None if args.features == "wks" else checkpoint_for_pair("shrec16-cuts", name, args.checkpoint, split)
+
+        ids: dict[str, str] = {}
+        drop_stale(done, checkpoint_of, partial, lambda s: print(s, file=sys.stderr), ids)
         todo = [n for n in names if n not in done]
         matchers = Matchers(args.device, args.all_anchors, args.region_scale)
         bar = tqdm(total=len(todo), desc="discretisation", unit="pair", disable=args.quiet, file=sys.stderr)
         for pair in load_pairs("shrec16-cuts", args.data_dir, names=todo) if todo else []:
-            ckpt = None if args.features == "wks" else checkpoint_for_pair("shrec16-cuts", pair.name,
-                                                                           args.checkpoint, split)
+            ckpt = checkpoint_of(pair.name)
             row = run_variants(pair, variants, args.features, ckpt, args.geodesic_samples, matchers)
-            row["weights"] = weights_id(ckpt) if ckpt else None
+            row["weights"] = weights_id(ckpt, ids) if ckpt else None
             done[pair.name] = row
             append_row(partial, row, settings)
             bar.update(1)

@@ -304,10 +304,10 @@ def test_faust_training_pairs_share_no_shape_with_validation_or_pfarm(faust_data
     """``train --extra faust-cuts`` adds only pairs whose shapes are of persons that no
     validation pair (the first 40) shows, and none that a PFARM scan was cut from."""
     from partialmatch.datasets import list_pairs, training_names, up_axis
-    from partialmatch.datasets.faust import PFARM_SHAPES, SHAPES_PER_PERSON, VALIDATION_PAIRS
+    from partialmatch.datasets.faust import PFARM_SHAPES, SHAPES_PER_PERSON, VALIDATION_PAIRS, shape_ids
 
     def shapes(n):
-        return {int(n[6:9]), int(n[10:13])}
+        return set(shape_ids(n))
 
     extra = training_names("faust-cuts", faust_data)
     val = list_pairs("faust-cuts", faust_data)[:VALIDATION_PAIRS]

@@ -198,28 +198,36 @@ def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callabl
     return partial_path, done
 
 
-def weights_id(checkpoint: str) -> str:
+def weights_id(checkpoint: str, memo: dict[str, str] | None = None) -> str:
     """A short content hash of the checkpoint file(s) ``checkpoint`` (paths or shipped
     names, joined by commas), so that a resumed benchmark can tell rows of other weights
-    under the same name (a shipped checkpoint replaced between the runs)."""
+    under the same name (a shipped checkpoint replaced between the runs). ``memo``: a
+    run's ``{checkpoint: hash}``, so each file is read once per run."""
     import hashlib
 
     from partialmatch.training import checkpoint_list
 
+    if memo is not None and checkpoint in memo:
+        return memo[checkpoint]
     paths = checkpoint_list(checkpoint)
     for p in paths:
         if not p.is_file():
             raise CheckpointError("checkpoint file not found", p)
-    return ",".join(hashlib.sha1(p.read_bytes()).hexdigest()[:12] for p in paths)
+    out = ",".join(hashlib.sha1(p.read_bytes()).hexdigest()[:12] for p in paths)
+    if memo is not None:
+        memo[checkpoint] = out
+    return out
 
 
 def drop_stale(done: dict[str, dict], checkpoint_of: Callable[[str], str | None], partial_path: Path | None,
-               log: Callable[[str], None] = print) -> None:
+               log: Callable[[str], None] = print, memo: dict[str, str] | None = None) -> None:
     """Remove from ``done`` (finished rows by name, :func:`finished_rows`) each row whose
     recorded ``weights`` are not those of the checkpoint that would score it now
     (``checkpoint_of(name)``, a path; ``None``: no network, nothing to check). Rows
-    without a record are dropped too."""
-    stale = [n for n, r in done.items() if (c := checkpoint_of(n)) is not None and r.get("weights") != weights_id(c)]
+    without a record are dropped too. ``memo``: as :func:`weights_id`'s."""
+    memo = {} if memo is None else memo
+    stale = [n for n, r in done.items()
+             if (c := checkpoint_of(n)) is not None and r.get("weights") != weights_id(c, memo)]
     for n in stale:
         del done[n]
     if stale:
@@ -309,9 +317,12 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     settings = run_settings(dataset=dataset, checkpoint=checkpoint, config=config)
     partial_path, done = finished_rows(json_out, resume, log, settings)
     network = any(not m.startswith("wks") for m in config.methods)    # WKS-only runs need no network
-    if network:
-        drop_stale(done, lambda n: checkpoint_for_pair(dataset, n, checkpoint, split, config.fold_models),
-                   partial_path, log)
+
+    def checkpoint_of(name: str) -> str | None:
+        return checkpoint_for_pair(dataset, name, checkpoint, split, config.fold_models) if network else None
+
+    ids: dict[str, str] = {}
+    drop_stale(done, checkpoint_of, partial_path, log, ids)
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
     wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device,
@@ -319,16 +330,14 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     rows = [done[n] for n in all_names if n in done]
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
-        ckpt = None
-        if network:
-            ckpt = checkpoint_for_pair(dataset, pair.name, checkpoint, split, config.fold_models)
-            if ckpt not in matchers:
-                matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
-                                                field=config.field, device=config.device, spread=config.spread,
-                                                orientation=config.orientation, region_scale=config.region_scale)
+        ckpt = checkpoint_of(pair.name)
+        if ckpt is not None and ckpt not in matchers:
+            matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
+                                            field=config.field, device=config.device, spread=config.spread,
+                                            orientation=config.orientation, region_scale=config.region_scale)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
-        row["weights"] = weights_id(ckpt) if ckpt else None
+        row["weights"] = weights_id(ckpt, ids) if ckpt else None
         rows.append(row)
         append_row(partial_path, row, settings)
         bar.update(1)

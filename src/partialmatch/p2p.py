@@ -705,23 +705,26 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     split = read_split(default_split_path()) if default_split_path().exists() else None
     settings = run_settings(dataset="cp2p", features=features, checkpoint=checkpoint, config=config)
     partial_path, done = finished_rows(json_out, resume, log, settings)
-    if features != "wks":
-        drop_stale(done, lambda n: _checkpoint_for(*n.split(), checkpoint, split, config.fold_models),
-                   partial_path, log)
+
+    def checkpoint_of(a: str, b: str) -> str | None:
+        return None if features == "wks" else _checkpoint_for(a, b, checkpoint, split, config.fold_models)
+
+    ids: dict[str, str] = {}
+    drop_stale(done, lambda name: checkpoint_of(*name.split()), partial_path, log, ids)
     names = [f"{a} {b}" for a, b in pairs]
     todo = [(a, b) for a, b in pairs if f"{a} {b}" not in done]
     matchers: dict[str, P2PMatcher] = {}
     rows = [done[n] for n in names if n in done]
     bar = tqdm(total=len(todo), desc="bench cp2p", disable=not progress, unit="pair")
     for t, (a, b) in enumerate(todo):
-        ckpt = None if features == "wks" else _checkpoint_for(a, b, checkpoint, split, config.fold_models)
+        ckpt = checkpoint_of(a, b)
         key = ckpt or "wks"
         if key not in matchers:
             matchers[key] = P2PMatcher(_features(features, ckpt, config.device), anchors=config.anchors,
                                        pair=config.pair, device=config.device, region=config.region)
         row = run_pair(store, a, b, matchers[key], config)
         row["checkpoint"] = Path(ckpt).name if ckpt else "wks"
-        row["weights"] = weights_id(ckpt) if ckpt else None
+        row["weights"] = weights_id(ckpt, ids) if ckpt else None
         row["fold"] = _shape_fold(split, a, b)
         rows.append(row)
         append_row(partial_path, row, settings)

@@ -171,9 +171,8 @@ def training_names(dataset: str, data_dir: str | os.PathLike | None = None) -> l
     """The pairs of ``dataset`` that may be added to another data set's training
     (``train --extra``): the data set's own rule where it has one (``faust-cuts``: the
     pairs that share no shape with its validation pairs or with PFARM), else all."""
-    d, mod = _module(dataset)
-    names = mod.list_pairs(d, mod.resolve_data_dir(d, data_dir))
-    own = getattr(mod, "training_names", None)
+    names = list_pairs(dataset, data_dir)
+    own = getattr(_module(dataset)[1], "training_names", None)
     return own(names) if own else names
 
 

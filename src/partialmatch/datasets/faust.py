@@ -42,17 +42,26 @@ def list_pairs(dataset: str, folder: Path) -> list[str]:
     return [n for n in names if (folder / "shapes" / f"tr_reg_{n[6:9]}.off").exists()]
 
 
+def shape_ids(name: str) -> tuple[int, int]:
+    """``faust_<iii>_<jjj>`` -> ``(i, j)``: the cut shape's id and the full shape's."""
+    try:
+        return int(name[6:9]), int(name[10:13])
+    except ValueError:
+        raise DatasetError(f"not a faust-cuts pair name: {name!r} (expected faust_<iii>_<jjj>)") from None
+
+
 def training_names(names: list[str]) -> list[str]:
-    """The pairs that may be added to another data set's training (``train --extra
-    faust-cuts``) without touching a validation or benchmark shape: both shapes of
-    persons no validation pair shows (persons 6–9, shapes 60–99) and neither a shape
-    that a PFARM scan was cut from. Of the 100 pairs, 26 (``faust_060_073`` …
-    ``faust_086_099`` without ``faust_081_094``)."""
-    first = (VALIDATION_PAIRS - 1 + OFFSET) // SHAPES_PER_PERSON * SHAPES_PER_PERSON + SHAPES_PER_PERSON
+    """Of ``names`` (:func:`list_pairs`, in its order), the pairs that may be added to
+    another data set's training (``train --extra faust-cuts``) without touching a
+    validation or benchmark shape: no shape of a person that a validation pair (the
+    first :data:`VALIDATION_PAIRS`) shows, and no shape that a PFARM scan was cut from.
+    Of the 100 pairs, 26 (``faust_060_073`` … ``faust_086_099`` without
+    ``faust_081_094``: persons 6–9)."""
+    val_persons = {s // SHAPES_PER_PERSON for n in names[:VALIDATION_PAIRS] for s in shape_ids(n)}
     out = []
     for n in names:
-        i, j = int(n[6:9]), int(n[10:13])
-        if min(i, j) >= first and not {i, j} & PFARM_SHAPES:
+        ids = set(shape_ids(n))
+        if not {s // SHAPES_PER_PERSON for s in ids} & val_persons and not ids & PFARM_SHAPES:
             out.append(n)
     return out
 
@@ -109,10 +118,7 @@ def iter_pairs(dataset: str, folder: Path, names: list[str], normalize: bool) ->
     from partialmatch.synthetic import submesh
 
     for name in names:
-        try:
-            i, j = int(name[6:9]), int(name[10:13])
-        except ValueError:
-            raise DatasetError(f"not a faust-cuts pair name: {name!r} (expected faust_<iii>_<jjj>)") from None
+        i, j = shape_ids(name)
         src = read_mesh(folder / "shapes" / f"tr_reg_{i:03d}.off", warn=False)
         full = read_mesh(folder / "shapes" / f"tr_reg_{j:03d}.off", warn=False)
         vi = _read_vts(folder / "corres" / f"tr_reg_{i:03d}.vts")
