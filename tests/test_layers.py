@@ -146,3 +146,23 @@ def test_byte_dropout_is_unbiased_and_off_in_eval():
     assert torch.equal(d.eval()(x), x)
     with pytest.raises(ValueError):
         ByteDropout(1.0)
+
+
+def test_diffusion_times_train_from_zero():
+    """Times start at 0; a step of the optimiser must move them (a clamp inside the graph
+    has zero gradient there, which left every shipped model before this test at t = 0)."""
+    from partialmatch.layers import LearnedDiffusion
+
+    m = bumpy(2)
+    mt = MeshTensors.from_mesh(m, k=16)
+    layer = LearnedDiffusion(4)
+    x = torch.from_numpy(np.random.default_rng(0).standard_normal((m.n_verts, 4))).float()
+    opt = torch.optim.SGD(layer.parameters(), lr=1e-4)
+    for _ in range(3):
+        opt.zero_grad()
+        (layer(x, mt) ** 2).sum().backward()   # smoothing lowers the energy: every time should grow
+        opt.step()
+    assert torch.all(layer.time > 1e-6)
+    # and the layer diffuses: more energy removed than by the band limit alone
+    band = LearnedDiffusion(4)(x, mt)
+    assert (layer(x, mt) ** 2).sum() < (band ** 2).sum()

@@ -455,8 +455,9 @@ def build_parser() -> argparse.ArgumentParser:
     _partial_to_full_args(s)
     s.add_argument("--fold-models", default=None, choices=["cuts", "shrec16-cuts", "cuts-poses", "cp2p"],
                    help="shrec16-cuts and cp2p, without --checkpoint: which shipped fold models (shrec16-cuts: "
-                        "cuts (default) or cuts-poses, trained with synthetic poses; cp2p: cp2p, fine-tuned on "
-                        "partial-to-partial pairs (default), or shrec16-cuts = cuts)")
+                        "cuts (default) or cuts-poses, trained with synthetic poses; cp2p: cuts (default; "
+                        "shrec16-cuts is the same) or cp2p, earlier CUTS fold models fine-tuned on "
+                        "partial-to-partial pairs)")
     s.add_argument("--features", default=None, choices=["network", "wks"],
                    help="cp2p only: per-vertex features (default network, needs --checkpoint or fold checkpoints)")
     s.set_defaults(func=_cmd_bench)

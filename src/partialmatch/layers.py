@@ -175,15 +175,25 @@ def in_channels_for(cfg: DiffusionNetConfig) -> int:
 class LearnedDiffusion(nn.Module):
     """``x -> Φ (exp(-λ t_c) ⊙ Φᵀ M x)`` with one learned time ``t_c ≥ 0`` per channel.
 
-    Times start at 0 (identity up to the spectral truncation), as in DiffusionNet.
+    Times start at 0 (identity up to the spectral truncation), as in DiffusionNet, and
+    are kept at ``t ≥ 1e-8`` by projecting the parameter before each use (as DiffusionNet
+    does), not by a clamp inside the graph: a clamp has zero gradient below its bound,
+    so times starting at 0 would never train (docs/features.md, "Learned diffusion
+    times").
     """
 
     def __init__(self, channels: int):
         super().__init__()
         self.time = nn.Parameter(torch.zeros(channels))
 
+    @torch.no_grad()
+    def project_(self) -> None:
+        """Move the times back within their bound ``t ≥ 1e-8`` (in place)."""
+        self.time.clamp_(min=1e-8)
+
     def forward(self, x: torch.Tensor, mt: MeshTensors) -> torch.Tensor:
-        t = self.time.clamp(min=1e-8)
+        self.project_()
+        t = self.time
         spec = mt.evecs.T @ (mt.mass[:, None] * x)  # (k, C)
         coefs = torch.exp(-mt.evals[:, None] * t[None, :])
         return mt.evecs @ (coefs * spec)
@@ -307,3 +317,9 @@ class DiffusionNet(nn.Module):
     def features(self, mt: MeshTensors, x: torch.Tensor | None = None) -> torch.Tensor:
         """Features ``(n, out_channels)`` of the mesh, from :func:`input_features` unless ``x`` is given."""
         return self(input_features(mt, self.cfg) if x is None else x, mt)
+
+    def project_(self) -> None:
+        """Move every block's diffusion times back within their bound (after an optimiser
+        step, so that the weights saved are the weights used)."""
+        for block in self.blocks:
+            block.diffusion.project_()

@@ -565,7 +565,10 @@ class CP2PConfig:
     oracle_fraction: float = ORACLE_FRACTION
     seed: int = 0
     device: str = "cpu"
-    fold_models: str = "cp2p"   # without a checkpoint: which fold models (training.FOLD_MODELS; "cuts": no p2p tuning)
+    # without a checkpoint: which fold models (training.FOLD_MODELS): "cuts", the CUTS fold
+    # models (test pairs 0.620), or "cp2p", earlier CUTS fold models fine-tuned on
+    # partial-to-partial pairs (0.596; docs/p2p.md)
+    fold_models: str = "cuts"
 
 
 class ShapeStore:
@@ -665,10 +668,11 @@ def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2
     return row
 
 
-def _checkpoint_for(a: str, b: str, checkpoint, split, fold_models: str = "cp2p") -> str | None:
+def _checkpoint_for(a: str, b: str, checkpoint, split, fold_models: str = "cuts") -> str | None:
     """The given checkpoint, else the shipped fold checkpoint that held out both shapes'
-    fold: by default fine-tuned on partial-to-partial pairs (``cp2p-fold{F}``;
-    ``fold_models="shrec16-cuts"``: the CUTS ones, ``cuts-fold{F}``; docs/p2p.md)."""
+    fold: by default the CUTS fold models (``cuts-fold{F}``; ``fold_models="cp2p"``:
+    earlier CUTS fold models fine-tuned on partial-to-partial pairs,
+    ``cp2p-fold{F}``; docs/p2p.md)."""
     if checkpoint:
         return str(checkpoint)
     from partialmatch.bench import fold_checkpoint

@@ -666,6 +666,7 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
             if train_cfg.grad_clip:
                 torch.nn.utils.clip_grad_norm_(net.parameters(), train_cfg.grad_clip)
             opt.step()
+            net.project_()
             tot += loss.item()
             bar.set_postfix(loss=f"{tot / n_done:.4g}")
         net.eval()
