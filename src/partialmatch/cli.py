@@ -84,14 +84,14 @@ def _cmd_represent(args: argparse.Namespace) -> int:
                          boundary=args.boundary, device=args.device, json_out=args.json, progress=not args.quiet)
 
 
-def _features_from_args(args: argparse.Namespace, default_checkpoint: str | None = None):
+def _features_from_args(args: argparse.Namespace):
     """The feature extractor a command's --features/--checkpoint/--device ask for
-    (without --checkpoint: ``default_checkpoint``, else the package default)."""
+    (without --checkpoint: the package default, ``cuts``)."""
     from partialmatch.matching import NetworkFeatures, WKSFeatures
 
     if args.features == "wks":
         return WKSFeatures()
-    return NetworkFeatures(args.checkpoint or default_checkpoint, device=args.device)
+    return NetworkFeatures(args.checkpoint, device=args.device)
 
 
 def _region_scale_from_args(args: argparse.Namespace) -> tuple[float, float]:
@@ -234,8 +234,9 @@ def _cmd_match_p2p(args: argparse.Namespace) -> int:
     rule = P2PAnchorConfig()
     rule = replace(rule, consistency=None if args.all_anchors else rule.consistency,
                    spread=None if args.no_spread else rule.spread)
-    # the all-pairs partial-to-partial model: fine-tuning beat the CUTS models on every fold (docs/p2p.md)
-    matcher = P2PMatcher(_features_from_args(args, default_checkpoint="cp2p"), anchors=rule, device=args.device)
+    # the package default, cuts: on the CP2P-style test pairs 0.647 against 0.602 for cp2p, the
+    # earlier cuts fine-tuned on partial-to-partial pairs (docs/p2p.md)
+    matcher = P2PMatcher(_features_from_args(args), anchors=rule, device=args.device)
     _check_spectrum((s1, s2), (args.full, args.part), matcher.k_operators)
     res = matcher.match(s1, s2)
     files = res.save(args.out) if args.out else {}
@@ -388,7 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--checkpoint", default=None,
                        help="a DiffusionNet checkpoint: a .pt file or a shipped name (cuts, cuts-fold0..2, humans, "
                             "cp2p, cp2p-fold0..2, synthetic; default: cuts, trained on all SHREC'16 CUTS shapes; "
-                            "match --p2p: cp2p; demo: synthetic); several joined by commas make an ensemble "
+                            "demo: synthetic); several joined by commas make an ensemble "
                             "(their unit-length features averaged in cosine similarity)")
         s.add_argument("--device", default="cpu", help="cpu (default) or cuda")
 
