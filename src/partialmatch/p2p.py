@@ -668,11 +668,10 @@ def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2
     return row
 
 
-def _checkpoint_for(a: str, b: str, checkpoint, split, fold_models: str = "cuts") -> str | None:
+def _checkpoint_for(a: str, b: str, checkpoint, split, fold_models: str) -> str | None:
     """The given checkpoint, else the shipped fold checkpoint that held out both shapes'
-    fold: by default the CUTS fold models (``cuts-fold{F}``; ``fold_models="cp2p"``:
-    earlier CUTS fold models fine-tuned on partial-to-partial pairs,
-    ``cp2p-fold{F}``; docs/p2p.md)."""
+    fold, of the family ``fold_models`` (:attr:`CP2PConfig.fold_models`, where its default
+    is chosen)."""
     if checkpoint:
         return str(checkpoint)
     from partialmatch.bench import fold_checkpoint
