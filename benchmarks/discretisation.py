@@ -340,6 +340,7 @@ class Matchers:
     device: str = "cpu"
     all_anchors: bool = False
     region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE
+    orientation: str = "gated"     # --orientation-search (matching.orientation_option)
 
     def __post_init__(self):
         self._made: dict = {}
@@ -347,7 +348,7 @@ class Matchers:
     def get(self, features: str, checkpoint: str | None) -> dict:
         """``{"net": matcher or None, "wks": matcher or None}`` as :func:`partialmatch.bench.run_pair` takes."""
         from partialmatch.anchors import ConsistencyConfig, SpreadConfig
-        from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
+        from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures, orientation_option
 
         key = "wks" if features == "wks" else checkpoint
         if key not in self._made:
@@ -356,7 +357,8 @@ class Matchers:
             self._made[key] = PartialMatcher(extractor, device=self.device,
                                              consistency=None if self.all_anchors else ConsistencyConfig(),
                                              spread=None if self.all_anchors else SpreadConfig(),
-                                             region_scale=self.region_scale)
+                                             region_scale=self.region_scale,
+                                             orientation=orientation_option(self.orientation))
         return {"wks": self._made[key], "net": None} if features == "wks" else {"net": self._made[key], "wks": None}
 
 
@@ -454,6 +456,9 @@ def main(argv=None) -> int:
     p.add_argument("--region-scale", default=None, metavar="S|LOW,HIGH",
                    help="the region's area / the part's, as `match --region-scale` (default the matcher's; "
                         "1: the runs made before that setting existed)")
+    p.add_argument("--orientation-search", default="gated", choices=("gated", "always", "off"),
+                   help="as `match --orientation-search` (default gated, the matcher's; off: the runs made before "
+                        "the gate existed)")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
 
@@ -465,6 +470,7 @@ def main(argv=None) -> int:
     from partialmatch.datasets import list_pairs, load_pairs
     from partialmatch.errors import PartialMatchError
     from partialmatch.io import atomic_path
+    from partialmatch.matching import orientation_option
     from partialmatch.training import default_split_path, read_split
 
     torch.set_num_threads(args.threads)
@@ -479,7 +485,8 @@ def main(argv=None) -> int:
     settings = run_settings(features=args.features, checkpoint=args.checkpoint, variants=list(variants),
                             geodesic_samples=args.geodesic_samples, remesh=RemeshConfig(),
                             anchor_filter="none" if args.all_anchors else "consistency, spread",
-                            spread=None if args.all_anchors else SpreadConfig(), region_scale=args.region_scale)
+                            spread=None if args.all_anchors else SpreadConfig(), region_scale=args.region_scale,
+                            orientation=orientation_option(args.orientation_search))
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         names = list_pairs("shrec16-cuts", args.data_dir)[max(args.offset, 0):]
@@ -493,7 +500,7 @@ def main(argv=None) -> int:
         ids: dict[str, str] = {}
         drop_stale(done, checkpoint_of, partial, lambda s: print(s, file=sys.stderr), ids)
         todo = [n for n in names if n not in done]
-        matchers = Matchers(args.device, args.all_anchors, args.region_scale)
+        matchers = Matchers(args.device, args.all_anchors, args.region_scale, args.orientation_search)
         bar = tqdm(total=len(todo), desc="discretisation", unit="pair", disable=args.quiet, file=sys.stderr)
         for pair in load_pairs("shrec16-cuts", args.data_dir, names=todo) if todo else []:
             ckpt = checkpoint_of(pair.name)

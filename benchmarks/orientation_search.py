@@ -59,7 +59,7 @@ def main(argv=None) -> int:
     else:
         path, names = checkpoint_path(args.checkpoint), list_pairs("pfarm", args.data_dir)
     features = NetworkFeatures(path)
-    plain = PartialMatcher(features, region_scale=1.0)   # as measured, before region_scale
+    plain = PartialMatcher(features, region_scale=1.0, orientation=None)   # as measured, before region_scale
     search = PartialMatcher(features, orientation=OrientationSearch(score=args.score), region_scale=1.0)
     rng = np.random.default_rng(args.seed)
     rows = []

@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     torch.set_num_threads(args.threads)
     path, state = load_fold_checkpoint(args.checkpoint)
     names = held_out(state)[:args.limit]
-    matcher = PartialMatcher(NetworkFeatures(path), spread=None, region_scale=1.0)   # as measured, before spreading and region_scale
+    matcher = PartialMatcher(NetworkFeatures(path), spread=None, region_scale=1.0, orientation=None)   # as measured, before spreading and region_scale
 
     def rotated(prep, R):
         """``prep`` with its part rotated by ``R`` about the part's centroid. The operators

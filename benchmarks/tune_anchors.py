@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     names = trained_on(state, args.per_class)
 
     matcher = PartialMatcher(NetworkFeatures(args.checkpoint), spread=None,   # the rules' own anchors
-                             region_scale=1.0)                         # as measured, before region_scale
+                             region_scale=1.0, orientation=None)     # as measured, before region_scale
     rows = []
     for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names), desc="pairs"):
         gt, areas = pair.gt_region(), pair.full_areas

@@ -52,7 +52,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     cands = [int(c) for c in args.candidates.split(",")]
-    matcher = PartialMatcher.from_pretrained(args.checkpoint, region_scale=1.1)   # as measured, before the level-set region
+    matcher = PartialMatcher.from_pretrained(args.checkpoint, region_scale=1.1,   # as measured, before the level-set
+                                             orientation=None)                   # region and the orientation gate
     rows = tuning_rows(args, matcher, lambda m, pair: pair_row(m, pair, cands))
     iou = np.array([[r["iou"][str(c)] for c in cands] for r in rows])
     right = np.array([[r["right"][str(c)] for c in cands] for r in rows])

@@ -68,7 +68,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     scales = [float(s) for s in args.scales.split(",")]
-    matcher = PartialMatcher.from_pretrained(args.checkpoint, region_scale=1.0)
+    matcher = PartialMatcher.from_pretrained(args.checkpoint, region_scale=1.0, orientation=None)
     rows = tuning_rows(args, matcher, lambda m, pair: scale_ious(m, pair, scales))
     iou = np.array([[r["iou"][str(s)] for s in scales] for r in rows])
     good = iou[:, scales.index(1.0)] >= 0.8 if 1.0 in scales else np.zeros(len(rows), bool)

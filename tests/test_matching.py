@@ -53,6 +53,26 @@ def test_search_undoes_a_rotation_of_the_part(score):
         np.testing.assert_allclose(F, cap.vertices, atol=1e-12)
 
 
+def test_gate_searches_only_a_part_that_scores_below_it():
+    """As given, the cap is in the full shape's frame (every vertex in a mutual pair):
+    a gate below that score tries the identity alone; rotated, the cap scores below the
+    gate and the search undoes the rotation."""
+    full, cap = _sphere_and_cap()
+    F_full = _XYZ()(full, None)
+    R = octahedral_rotations()
+    best, F, scores = search_orientation(_XYZ(), full, cap, None, F_full, OrientationSearch(gate=0.5))
+    assert best == 0 and scores[0] == 1.0 and np.isnan(scores[1:]).all()
+    np.testing.assert_allclose(F, cap.vertices, atol=1e-12)
+    best, F, scores = search_orientation(_XYZ(), full, rotated_about_centroid(cap, R[11]), None, F_full,
+                                         OrientationSearch(gate=0.5))
+    assert scores[0] < 0.5 and not np.isnan(scores).any()
+    np.testing.assert_allclose(R[best] @ R[11], np.eye(3), atol=1e-12)
+    prep = PartialMatcher(_XYZ(), field=None, orientation=OrientationSearch(gate=0.5), cache=False).prepare(
+        full, cap, normalize=False)
+    assert prep.notes == []                 # not searched, nothing to say
+    np.testing.assert_allclose(prep.F_part, cap.vertices, atol=1e-12)
+
+
 def test_search_rejects_an_unknown_score():
     full, cap = _sphere_and_cap()
     with pytest.raises(ValueError, match="orientation score"):
@@ -69,6 +89,20 @@ def test_matcher_notes_the_search_and_skips_it_for_invariant_features():
     prep = PartialMatcher(WKSFeatures(k=20, n_descr=10), field=None, orientation=OrientationSearch(),
                           cache=False).prepare(full, cap)
     assert prep.notes == []
+
+
+def test_cli_orientation_search_modes():
+    """The flag alone searches always, no flag is the gated default, ``off`` never."""
+    from partialmatch.cli import _orientation_from_args, build_parser
+    from partialmatch.matching import DEFAULT_ORIENTATION, orientation_option
+
+    parse = build_parser().parse_args
+    assert _orientation_from_args(parse(["match", "a.off", "b.off"])) == DEFAULT_ORIENTATION
+    assert DEFAULT_ORIENTATION.gate is not None
+    assert _orientation_from_args(parse(["match", "a.off", "b.off", "--orientation-search"])) == OrientationSearch()
+    assert _orientation_from_args(parse(["bench", "shrec16-cuts", "--orientation-search", "off"])) is None
+    with pytest.raises(ValueError, match="orientation mode"):
+        orientation_option("sometimes")
 
 
 def test_cli_orientation_search_is_partial_to_full_only(capsys):

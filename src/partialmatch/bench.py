@@ -31,7 +31,8 @@ from partialmatch.anchors import AnchorConfig, SpreadConfig
 from partialmatch.errors import CheckpointError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
-from partialmatch.matching import DEFAULT_REGION_SCALE, NetworkFeatures, OrientationSearch, PartialMatcher, WKSFeatures
+from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_REGION_SCALE, NetworkFeatures, OrientationSearch,
+                                   PartialMatcher, WKSFeatures)
 from partialmatch.metrics import geodesic_errors, region_scores
 
 METHODS = ("anchors", "lbo", "lbo-nospread", "lbo-all", "rff", "wks+lbo")
@@ -78,7 +79,7 @@ class BenchConfig:
     geodesic_samples: int | None = 200   # partial vertices per pair whose map error is measured (0: none)
     fold_models: str = "cuts"            # shrec16-cuts without a checkpoint: which fold models (FOLD_MODELS)
     spread: SpreadConfig = SpreadConfig()  # spreading of the methods that spread (bench --spread-rounds)
-    orientation: OrientationSearch | None = None   # the network methods' orientation search (bench --orientation-search)
+    orientation: OrientationSearch | None = DEFAULT_ORIENTATION   # the network methods' (bench --orientation-search)
     region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE   # region area / part area: bounds on the
     #                                              field's level set, or one fixed scale (PartialMatcher; --region-scale)
 

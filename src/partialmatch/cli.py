@@ -123,19 +123,27 @@ def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
         raise PartialMatchError(f"{', '.join(given)}: partial-to-full only, not with {where}")
 
 
+def _orientation_from_args(args: argparse.Namespace):
+    """The OrientationSearch of --orientation-search: ``gated`` (the default,
+    DEFAULT_ORIENTATION), ``always`` (the flag alone) or ``off`` (None)."""
+    from partialmatch.matching import orientation_option
+
+    return orientation_option(getattr(args, "orientation_search", None))
+
+
 def _matcher_from_args(args: argparse.Namespace):
     """The PartialMatcher a command's --features/--checkpoint/--no-field/--field/--all-anchors/--no-spread/
     --spread-rounds/--zoomout/--orientation-search/--device ask for."""
     from partialmatch.anchors import ConsistencyConfig
     from partialmatch.fields import FieldConfig
     from partialmatch.fmaps import ZoomOutConfig
-    from partialmatch.matching import OrientationSearch, PartialMatcher
+    from partialmatch.matching import PartialMatcher
 
     field = None if getattr(args, "no_field", False) else FieldConfig(embedding=getattr(args, "field", "lbo"))
     consistency = None if getattr(args, "all_anchors", False) else ConsistencyConfig()
     refine = ZoomOutConfig() if getattr(args, "zoomout", False) else None
     spread = None if getattr(args, "no_spread", False) else _spread_from_args(args)
-    orientation = OrientationSearch() if getattr(args, "orientation_search", False) else None
+    orientation = _orientation_from_args(args)
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
                           refine=refine, spread=spread, orientation=orientation, region_scale=_region_scale_from_args(args))
 
@@ -286,11 +294,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         names = fold_names(read_split(default_split_path()), int(args.fold))[1]
     if args.fold_models is not None and args.dataset != "shrec16-cuts":
         raise PartialMatchError("--fold-models applies to shrec16-cuts and cp2p only (the fold protocols)")
-    from partialmatch.matching import OrientationSearch
-
     config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models,
                          spread=_spread_from_args(args),
-                         orientation=OrientationSearch() if args.orientation_search else None,
+                         orientation=_orientation_from_args(args),
                          region_scale=_region_scale_from_args(args))
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
@@ -402,10 +408,12 @@ def build_parser() -> argparse.ArgumentParser:
                             "field's level set h(f) >= 1/2 held between LOW and HIGH times the part's area (default "
                             "1,1.5, chosen on FAUST validation and CUTS training pairs); S: exactly S times (1: the "
                             "part's area; 1.1: the previous default); docs/fields.md")
-        s.add_argument("--orientation-search", action="store_true",
+        s.add_argument("--orientation-search", nargs="?", const="always", default=None,
+                       choices=("gated", "always", "off"), metavar="gated|always|off",   # matching.ORIENTATION_MODES
                        help="partial-to-full, network features: try the part's features in 24 orientations and keep "
-                            "the best, for a part in another frame than the full shape (a scan); 24 feature passes "
-                            "(docs/status.md)")
+                            "the best, for a part in another frame than the full shape (a body lying down, a scan); "
+                            "24 feature passes. gated (the default): only when the part as given has under 5%% of "
+                            "its vertices in mutual pairs; always (the flag alone); off (docs/status.md)")
 
     s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
     s.add_argument("full", help="the full shape (.off/.ply/.obj)")

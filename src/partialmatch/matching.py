@@ -236,18 +236,44 @@ class OrientationSearch:
     about its centroid) and keep those that find the most mutual nearest neighbours on
     the full shape. Not in the paper: the xyz-input network expects both shapes in one
     upright frame (trained with ±45° about the up axis), and scans come in their own
-    frames. Off by default: 24 feature passes cost several seconds per pair, and it did
-    not help PFARM; on randomly rotated CUTS training parts it recovered 40–55 % of
-    what the rotation cost (docs/status.md, ``match --orientation-search``)."""
+    frames. 24 feature passes cost several seconds per pair, so the default pipeline
+    searches only below a gate (:data:`DEFAULT_ORIENTATION`); on randomly rotated CUTS
+    training parts the search recovered 40–55 % of what the rotation cost
+    (docs/status.md, ``match --orientation-search``)."""
 
     rotations: str = "octahedral"   # the only set so far: :func:`octahedral_rotations`
     score: str = "mutual"           # "mutual": mutual_fraction; "consistent": consistent mutual pairs
+    #: search only when the part as given scores below this (``None``: always search).
+    #: A part in the full shape's frame finds many mutual pairs; one lying in another
+    #: frame finds few, and only it pays for the other 23 feature passes.
+    gate: float | None = None
 
     def matrices(self) -> np.ndarray:
         """The candidate rotations ``(m, 3, 3)``, the identity first."""
         if self.rotations != "octahedral":
             raise ValueError(f"unknown rotation set {self.rotations!r} (use 'octahedral')")
         return octahedral_rotations()
+
+
+#: the default pipeline's orientation search: gated at 5 % of the partial vertices in
+#: mutual pairs. Chosen by a rule fixed beforehand on the 40 FAUST validation pairs with
+#: `cuts-fold0` (no CUTS model has seen them; ``benchmarks/tune_orientation_gate.py``,
+#: docs/status.md): the largest gate that searches at most 10 % of the pairs as stored
+#: (it searched 5 %, IoU 0.731 → 0.734); the same pairs turned at random gain 0.578 →
+#: 0.664 with it (always searching: 0.708, at 24 feature passes per pair).
+DEFAULT_ORIENTATION = OrientationSearch(gate=0.05)
+
+
+#: the command line's orientation modes (``--orientation-search``)
+ORIENTATION_MODES = ("gated", "always", "off")
+
+
+def orientation_option(mode: str | None) -> OrientationSearch | None:
+    """The orientation search of a mode of :data:`ORIENTATION_MODES`: ``"gated"`` (and
+    ``None``) :data:`DEFAULT_ORIENTATION`, ``"always"`` every pair, ``"off"`` none."""
+    if mode not in (None,) + ORIENTATION_MODES:
+        raise ValueError(f"unknown orientation mode {mode!r} (use {', '.join(ORIENTATION_MODES)})")
+    return {None: DEFAULT_ORIENTATION, "gated": DEFAULT_ORIENTATION, "always": OrientationSearch(), "off": None}[mode]
 
 
 def mutual_fraction(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> float:
@@ -276,17 +302,21 @@ def search_orientation(features: "FeatureExtractor", full: Mesh, part: Mesh, ops
     """The rotation of ``config.matrices()`` ``(m, 3, 3)`` in which ``part``'s features
     score best against the full shape's ``F_full`` ``(n_full, d)`` (``config.score``:
     :func:`mutual_fraction` or :func:`consistent_fraction`; ties: the first). Returns its
-    index, the part's features in it ``(n_part, d)`` and every rotation's score ``(m,)``."""
+    index, the part's features in it ``(n_part, d)`` and every rotation's score ``(m,)``
+    (NaN for the rotations not tried: with ``config.gate`` set and the part as given
+    scoring at least that, only the identity is tried)."""
     if config.score not in ("mutual", "consistent"):
         raise ValueError(f"unknown orientation score {config.score!r} (use 'mutual' or 'consistent')")
     rotations = config.matrices()
-    best, best_F, scores = 0, None, np.zeros(len(rotations))
+    best, best_F, scores = 0, None, np.full(len(rotations), np.nan)
     for i, R in enumerate(rotations):
         F = features(rotated_about_centroid(part, R), ops_part)
         scores[i] = (mutual_fraction(F_full, F) if config.score == "mutual"
                      else consistent_fraction(full, part, F_full, F))
         if best_F is None or scores[i] > scores[best]:
             best, best_F = i, F
+        if i == 0 and config.gate is not None and scores[0] >= config.gate:
+            break
     return best, best_F, scores
 
 
@@ -327,8 +357,10 @@ class PartialMatcher:
             is larger, and the larger region gains more recall than it loses precision.
             ``match --region-scale``.
         orientation: try the part's features in several orientations and keep the best
-            (:class:`OrientationSearch`; ``None``: as given, the default). For parts in
-            another frame than the full shape.
+            (:class:`OrientationSearch`; ``None``: as given). For parts in another frame
+            than the full shape. The default, :data:`DEFAULT_ORIENTATION`, searches only
+            when the part as given finds few mutual pairs on the full shape (a body
+            lying down, a scan in its own frame). ``match --orientation-search``.
         field: the neural field's settings (:class:`~partialmatch.fields.FieldConfig`);
             ``None`` skips the field and returns the anchors as the region.
         k_operators: eigenpairs computed per shape (at least what the features and
@@ -340,7 +372,7 @@ class PartialMatcher:
                  field: FieldConfig | None = FieldConfig(), k_operators: int | None = None,
                  device: str = "cpu", cache=True, consistency: ConsistencyConfig | None = ConsistencyConfig(),
                  refine: ZoomOutConfig | None = None, spread: SpreadConfig | None = SpreadConfig(),
-                 orientation: OrientationSearch | None = None,
+                 orientation: OrientationSearch | None = DEFAULT_ORIENTATION,
                  region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE):
         self.region_scale = region_bounds(region_scale)
         self.features = features
@@ -387,8 +419,9 @@ class PartialMatcher:
             i, F_p, scores = search_orientation(self.features, full, part, ops_p, F_f, self.orientation)
             angle = np.degrees(np.arccos(np.clip((np.trace(self.orientation.matrices()[i]) - 1) / 2, -1, 1)))
             what = "mutual pairs" if self.orientation.score == "mutual" else "consistent mutual pairs"
-            notes.append(f"orientation search: the part's features rotated by {angle:.0f}° (orientation {i}), "
-                         f"{scores[i]:.1%} of partial vertices in {what} against {scores[0]:.1%} as given")
+            if not np.isnan(scores[1:]).all():     # searched: the part as given scored below the gate
+                notes.append(f"orientation search: the part's features rotated by {angle:.0f}° (orientation {i}), "
+                             f"{scores[i]:.1%} of partial vertices in {what} against {scores[0]:.1%} as given")
         sec["features"] = time.perf_counter() - t
         return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes=notes)
 

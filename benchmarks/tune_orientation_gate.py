@@ -1,0 +1,117 @@
+"""Choose the gate of the orientation search (``OrientationSearch.gate``) on pairs that
+are no CUTS model's test pairs.
+
+A part in the full shape's frame finds many mutual nearest-neighbour pairs on it; a
+part lying in another frame (a body on its back, a scan) finds few. The gated search
+tries the other 23 orientations only when the part as given scores below the gate.
+For each pair, as stored and turned by a seeded uniformly random rotation about its
+centroid, this computes once: the score of every orientation, the IoU of the default
+pipeline with the part's features as given and with those of the best orientation.
+Any gate's outcome follows from these (the best orientation where the score as given
+is below the gate, else as given), so one run prints the whole table:
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_orientation_gate.py --checkpoint cuts-fold0 \\
+        --json docs/results/tune_orientation_gate_faust_fold0.json
+
+``--dataset faust-cuts --limit 40`` (the default) is the FAUST validation pairs, which
+no CUTS model has seen. Rows are appended to ``JSON.partial.jsonl`` as they finish, and
+a rerun resumes from them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+GATES = (0.0, 0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.05, 0.075, 0.1, float("inf"))
+
+
+def gated(rows: list[dict], gate: float) -> tuple[float, float]:
+    """Mean IoU of ``rows`` under ``gate`` and the fraction of them that it searches."""
+    searched = np.array([r["score_given"] < gate for r in rows])
+    iou = np.where(searched, [r["iou_best"] for r in rows], [r["iou_given"] for r in rows])
+    return float(iou.mean()), float(searched.mean())
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dataset", default="faust-cuts")
+    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--limit", type=int, default=40, help="the first N pairs (faust-cuts: 40 = the validation pairs)")
+    ap.add_argument("--seed", type=int, default=0, help="the random rotations")
+    ap.add_argument("--data-dir", default=None)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--json", required=True)
+    args = ap.parse_args(argv)
+
+    import torch
+    from scipy.spatial.transform import Rotation
+    from tqdm import tqdm
+
+    from partialmatch.datasets import list_pairs, load_pairs
+    from partialmatch.matching import NetworkFeatures, OrientationSearch, PartialMatcher, Prepared, search_orientation
+    from partialmatch.mesh import rotated_about_centroid
+    from partialmatch.metrics import region_scores
+
+    torch.set_num_threads(args.threads)
+    names = list_pairs(args.dataset, args.data_dir)[: args.limit]
+    matcher = PartialMatcher(NetworkFeatures(args.checkpoint), orientation=None)   # features given below
+    partial = Path(args.json + ".partial.jsonl")
+    rows = [json.loads(line) for line in partial.read_text().splitlines()] if partial.exists() else []
+    done = {(r["name"], r["variant"]) for r in rows}
+    rng = np.random.default_rng(args.seed)
+    rotations = {n: Rotation.random(random_state=int(rng.integers(2 ** 31))).as_matrix() for n in names}
+    partial.parent.mkdir(parents=True, exist_ok=True)
+    for pair in tqdm(load_pairs(args.dataset, args.data_dir, names=names), total=len(names), desc="pairs"):
+        gt, areas, full = pair.gt_region(), pair.full_areas, pair.full
+        ops_f = matcher.operators(full)
+        F_full = matcher.features(full, ops_f)
+        for variant in ("stored", "rotated"):
+            if (pair.name, variant) in done:
+                continue
+            part = pair.part if variant == "stored" else rotated_about_centroid(pair.part, rotations[pair.name])
+            ops_p = matcher.operators(part)
+            best, F_best, scores = search_orientation(matcher.features, full, part, ops_p, F_full, OrientationSearch())
+            F_given = matcher.features(part, ops_p)
+
+            def iou(F_part):
+                res = matcher.match_prepared(Prepared(full, part, ops_f, ops_p, F_full, F_part, {}))
+                return region_scores(res.region, gt, areas)["iou"]
+
+            i_given = iou(F_given)
+            row = {"name": pair.name, "variant": variant, "best": int(best), "score_given": float(scores[0]),
+                   "score_best": float(scores[best]), "iou_given": i_given,
+                   "iou_best": i_given if best == 0 else iou(F_best)}
+            rows.append(row)
+            with partial.open("a") as fh:
+                fh.write(json.dumps(row) + "\n")
+
+    table = []
+    for gate in GATES:
+        entry = {"gate": gate if np.isfinite(gate) else None}     # None: always search
+        for variant in ("stored", "rotated"):
+            sel = [r for r in rows if r["variant"] == variant]
+            entry[f"iou_{variant}"], entry[f"searched_{variant}"] = gated(sel, gate)
+        table.append(entry)
+    print(f"{len(rows) // 2} pairs of {args.dataset} with {args.checkpoint}, default pipeline; mean IoU by gate")
+    print(f"{'gate':>6} | {'stored':>7} {'searched':>8} | {'rotated':>7} {'searched':>8}")
+    for e in table:
+        gate = "always" if e["gate"] is None else f"{e['gate']:.3f}"
+        print(f"{gate:>6} | {e['iou_stored']:>7.3f} {e['searched_stored']:>8.0%} | "
+              f"{e['iou_rotated']:>7.3f} {e['searched_rotated']:>8.0%}")
+    scores = np.array([r["score_given"] for r in rows if r["variant"] == "stored"])
+    print("score as given, stored pairs: percentiles 5/10/25/50 "
+          + " / ".join(f"{v:.4f}" for v in np.percentile(scores, [5, 10, 25, 50])))
+    Path(args.json).write_text(json.dumps({"dataset": args.dataset, "checkpoint": args.checkpoint, "seed": args.seed,
+                                           "limit": args.limit, "table": table, "pairs": rows}, indent=1))
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    from partialmatch.errors import run_script
+
+    run_script(main)
