@@ -74,8 +74,8 @@ def main(argv=None) -> int:
                 continue
             part = pair.part if variant == "stored" else rotated_about_centroid(pair.part, rotations[pair.name])
             ops_p = matcher.operators(part)
-            best, F_best, scores = search_orientation(matcher.features, full, part, ops_p, F_full, OrientationSearch())
-            F_given = matcher.features(part, ops_p)
+            best, F_best, scores, _ = search_orientation(matcher.features, full, part, ops_p, F_full, OrientationSearch())
+            F_given = F_best if best == 0 else matcher.features(part, ops_p)   # rotation 0 is the part as given
 
             def iou(F_part):
                 res = matcher.match_prepared(Prepared(full, part, ops_f, ops_p, F_full, F_part, {}))

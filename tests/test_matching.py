@@ -46,7 +46,7 @@ def test_search_undoes_a_rotation_of_the_part(score):
     F_full = _XYZ()(full, None)
     R = octahedral_rotations()
     for k in (5, 11, 17):
-        best, F, scores = search_orientation(_XYZ(), full, rotated_about_centroid(cap, R[k]), None, F_full,
+        best, F, scores, _ = search_orientation(_XYZ(), full, rotated_about_centroid(cap, R[k]), None, F_full,
                                              OrientationSearch(score=score))
         np.testing.assert_allclose(R[best] @ R[k], np.eye(3), atol=1e-12)
         assert scores[best] >= (1.0 if score == "mutual" else 0.9) and scores.max() == scores[best]
@@ -60,10 +60,10 @@ def test_gate_searches_only_a_part_that_scores_below_it():
     full, cap = _sphere_and_cap()
     F_full = _XYZ()(full, None)
     R = octahedral_rotations()
-    best, F, scores = search_orientation(_XYZ(), full, cap, None, F_full, OrientationSearch(gate=0.5))
+    best, F, scores, _ = search_orientation(_XYZ(), full, cap, None, F_full, OrientationSearch(gate=0.5))
     assert best == 0 and scores[0] == 1.0 and np.isnan(scores[1:]).all()
     np.testing.assert_allclose(F, cap.vertices, atol=1e-12)
-    best, F, scores = search_orientation(_XYZ(), full, rotated_about_centroid(cap, R[11]), None, F_full,
+    best, F, scores, _ = search_orientation(_XYZ(), full, rotated_about_centroid(cap, R[11]), None, F_full,
                                          OrientationSearch(gate=0.5))
     assert scores[0] < 0.5 and not np.isnan(scores).any()
     np.testing.assert_allclose(R[best] @ R[11], np.eye(3), atol=1e-12)

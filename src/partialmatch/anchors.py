@@ -150,20 +150,23 @@ def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
             "nn_part": best_part.numpy(), "nn_part_sim": best_part_sim.numpy()}
 
 
-def find_anchors(F_full, F_part, config: AnchorConfig = AnchorConfig()) -> Anchors:
+def find_anchors(F_full, F_part, config: AnchorConfig = AnchorConfig(), stats: dict | None = None) -> Anchors:
     """Anchors on the full shape from per-vertex features.
 
     Args:
         F_full: ``(n_full, d)`` features of the full shape.
         F_part: ``(n_part, d)`` features of the partial shape.
         config: the rule and its parameters.
+        stats: :func:`similarity_stats` of these features under ``config.normalize`` and
+            ``config.tau`` (with the softmax mass if ``config.rule`` is ``"softmax"``),
+            where the caller already has them; ``None``: computed here.
 
     A pair with fewer than ``config.min_anchors`` anchors is not an error: the
     softmax threshold is halved until enough are found (mnn falls back to the
     top-scoring full vertices of the softmax mass), and ``Anchors.notes`` says so.
     """
-    st = similarity_stats(F_full, F_part, config.normalize, config.tau, config.chunk_bytes,
-                          with_mass=config.rule == "softmax")
+    st = stats if stats is not None else similarity_stats(F_full, F_part, config.normalize, config.tau,
+                                                          config.chunk_bytes, with_mass=config.rule == "softmax")
     nf = len(st["mass"])
     notes: list[str] = []
     want = min(config.min_anchors, nf)

@@ -276,10 +276,25 @@ def orientation_option(mode: str | None) -> OrientationSearch | None:
     return {None: DEFAULT_ORIENTATION, "gated": DEFAULT_ORIENTATION, "always": OrientationSearch(), "off": None}[mode]
 
 
-def mutual_fraction(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> float:
+def mutual_stats(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> dict:
+    """:func:`~partialmatch.anchors.similarity_stats` in cosine similarity without the
+    softmax mass: what :func:`mutual_fraction` and the default anchor rule (mutual
+    nearest neighbours, :func:`uses_mutual_stats`) both need."""
+    return similarity_stats(F_full, F_part, normalize=True, chunk_bytes=chunk_bytes, with_mass=False)
+
+
+def uses_mutual_stats(rule: AnchorConfig) -> bool:
+    """Whether :func:`~partialmatch.anchors.find_anchors` under ``rule`` computes exactly
+    :func:`mutual_stats` (cosine, τ = 1, no softmax), so that those can be reused."""
+    return rule.rule != "softmax" and rule.normalize and rule.tau == 1.0
+
+
+def mutual_fraction(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20,
+                    stats: dict | None = None) -> float:
     """The fraction of partial vertices ``F_part`` ``(n_part, d)`` whose most similar full
-    vertex (cosine, ``F_full`` ``(n_full, d)``) has them as its most similar partial vertex."""
-    st = similarity_stats(F_full, F_part, normalize=True, chunk_bytes=chunk_bytes, with_mass=False)
+    vertex (cosine, ``F_full`` ``(n_full, d)``) has them as its most similar partial vertex
+    (from ``stats``, their :func:`mutual_stats`, where given)."""
+    st = stats if stats is not None else mutual_stats(F_full, F_part, chunk_bytes)
     return float(np.mean(st["nn_part"][st["nn_full"]] == np.arange(len(st["nn_full"]))))
 
 
@@ -298,26 +313,28 @@ def consistent_fraction(full: Mesh, part: Mesh, F_full: np.ndarray, F_part: np.n
 
 def search_orientation(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
                        F_full: np.ndarray, config: OrientationSearch = OrientationSearch()
-                       ) -> tuple[int, np.ndarray, np.ndarray]:
+                       ) -> tuple[int, np.ndarray, np.ndarray, dict | None]:
     """The rotation of ``config.matrices()`` ``(m, 3, 3)`` in which ``part``'s features
     score best against the full shape's ``F_full`` ``(n_full, d)`` (``config.score``:
     :func:`mutual_fraction` or :func:`consistent_fraction`; ties: the first). Returns its
-    index, the part's features in it ``(n_part, d)`` and every rotation's score ``(m,)``
+    index, the part's features in it ``(n_part, d)``, every rotation's score ``(m,)``
     (NaN for the rotations not tried: with ``config.gate`` set and the part as given
-    scoring at least that, only the identity is tried)."""
+    scoring at least that, only the identity is tried) and, with the ``"mutual"`` score,
+    the winner's :func:`mutual_stats` (else ``None``), which the anchors can reuse."""
     if config.score not in ("mutual", "consistent"):
         raise ValueError(f"unknown orientation score {config.score!r} (use 'mutual' or 'consistent')")
     rotations = config.matrices()
-    best, best_F, scores = 0, None, np.full(len(rotations), np.nan)
+    best, best_F, best_stats, scores = 0, None, None, np.full(len(rotations), np.nan)
     for i, R in enumerate(rotations):
         F = features(rotated_about_centroid(part, R), ops_part)
-        scores[i] = (mutual_fraction(F_full, F) if config.score == "mutual"
+        st = mutual_stats(F_full, F) if config.score == "mutual" else None
+        scores[i] = (mutual_fraction(F_full, F, stats=st) if st is not None
                      else consistent_fraction(full, part, F_full, F))
         if best_F is None or scores[i] > scores[best]:
-            best, best_F = i, F
+            best, best_F, best_stats = i, F, st
         if i == 0 and config.gate is not None and scores[0] >= config.gate:
             break
-    return best, best_F, scores
+    return best, best_F, scores, best_stats
 
 
 class PartialMatcher:
@@ -413,17 +430,18 @@ class PartialMatcher:
         t = time.perf_counter()
         F_f = self.features(full, ops_f)
         notes: list[str] = []
+        similarity = None
         if self.orientation is None or getattr(self.features, "rotation_invariant", False):
             F_p = self.features(part, ops_p)
         else:
-            i, F_p, scores = search_orientation(self.features, full, part, ops_p, F_f, self.orientation)
-            angle = np.degrees(np.arccos(np.clip((np.trace(self.orientation.matrices()[i]) - 1) / 2, -1, 1)))
-            what = "mutual pairs" if self.orientation.score == "mutual" else "consistent mutual pairs"
+            i, F_p, scores, similarity = search_orientation(self.features, full, part, ops_p, F_f, self.orientation)
             if not np.isnan(scores[1:]).all():     # searched: the part as given scored below the gate
+                angle = np.degrees(np.arccos(np.clip((np.trace(self.orientation.matrices()[i]) - 1) / 2, -1, 1)))
+                what = "mutual pairs" if self.orientation.score == "mutual" else "consistent mutual pairs"
                 notes.append(f"orientation search: the part's features rotated by {angle:.0f}° (orientation {i}), "
                              f"{scores[i]:.1%} of partial vertices in {what} against {scores[0]:.1%} as given")
         sec["features"] = time.perf_counter() - t
-        return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes=notes)
+        return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes=notes, similarity=similarity)
 
     def match_prepared(self, prep: "Prepared", anchors: AnchorConfig | None = None,
                        field: FieldConfig | None | str = "default",
@@ -500,6 +518,7 @@ class Prepared:
     F_part: np.ndarray
     seconds: dict[str, float]
     notes: list[str] = field(default_factory=list)          # from the feature stage (orientation search)
+    similarity: dict | None = None                          # mutual_stats(F_full, F_part), if computed already
     _memo: dict = field(default_factory=dict, repr=False)   # anchors and refined maps, by setting
 
     def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None,
@@ -516,7 +535,9 @@ class Prepared:
                                    seconds + time.perf_counter() - t)
             elif consistency is None:
                 t = time.perf_counter()
-                self._memo[key] = (find_anchors(self.F_full, self.F_part, rule), time.perf_counter() - t)
+                stats = self.similarity if uses_mutual_stats(rule) else None
+                self._memo[key] = (find_anchors(self.F_full, self.F_part, rule, stats=stats),
+                                   time.perf_counter() - t)
             else:
                 raw, seconds = self.anchors(rule, None)
                 t = time.perf_counter()
