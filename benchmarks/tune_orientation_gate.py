@@ -15,7 +15,20 @@ is below the gate, else as given), so one run prints the whole table:
 
 ``--dataset faust-cuts --limit 40`` (the default) is the FAUST validation pairs, which
 no CUTS model has seen. Rows are appended to ``JSON.partial.jsonl`` as they finish, and
-a rerun resumes from them.
+a rerun resumes from them. ``--search default`` measures the default's search (the part
+as given and the 4 orientations with the most mutual pairs through the anchors, turned
+only at half the map distortion) instead of the first one's pick:
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_orientation_gate.py --checkpoint cuts-fold0 \
+        --search default --json docs/results/tune_orientation_gate_faust_fold0_default.json
+
+``--gate-score region`` prints the table of a gate on the
+mutual pairs per full vertex expected in the part's region instead (invariant to the
+part's own meshing) from the same rows:
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_orientation_gate.py --checkpoint cuts-fold0 \
+        --json docs/results/tune_orientation_gate_faust_fold0.json --gate-score region \
+        --out docs/results/tune_orientation_gate_faust_fold0_region.json
 """
 
 from __future__ import annotations
@@ -29,9 +42,10 @@ import numpy as np
 GATES = (0.0, 0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.05, 0.075, 0.1, float("inf"))
 
 
-def gated(rows: list[dict], gate: float) -> tuple[float, float]:
-    """Mean IoU of ``rows`` under ``gate`` and the fraction of them that it searches."""
-    searched = np.array([r["score_given"] < gate for r in rows])
+def gated(rows: list[dict], gate: float, factor: dict[str, float] | None = None) -> tuple[float, float]:
+    """Mean IoU of ``rows`` under ``gate`` and the fraction of them that it searches; the
+    score as given is multiplied by ``factor[name]`` where given."""
+    searched = np.array([r["score_given"] * (factor[r["name"]] if factor else 1.0) < gate for r in rows])
     iou = np.where(searched, [r["iou_best"] for r in rows], [r["iou_given"] for r in rows])
     return float(iou.mean()), float(searched.mean())
 
@@ -44,7 +58,16 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="the random rotations")
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--json", required=True)
+    ap.add_argument("--json", required=True, help="the rows (resumed from JSON.partial.jsonl) and the table")
+    ap.add_argument("--out", default=None, help="write the table here instead of --json")
+    ap.add_argument("--search", choices=["mutual", "default"], default="mutual",
+                    help="the search whose outcome is measured: the most mutual pairs of the 24 orientations "
+                         "(the first search, as measured), or the default's (the part as given and the 4 best "
+                         "by mutual pairs through the anchors, turned only at half the map distortion)")
+    ap.add_argument("--gate-score", choices=["part", "region"], default="part",
+                    help="what the gate compares: the fraction of the part's vertices in mutual pairs (the "
+                         "default's), or the mutual pairs per full vertex expected in the region, n_full × "
+                         "area_part / area_full (the same for a part meshed 4× denser; table only)")
     args = ap.parse_args(argv)
 
     import torch
@@ -52,21 +75,28 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from partialmatch.datasets import list_pairs, load_pairs
-    from partialmatch.matching import NetworkFeatures, OrientationSearch, PartialMatcher, Prepared, search_orientation
-    from partialmatch.mesh import rotated_about_centroid
+    from partialmatch.matching import (NetworkFeatures, OrientationSearch, PartialMatcher, Prepared, mutual_fraction,
+                                       orientation_option, search_orientation)
+    from partialmatch.mesh import rotated_about_centroid, total_area
     from partialmatch.metrics import region_scores
 
     torch.set_num_threads(args.threads)
     names = list_pairs(args.dataset, args.data_dir)[: args.limit]
     matcher = PartialMatcher(NetworkFeatures(args.checkpoint), orientation=None)   # features given below
+    searcher = (None if args.search == "mutual" else
+                PartialMatcher(matcher.features, orientation=orientation_option("always")))
     partial = Path(args.json + ".partial.jsonl")
     rows = [json.loads(line) for line in partial.read_text().splitlines()] if partial.exists() else []
     done = {(r["name"], r["variant"]) for r in rows}
     rng = np.random.default_rng(args.seed)
     rotations = {n: Rotation.random(random_state=int(rng.integers(2 ** 31))).as_matrix() for n in names}
     partial.parent.mkdir(parents=True, exist_ok=True)
+    density = {}      # partial vertices per full vertex expected in the region: the "region" gate's factor
     for pair in tqdm(load_pairs(args.dataset, args.data_dir, names=names), total=len(names), desc="pairs"):
         gt, areas, full = pair.gt_region(), pair.full_areas, pair.full
+        density[pair.name] = pair.part.n_verts * total_area(full) / (full.n_verts * total_area(pair.part))
+        if all((pair.name, v) in done for v in ("stored", "rotated")):
+            continue
         ops_f = matcher.operators(full)
         F_full = matcher.features(full, ops_f)
         for variant in ("stored", "rotated"):
@@ -74,16 +104,24 @@ def main(argv=None) -> int:
                 continue
             part = pair.part if variant == "stored" else rotated_about_centroid(pair.part, rotations[pair.name])
             ops_p = matcher.operators(part)
-            best, F_best, scores, _ = search_orientation(matcher.features, full, part, ops_p, F_full, OrientationSearch())
+            if searcher is None:      # the first search: the most mutual pairs of all 24
+                best, F_best, scores, _ = search_orientation(matcher.features, full, part, ops_p, F_full,
+                                                             OrientationSearch())
+                score_given, score_best = scores[0], scores[best]
+            else:
+                prep = searcher.prepare(full, part, normalize=False)
+                best, F_best = prep.orientation, prep.F_part
             F_given = F_best if best == 0 else matcher.features(part, ops_p)   # rotation 0 is the part as given
+            if searcher is not None:
+                score_given, score_best = mutual_fraction(F_full, F_given), mutual_fraction(F_full, F_best)
 
             def iou(F_part):
                 res = matcher.match_prepared(Prepared(full, part, ops_f, ops_p, F_full, F_part, {}))
                 return region_scores(res.region, gt, areas)["iou"]
 
             i_given = iou(F_given)
-            row = {"name": pair.name, "variant": variant, "best": int(best), "score_given": float(scores[0]),
-                   "score_best": float(scores[best]), "iou_given": i_given,
+            row = {"name": pair.name, "variant": variant, "best": int(best), "score_given": float(score_given),
+                   "score_best": float(score_best), "iou_given": i_given,
                    "iou_best": i_given if best == 0 else iou(F_best)}
             rows.append(row)
             with partial.open("a") as fh:
@@ -94,7 +132,8 @@ def main(argv=None) -> int:
         entry = {"gate": gate if np.isfinite(gate) else None}     # None: always search
         for variant in ("stored", "rotated"):
             sel = [r for r in rows if r["variant"] == variant]
-            entry[f"iou_{variant}"], entry[f"searched_{variant}"] = gated(sel, gate)
+            entry[f"iou_{variant}"], entry[f"searched_{variant}"] = gated(
+                sel, gate, density if args.gate_score == "region" else None)
         table.append(entry)
     print(f"{len(rows) // 2} pairs of {args.dataset} with {args.checkpoint}, default pipeline; mean IoU by gate")
     print(f"{'gate':>6} | {'stored':>7} {'searched':>8} | {'rotated':>7} {'searched':>8}")
@@ -102,12 +141,16 @@ def main(argv=None) -> int:
         gate = "always" if e["gate"] is None else f"{e['gate']:.3f}"
         print(f"{gate:>6} | {e['iou_stored']:>7.3f} {e['searched_stored']:>8.0%} | "
               f"{e['iou_rotated']:>7.3f} {e['searched_rotated']:>8.0%}")
-    scores = np.array([r["score_given"] for r in rows if r["variant"] == "stored"])
+    scores = np.array([r["score_given"] * (density[r["name"]] if args.gate_score == "region" else 1.0)
+                       for r in rows if r["variant"] == "stored"])
     print("score as given, stored pairs: percentiles 5/10/25/50 "
           + " / ".join(f"{v:.4f}" for v in np.percentile(scores, [5, 10, 25, 50])))
-    Path(args.json).write_text(json.dumps({"dataset": args.dataset, "checkpoint": args.checkpoint, "seed": args.seed,
-                                           "limit": args.limit, "table": table, "pairs": rows}, indent=1))
-    print(f"wrote {args.json}")
+    out = args.out or args.json
+    Path(out).write_text(json.dumps({"dataset": args.dataset, "checkpoint": args.checkpoint, "seed": args.seed,
+                                     "limit": args.limit, "gate_score": args.gate_score, "search": args.search,
+                                     "table": table,
+                                     "pairs": rows, "density": density}, indent=1))
+    print(f"wrote {out}")
     return 0
 
 

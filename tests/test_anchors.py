@@ -230,3 +230,39 @@ def test_competing_consistent_sets_keep_the_larger_one():
     three, _ = consistent_subset(full, part, pf, pp, ConsistencyConfig(sigma=0.2, slack=1.0, candidates=3))
     assert one[~true].mean() > 0.8 and one[true].mean() < 0.5
     assert three[true].mean() > 0.9 and three[~true].mean() < 0.1
+
+
+def test_map_distortion_is_zero_for_isometries_and_large_for_a_scramble():
+    """The true map of a bent cut (near-isometric) distorts little; the same cut mapped
+    to its mirror image on a symmetric sphere not at all (a symmetric placement is an
+    isometry too); a shuffled map a lot; too few mapped vertices cannot be judged."""
+    from partialmatch.anchors import map_distortion
+    from partialmatch.synthetic import icosphere, plane_cut, submesh
+
+    full, part = _cut_pair()
+    true = part.vertex_map
+    assert map_distortion(full, part, true) < 0.1
+    shuffled = np.random.default_rng(0).permutation(true)
+    assert map_distortion(full, part, shuffled) > 0.4
+    sphere = icosphere(3)
+    cap = submesh(sphere, plane_cut(sphere, [1.0, 0.0, 0.0], 0.3))
+    mirror = np.array([int(np.argmin(np.linalg.norm(sphere.vertices - v * [-1, 1, 1], axis=1)))
+                       for v in cap.vertices])
+    own = map_distortion(sphere, cap, cap.vertex_map)      # paths the cut lengthens: a little
+    assert own < 0.01 and abs(map_distortion(sphere, cap, mirror) - own) < 1e-9
+    assert map_distortion(full, part, np.r_[true[:2], np.full(part.n_verts - 2, -1)]) == np.inf
+
+
+@pytest.mark.parametrize("shape", [(1000, 37), (1003, 5), (17, 3), (15, 4), (1, 2)])
+def test_max_over_rows_is_torch_max_with_first_ties(shape):
+    """Values and arg-max of every column as ``torch.max(dim=0)``, ties to the first row,
+    for row counts that are and are not multiples of the block."""
+    import torch
+
+    from partialmatch.anchors import max_over_rows
+
+    g = torch.Generator().manual_seed(0)
+    for S in (torch.randn(shape, generator=g), torch.randint(0, 3, shape, generator=g).float()):
+        v, i = max_over_rows(S)
+        v0, i0 = S.max(dim=0)
+        assert torch.equal(v, v0) and torch.equal(i, i0)

@@ -99,7 +99,8 @@ def test_cli_orientation_search_modes():
     parse = build_parser().parse_args
     assert _orientation_from_args(parse(["match", "a.off", "b.off"])) == DEFAULT_ORIENTATION
     assert DEFAULT_ORIENTATION.gate is not None
-    assert _orientation_from_args(parse(["match", "a.off", "b.off", "--orientation-search"])) == OrientationSearch()
+    always = _orientation_from_args(parse(["match", "a.off", "b.off", "--orientation-search"]))
+    assert always.gate is None and always.rerank == DEFAULT_ORIENTATION.rerank
     assert _orientation_from_args(parse(["bench", "shrec16-cuts", "--orientation-search", "off"])) is None
     with pytest.raises(ValueError, match="orientation mode"):
         orientation_option("sometimes")
@@ -170,3 +171,48 @@ def test_ensemble_cosine_is_the_mean_of_the_models_cosines():
     unit = [s / np.linalg.norm(s, axis=1, keepdims=True) for s in singles]
     np.testing.assert_allclose(F @ F.T, sum(u @ u.T for u in unit) / 2, atol=1e-6)
     assert not np.allclose(np.linalg.norm(singles[0], axis=1), 1.0)   # one model: raw, not normalised
+
+
+def _lumpy_sphere_and_cap():
+    """A sphere deformed without symmetry, and a cap of it: only the identity places the
+    cap's coordinates on the shape, so only the inverse of a rotation undoes it."""
+    full = icosphere(3)
+    x, y, z = full.vertices.T
+    full = full.with_vertices(full.vertices * (1.0 + 0.25 * x + 0.15 * y * z + 0.1 * x * y)[:, None])
+    return full, submesh(full, full.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3)
+
+
+def test_rerank_by_distortion_undoes_a_rotation_and_says_so():
+    """With ``rerank="distortion"`` the part as given and the best candidates by the
+    mutual count go through the anchors; the inverse rotation maps the cap onto itself
+    (nearly no distortion) and wins, the note gives the distortions, and the winner's anchors
+    are the ones the matcher then uses."""
+    full, cap = _lumpy_sphere_and_cap()
+    R = octahedral_rotations()
+    cfg = OrientationSearch(rerank="distortion", top=3)
+    matcher = PartialMatcher(_XYZ(), field=None, orientation=cfg, cache=False)
+    prep = matcher.prepare(full, rotated_about_centroid(cap, R[11]), normalize=False)
+    np.testing.assert_allclose(prep.F_part, cap.vertices, atol=1e-9)
+    np.testing.assert_allclose(R[prep.orientation] @ R[11], np.eye(3), atol=1e-12)
+    assert len(prep.notes) == 1 and "the part's features rotated" in prep.notes[0] and "map distortion" in prep.notes[0]
+    assert matcher.map_distortion(prep) < 0.01
+    res = matcher.match_prepared(prep)
+    assert np.mean(res.map == cap.vertex_map) > 0.9
+    with pytest.raises(ValueError, match="rerank"):
+        OrientationSearch(rerank="area")
+
+
+@pytest.mark.parametrize("rerank", [None, "distortion"])
+def test_a_margin_keeps_the_part_as_given_unless_another_orientation_is_that_much_better(rerank):
+    """The inverse rotation is better than the rotated cap as given by a finite factor:
+    a margin above it keeps the part as given, and the note says so."""
+    full, cap = _lumpy_sphere_and_cap()
+    part = rotated_about_centroid(cap, octahedral_rotations()[11])
+    for margin, turned in ((1.5, True), (1e6, False)):
+        cfg = OrientationSearch(rerank=rerank, top=3, margin=margin)
+        prep = PartialMatcher(_XYZ(), field=None, orientation=cfg, cache=False).prepare(full, part, normalize=False)
+        np.testing.assert_allclose(prep.F_part, cap.vertices if turned else part.vertices, atol=1e-9)
+        assert (prep.orientation != 0) == turned
+        assert ("kept the part as given" in prep.notes[0]) != turned
+    with pytest.raises(ValueError, match="margin"):
+        OrientationSearch(margin=0.5)

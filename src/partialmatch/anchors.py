@@ -112,6 +112,27 @@ def _chunks(n_full: int, n_part: int, chunk_bytes: int):
         yield s, min(n_part, s + size)
 
 
+def max_over_rows(S: torch.Tensor, block: int = 16) -> tuple[torch.Tensor, torch.Tensor]:
+    """``S.max(dim=0)`` of ``S`` ``(n, m)``: each column's largest value and the row of its
+    first occurrence, ``(m,)`` each, the same as torch's. On the CPU torch's arg-max down
+    a column of a row-major matrix is not vectorised; here the rows are taken in blocks
+    of ``block``, whose maxima are vectorised, and the arg-max is sought only inside the
+    winning block (about 15× faster on a CUTS pair's similarity chunk)."""
+    n, m = S.shape
+    nb = n // block
+    if nb == 0:
+        return S.max(dim=0)
+    B = S[: nb * block].view(nb, block, m)
+    v, b = B.amax(dim=1).max(dim=0)                          # first block holding the maximum
+    j = (B[b, :, torch.arange(m)] == v[:, None]).to(torch.uint8).argmax(dim=1)   # first row in it
+    i = b * block + j
+    if nb * block < n:                                       # the last rows, fewer than a block
+        vt, it = S[nb * block:].max(dim=0)
+        later = vt > v
+        v, i = torch.where(later, vt, v), torch.where(later, it + nb * block, i)
+    return v, i
+
+
 def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
                      chunk_bytes: int = 256 * 2 ** 20, with_mass: bool = True) -> dict[str, np.ndarray]:
     """One chunked pass over ``S = F_f F_pᵀ / tau`` ``(n_full, n_part)``.
@@ -135,7 +156,7 @@ def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
     with torch.no_grad():
         for s, e in _chunks(nf, npart, chunk_bytes):
             S = Ff @ Fp[s:e].T  # (nf, chunk)
-            v, i = S.max(dim=0)
+            v, i = max_over_rows(S)
             nn_full[s:e], nn_full_sim[s:e] = i, v
             v2, i2 = S.max(dim=1)
             better = v2 > best_part_sim
@@ -440,6 +461,28 @@ def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarr
         out[members] = j
         residual[members] = np.linalg.norm(sig_full[j] - sig_part, axis=1) / np.sqrt(len(rows))
     return out, residual
+
+
+def map_distortion(full, part, pmap: np.ndarray, n: int = 64, seed: int = 0) -> float:
+    """How far a point map part → full is from an isometry: the mean ``|d_part − d_full|``
+    over the pairs of ``n`` farthest-point samples of the mapped partial vertices (graph
+    distances between the samples on the part, and between their images under ``pmap``
+    ``(n_part,)`` on the full shape; pairs in one connected component of each), over
+    the mean ``d_part``. 0 for an isometry; a part placed on the wrong limb or turned
+    inside out scores high (a symmetric placement, an isometry too, does not). ``inf``
+    when fewer than three partial vertices are mapped (``pmap < 0``: not mapped)."""
+    from partialmatch.geometry import graph_distances
+
+    mapped = np.flatnonzero(np.asarray(pmap) >= 0)
+    if len(mapped) < 3:
+        return float("inf")
+    s = mapped[farthest_points(part.vertices[mapped], n, seed)]
+    Dp = graph_distances(part, s)[:, s]
+    Df = graph_distances(full, pmap[s])[:, pmap[s]]
+    ok = np.isfinite(Dp) & np.isfinite(Df) & ~np.eye(len(s), dtype=bool)
+    if ok.sum() < 3 or Dp[ok].mean() <= 0:
+        return float("inf")
+    return float(np.abs(Dp[ok] - Df[ok]).mean() / Dp[ok].mean())
 
 
 def spread_image(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,

@@ -14,14 +14,15 @@ DiffusionNet checkpoint).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
 from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, SpreadConfig, consistent_anchors,
-                                  consistent_subset, find_anchors, similarity_stats, spread_anchors)
+                                  consistent_subset, find_anchors, map_distortion, similarity_stats,
+                                  spread_anchors)
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import Operators, get_operators
@@ -234,7 +235,9 @@ def octahedral_rotations() -> np.ndarray:
 class OrientationSearch:
     """Extract the part's features in each of the 24 octahedral orientations (rotated
     about its centroid) and keep those that find the most mutual nearest neighbours on
-    the full shape. Not in the paper: the xyz-input network expects both shapes in one
+    the full shape, or (``rerank="distortion"``) those of the part as given and of the
+    ``top`` best orientations whose anchors give the least distorted map, turning the
+    part only at a ``margin`` (the default, :data:`DEFAULT_ORIENTATION`). Not in the paper: the xyz-input network expects both shapes in one
     upright frame (trained with ±45° about the up axis), and scans come in their own
     frames. 24 feature passes cost several seconds per pair, so the default pipeline
     searches only below a gate (:data:`DEFAULT_ORIENTATION`); on randomly rotated CUTS
@@ -247,6 +250,26 @@ class OrientationSearch:
     #: A part in the full shape's frame finds many mutual pairs; one lying in another
     #: frame finds few, and only it pays for the other 23 feature passes.
     gate: float | None = None
+    #: ``"distortion"``: the part as given and the ``top`` best other orientations by
+    #: ``score`` are each taken through the anchors (filter and spreading), and the one
+    #: whose map distorts graph distances least wins
+    #: (:func:`~partialmatch.anchors.map_distortion`); ``None``: the best by ``score``.
+    rerank: str | None = None
+    top: int = 4
+    #: the best other orientation replaces the part as given only if it is this much
+    #: better: with ``rerank="distortion"``, a distortion at most the given one's /
+    #: ``margin``; without, a score at least ``margin`` × the given one's.
+    margin: float = 1.0
+
+    def __post_init__(self):
+        if self.score not in ("mutual", "consistent"):
+            raise ValueError(f"unknown orientation score {self.score!r} (use 'mutual' or 'consistent')")
+        if self.rerank not in (None, "distortion"):
+            raise ValueError(f"unknown orientation rerank {self.rerank!r} (use 'distortion' or None)")
+        if self.top < 1:
+            raise ValueError(f"OrientationSearch.top must be at least 1, not {self.top}")
+        if not self.margin >= 1.0:
+            raise ValueError(f"OrientationSearch.margin must be at least 1, not {self.margin}")
 
     def matrices(self) -> np.ndarray:
         """The candidate rotations ``(m, 3, 3)``, the identity first."""
@@ -256,12 +279,17 @@ class OrientationSearch:
 
 
 #: the default pipeline's orientation search: gated at 5 % of the partial vertices in
-#: mutual pairs. Chosen by a rule fixed beforehand on the 40 FAUST validation pairs with
+#: mutual pairs, chosen by a rule fixed beforehand on the 40 FAUST validation pairs with
 #: `cuts-fold0` (no CUTS model has seen them; ``benchmarks/tune_orientation_gate.py``,
 #: docs/status.md): the largest gate that searches at most 10 % of the pairs as stored
-#: (it searched 5 %, IoU 0.731 → 0.734); the same pairs turned at random gain 0.578 →
-#: 0.664 with it (always searching: 0.708, at 24 feature passes per pair).
-DEFAULT_ORIENTATION = OrientationSearch(gate=0.05)
+#: (it searched 5 %, IoU 0.731 → 0.734; turned at random 0.578 → 0.664). The searched
+#: part's features as given and in the 4 orientations with the most mutual pairs go
+#: through the anchors, and the part is turned only when the least distorted of those
+#: maps distorts at most half as much as the part as given: chosen on 75 searched CUTS
+#: training pairs of the three fold models (``benchmarks/orientation_rescore.py``), mean
+#: IoU 0.638 with the most mutual pairs → 0.683 (as stored 0.585 → 0.637, turned at
+#: random 0.782 → 0.808).
+DEFAULT_ORIENTATION = OrientationSearch(gate=0.05, rerank="distortion", margin=2.0)
 
 
 #: the command line's orientation modes (``--orientation-search``)
@@ -273,7 +301,8 @@ def orientation_option(mode: str | None) -> OrientationSearch | None:
     ``None``) :data:`DEFAULT_ORIENTATION`, ``"always"`` every pair, ``"off"`` none."""
     if mode not in (None,) + ORIENTATION_MODES:
         raise ValueError(f"unknown orientation mode {mode!r} (use {', '.join(ORIENTATION_MODES)})")
-    return {None: DEFAULT_ORIENTATION, "gated": DEFAULT_ORIENTATION, "always": OrientationSearch(), "off": None}[mode]
+    always = replace(DEFAULT_ORIENTATION, gate=None)
+    return {None: DEFAULT_ORIENTATION, "gated": DEFAULT_ORIENTATION, "always": always, "off": None}[mode]
 
 
 def mutual_stats(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> dict:
@@ -311,30 +340,44 @@ def consistent_fraction(full: Mesh, part: Mesh, F_full: np.ndarray, F_part: np.n
     return float(keep.sum() / part.n_verts)
 
 
-def search_orientation(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
-                       F_full: np.ndarray, config: OrientationSearch = OrientationSearch()
-                       ) -> tuple[int, np.ndarray, np.ndarray, dict | None]:
-    """The rotation of ``config.matrices()`` ``(m, 3, 3)`` in which ``part``'s features
-    score best against the full shape's ``F_full`` ``(n_full, d)`` (``config.score``:
-    :func:`mutual_fraction` or :func:`consistent_fraction`; ties: the first). Returns its
-    index, the part's features in it ``(n_part, d)``, every rotation's score ``(m,)``
-    (NaN for the rotations not tried: with ``config.gate`` set and the part as given
-    scoring at least that, only the identity is tried) and, with the ``"mutual"`` score,
-    the winner's :func:`mutual_stats` (else ``None``), which the anchors can reuse."""
-    if config.score not in ("mutual", "consistent"):
-        raise ValueError(f"unknown orientation score {config.score!r} (use 'mutual' or 'consistent')")
+def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
+                           F_full: np.ndarray, config: OrientationSearch = OrientationSearch(), top: int = 1
+                           ) -> tuple[np.ndarray, list[tuple[int, np.ndarray, dict | None]]]:
+    """``part``'s features in the rotations of ``config.matrices()`` ``(m, 3, 3)``, scored
+    against the full shape's ``F_full`` ``(n_full, d)`` (``config.score``:
+    :func:`mutual_fraction` or :func:`consistent_fraction`).
+
+    Returns every rotation's score ``(m,)`` (NaN for those not tried: with ``config.gate``
+    set and the part as given scoring at least that, only the identity is tried) and the
+    candidates ``(index, features (n_part, d), mutual_stats or None)``: the identity first,
+    then the ``top`` best other rotations, best first (ties: the first). Only those
+    candidates' features are kept while the others are tried."""
     rotations = config.matrices()
-    best, best_F, best_stats, scores = 0, None, None, np.full(len(rotations), np.nan)
+    scores = np.full(len(rotations), np.nan)
+    kept: list[tuple[int, np.ndarray, dict | None]] = []
     for i, R in enumerate(rotations):
         F = features(rotated_about_centroid(part, R), ops_part)
         st = mutual_stats(F_full, F) if config.score == "mutual" else None
         scores[i] = (mutual_fraction(F_full, F, stats=st) if st is not None
                      else consistent_fraction(full, part, F_full, F))
-        if best_F is None or scores[i] > scores[best]:
-            best, best_F, best_stats = i, F, st
+        kept.append((i, F, st))
         if i == 0 and config.gate is not None and scores[0] >= config.gate:
             break
-    return best, best_F, scores, best_stats
+        if i > 0:      # the identity, then the best ``top`` others (stable: ties keep the first)
+            kept = kept[:1] + sorted(kept[1:], key=lambda c: -scores[c[0]])[:top]
+    return scores, kept
+
+
+def search_orientation(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
+                       F_full: np.ndarray, config: OrientationSearch = OrientationSearch()
+                       ) -> tuple[int, np.ndarray, np.ndarray, dict | None]:
+    """The rotation in which ``part``'s features score best (:func:`orientation_candidates`;
+    ties: the first). Returns its index, the part's features in it ``(n_part, d)``, every
+    rotation's score ``(m,)`` (NaN where not tried) and, with the ``"mutual"`` score, the
+    winner's :func:`mutual_stats` (else ``None``), which the anchors can reuse."""
+    scores, cands = orientation_candidates(features, full, part, ops_part, F_full, config, top=1)
+    best = max(cands, key=lambda c: (scores[c[0]], -c[0]))
+    return best[0], best[1], scores, best[2]
 
 
 class PartialMatcher:
@@ -429,19 +472,56 @@ class PartialMatcher:
         sec["operators"] = time.perf_counter() - t
         t = time.perf_counter()
         F_f = self.features(full, ops_f)
-        notes: list[str] = []
-        similarity = None
         if self.orientation is None or getattr(self.features, "rotation_invariant", False):
             F_p = self.features(part, ops_p)
-        else:
-            i, F_p, scores, similarity = search_orientation(self.features, full, part, ops_p, F_f, self.orientation)
-            if not np.isnan(scores[1:]).all():     # searched: the part as given scored below the gate
-                angle = np.degrees(np.arccos(np.clip((np.trace(self.orientation.matrices()[i]) - 1) / 2, -1, 1)))
-                what = "mutual pairs" if self.orientation.score == "mutual" else "consistent mutual pairs"
-                notes.append(f"orientation search: the part's features rotated by {angle:.0f}° (orientation {i}), "
-                             f"{scores[i]:.1%} of partial vertices in {what} against {scores[0]:.1%} as given")
+            sec["features"] = time.perf_counter() - t
+            return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec)
+        cfg = self.orientation
+        scores, cands = orientation_candidates(self.features, full, part, ops_p, F_f, cfg,
+                                               top=cfg.top if cfg.rerank else 1)
+        preps = [Prepared(full, part, ops_f, ops_p, F_f, F, sec, similarity=st) for _, F, st in cands]
+        choice, notes = self._pick_orientation(scores, [c[0] for c in cands], preps)
+        prep = preps[choice]
         sec["features"] = time.perf_counter() - t
-        return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes=notes, similarity=similarity)
+        if cfg.rerank and len(cands) > 1:    # the winner's anchors are memoised: reported with the anchors
+            sec["features"] -= prep.anchors(self.anchor_config, self.consistency_config, self.spread_config)[1]
+        prep.notes, prep.orientation = notes, cands[choice][0]
+        return prep
+
+    def _pick_orientation(self, scores: np.ndarray, index: list[int], preps: list["Prepared"]
+                          ) -> tuple[int, list[str]]:
+        """Which of the candidate orientations ``index`` (the part as given first; their
+        prepared pairs ``preps``) the search keeps, and the note saying so (none when
+        only the part as given was tried)."""
+        cfg = self.orientation
+        if len(index) == 1:                # the part as given scored at least the gate
+            return 0, []
+        if cfg.rerank is None:
+            best = max(range(1, len(index)), key=lambda c: (scores[index[c]], -c))
+            better = scores[index[best]] > scores[0] and scores[index[best]] >= cfg.margin * scores[0]
+        else:                              # "distortion"
+            distortion = [self.map_distortion(p) for p in preps]
+            best = 1 + int(np.argmin(distortion[1:]))            # ties: the first
+            better = distortion[best] < distortion[0] and distortion[best] <= distortion[0] / cfg.margin
+        j = index[best]
+        what = "mutual pairs" if cfg.score == "mutual" else "consistent mutual pairs"
+        angle = np.degrees(np.arccos(np.clip((np.trace(cfg.matrices()[j]) - 1) / 2, -1, 1)))
+        other = f"rotated by {angle:.0f}° (orientation {j}), {scores[j]:.1%} of partial vertices in {what}"
+        given = f"{scores[0]:.1%}"
+        if cfg.rerank is not None:
+            other += f" and map distortion {distortion[best]:.3f}"
+            given += f" and {distortion[0]:.3f}"
+        verb = "the part's features" if better else "kept the part as given; the best other orientation"
+        margin = "" if cfg.margin == 1.0 else f" (margin {cfg.margin:g})"
+        return (best if better else 0), [f"orientation search: {verb} {other}, against {given} as given{margin}"]
+
+    def map_distortion(self, prep: "Prepared") -> float:
+        """:func:`~partialmatch.anchors.map_distortion` of the map this matcher's anchors
+        give on ``prep``: the spreading's multilateration map, else each partial vertex's
+        most similar full vertex. The anchors are memoised in ``prep``."""
+        anc, _ = prep.anchors(self.anchor_config, self.consistency_config, self.spread_config)
+        pmap = anc.spread_map if anc.spread_map is not None else anc.nearest_full
+        return map_distortion(prep.full, prep.part, pmap)
 
     def match_prepared(self, prep: "Prepared", anchors: AnchorConfig | None = None,
                        field: FieldConfig | None | str = "default",
@@ -519,6 +599,7 @@ class Prepared:
     seconds: dict[str, float]
     notes: list[str] = field(default_factory=list)          # from the feature stage (orientation search)
     similarity: dict | None = None                          # mutual_stats(F_full, F_part), if computed already
+    orientation: int = 0          # the orientation search's pick: index into OrientationSearch.matrices()
     _memo: dict = field(default_factory=dict, repr=False)   # anchors and refined maps, by setting
 
     def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None,

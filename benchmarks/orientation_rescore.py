@@ -1,0 +1,211 @@
+"""Which score should the orientation search rank its candidates by?
+
+The gated search (``OrientationSearch``) keeps the orientation in which the most partial
+vertices are in mutual nearest-neighbour pairs. On CUTS that count often prefers a
+wrong orientation (docs/status.md). This runs the whole default pipeline for the
+identity and the ``--top`` best other orientations by that count, and records for each
+candidate its IoU and several scores that need no ground truth:
+
+* ``mutual``: the fraction of partial vertices in mutual pairs (the current score);
+* ``wks``: the mean cosine similarity of the wave kernel signatures of each partial
+  vertex and of its image under the pipeline's map (intrinsic, so independent of the
+  frame the network saw);
+* ``distortion``: minus the mean difference of graph distances between 64
+  farthest-point samples of the part and between their images, over the mean of the
+  former (a wrong placement is not an isometry);
+* ``level``: minus ``|log(area of the field's level set / the part's area)|`` (a sure
+  field's level set has the part's area);
+* ``kept``: the fraction of the mutual-pair anchors that the consistency filter keeps.
+
+Rows are the fold checkpoint's *training* pairs, never its test pairs: every training
+pair as stored that the gate searches (``stored``), and ``--rotated-per-class`` of
+them per class turned by a seeded random rotation (``rotated``). Rows are appended to
+``JSON.partial.jsonl`` as they finish, and a rerun resumes from them::
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/orientation_rescore.py --checkpoint cuts-fold0 \\
+        --json docs/results/orientation_rescore_fold0.json      # likewise cuts-fold1, cuts-fold2
+    .venv/bin/python benchmarks/orientation_rescore.py --summarize docs/results/orientation_rescore_fold*.json
+
+The summary also gives each score with a margin for turning the part (:func:`choose`):
+the second rule of docs/status.md chose the default's ``distortion`` at margin 2 there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+SCORES = ("mutual", "wks", "distortion", "level", "kept")
+
+
+def candidate_scores(prep, res, W_full: np.ndarray, W_part: np.ndarray, rule, consistency) -> dict[str, float]:
+    """The scores of one candidate orientation (see the module's docstring)."""
+    from partialmatch.anchors import map_distortion
+    from partialmatch.matching import mutual_fraction, unit_rows
+    from partialmatch.mesh import total_area
+
+    pmap = res.map
+    ok = pmap >= 0
+    wf, wp = unit_rows(W_full), unit_rows(W_part)
+    wks = float(np.sum(wp[ok] * wf[pmap[ok]], axis=1).mean()) if ok.any() else -1.0
+    target = total_area(prep.part)
+    level_area = float(prep.ops_full.mass[res.probabilities >= 0.5].sum())
+    level = -abs(np.log(max(level_area, 1e-12) / target))
+    raw, _ = prep.anchors(rule, None)
+    kept, _ = prep.anchors(rule, consistency)
+    return {"mutual": mutual_fraction(prep.F_full, prep.F_part, stats=prep.similarity), "wks": wks,
+            "distortion": -map_distortion(prep.full, prep.part, pmap), "level": float(level),
+            "kept": float(kept.mask.sum() / max(raw.mask.sum(), 1))}
+
+
+#: the margins of the second rule (runs/or/RULE.txt, docs/status.md): turn only when the
+#: best other candidate is at least this much better than the part as given
+MARGINS = {"mutual": (1.0, 1.25, 1.5, 2.0, 3.0), "distortion": (1.0, 1.25, 1.5, 2.0), "veto": (1.0, 1.25, 1.5, 2.0)}
+
+
+def choose(row: dict, score: str, margin: float | None = None) -> dict:
+    """The candidate of ``row`` that ``score`` ranks first (ties: the earlier). With a
+    ``margin``, the best other candidate replaces the part as given only if it is
+    ``margin`` × better: ``mutual`` at least ``margin`` × the identity's, ``distortion``
+    at most the identity's / ``margin``; ``veto``: the best other by ``mutual``, only if
+    its distortion is at most the identity's / ``margin``."""
+    cands = row["candidates"]
+    if margin is None:
+        return max(cands, key=lambda c: (c["scores"][score], -cands.index(c)))
+    given, others = cands[0], cands[1:]
+    mutual = lambda c: c["scores"]["mutual"]                    # noqa: E731
+    distortion = lambda c: -c["scores"]["distortion"]           # noqa: E731
+    if score == "distortion":
+        best = min(others, key=lambda c: (distortion(c), others.index(c)))
+        turn = distortion(best) < distortion(given) and distortion(best) <= distortion(given) / margin
+    else:
+        best = max(others, key=lambda c: (mutual(c), -others.index(c)))
+        turn = mutual(best) > mutual(given)
+        turn &= (mutual(best) >= margin * mutual(given) if score == "mutual"
+                 else distortion(best) < distortion(given) and distortion(best) <= distortion(given) / margin)
+    return best if turn else given
+
+
+def summarize(rows: list[dict]) -> dict:
+    out = {}
+    for variant in ("stored", "rotated", "all"):
+        sel = [r for r in rows if variant == "all" or r["variant"] == variant]
+        if not sel:
+            continue
+        entry = {"rows": len(sel), "identity": float(np.mean([r["candidates"][0]["iou"] for r in sel])),
+                 "oracle": float(np.mean([max(c["iou"] for c in r["candidates"]) for r in sel]))}
+        for s in SCORES:
+            entry[s] = float(np.mean([choose(r, s)["iou"] for r in sel]))
+        for s, margins in MARGINS.items():
+            for m in margins:
+                entry[f"{s}@{m:g}"] = float(np.mean([choose(r, s, m)["iou"] for r in sel]))
+        out[variant] = entry
+    return out
+
+
+def print_summary(summary: dict) -> None:
+    cols = ("identity",) + SCORES + ("oracle",)
+    print("mean IoU of the candidate each score picks")
+    print(f"{'rows':>8} {'n':>4} " + " ".join(f"{c:>10}" for c in cols))
+    for variant, e in summary.items():
+        print(f"{variant:>8} {e['rows']:>4} " + " ".join(f"{e[c]:>10.3f}" for c in cols))
+    print("with a margin for turning the part (see choose())")
+    print(f"{'':>16} " + " ".join(f"{v:>8}" for v in summary))
+    for key in (k for k in next(iter(summary.values())) if "@" in k):
+        print(f"{key:>16} " + " ".join(f"{summary[v][key]:>8.3f}" for v in summary))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--checkpoint", help="a fold checkpoint (its training pairs)")
+    ap.add_argument("--top", type=int, default=4, help="candidates besides the identity, best by the mutual count")
+    ap.add_argument("--gate", type=float, default=0.05, help="stored pairs: only those scoring below this")
+    ap.add_argument("--rotated-per-class", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0, help="the random rotations")
+    ap.add_argument("--data-dir", default=None)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--summarize", nargs="+", default=None, help="pool these JSON files' rows and print")
+    args = ap.parse_args(argv)
+
+    if args.summarize:
+        rows = [r for f in args.summarize for r in json.loads(Path(f).read_text())["rows"]]
+        print_summary(summarize(rows))
+        return 0
+    if not (args.checkpoint and args.json):
+        ap.error("--checkpoint and --json are needed (or --summarize)")
+
+    import torch
+    from scipy.spatial.transform import Rotation
+    from tqdm import tqdm
+
+    from partialmatch.datasets import load_pairs
+    from partialmatch.matching import (NetworkFeatures, OrientationSearch, PartialMatcher, Prepared, WKSFeatures,
+                                       orientation_candidates)
+    from partialmatch.mesh import rotated_about_centroid
+    from partialmatch.metrics import region_scores
+    from partialmatch.training import load_fold_checkpoint, trained_on
+
+    torch.set_num_threads(args.threads)
+    _, state = load_fold_checkpoint(args.checkpoint)
+    names = trained_on(state)
+    rotate = set(trained_on(state, args.rotated_per_class))
+    matcher = PartialMatcher(NetworkFeatures(args.checkpoint), orientation=None)
+    wks = WKSFeatures()
+    partial = Path(args.json + ".partial.jsonl")
+    rows = [json.loads(line) for line in partial.read_text().splitlines()] if partial.exists() else []
+    done = {(r["name"], r["variant"]) for r in rows}
+    rng = np.random.default_rng(args.seed)
+    turn = {n: Rotation.random(random_state=int(rng.integers(2 ** 31))).as_matrix() for n in names}
+    partial.parent.mkdir(parents=True, exist_ok=True)
+    for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names), desc="pairs"):
+        variants = [v for v in (("stored", "rotated") if pair.name in rotate else ("stored",))
+                    if (pair.name, v) not in done]
+        if not variants:
+            continue
+        gt, full = pair.gt_region(), pair.full
+        ops_f = matcher.operators(full)
+        F_full, W_full = matcher.features(full, ops_f), wks(full, ops_f)
+        for variant in variants:
+            part = pair.part if variant == "stored" else rotated_about_centroid(pair.part, turn[pair.name])
+            ops_p = matcher.operators(part)
+            mutual, kept = orientation_candidates(matcher.features, full, part, ops_p, F_full,
+                                                  OrientationSearch(gate=args.gate), top=args.top)
+            if len(kept) == 1:           # scored at least the gate as given: not searched
+                row = {"name": pair.name, "variant": variant, "searched": False, "score_given": float(mutual[0])}
+                rows.append(row)
+                with partial.open("a") as fh:
+                    fh.write(json.dumps(row) + "\n")
+                continue
+            W_part = wks(part, ops_p)
+            cands = []
+            for i, F, st in kept:
+                prep = Prepared(full, part, ops_f, ops_p, F_full, F, {}, similarity=st)
+                res = matcher.match_prepared(prep)
+                cands.append({"rotation": i, "iou": region_scores(res.region, gt, pair.full_areas)["iou"],
+                              "scores": candidate_scores(prep, res, W_full, W_part, matcher.anchor_config,
+                                                         matcher.consistency_config)})
+            row = {"name": pair.name, "variant": variant, "searched": True, "score_given": float(mutual[0]),
+                   "mutual_all": mutual.tolist(), "candidates": cands}
+            rows.append(row)
+            with partial.open("a") as fh:
+                fh.write(json.dumps(row) + "\n")
+    searched = [r for r in rows if r.get("searched")]
+    summary = summarize(searched) if searched else {}
+    print(f"{args.checkpoint}: {len(searched)} searched rows (the identity and {args.top} candidates each)")
+    if summary:
+        print_summary(summary)
+    Path(args.json).write_text(json.dumps({"checkpoint": args.checkpoint, "top": args.top, "gate": args.gate,
+                                           "seed": args.seed, "summary": summary, "rows": searched,
+                                           "not_searched": [r for r in rows if not r.get("searched")]}, indent=1))
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    from partialmatch.errors import run_script
+
+    run_script(main)
