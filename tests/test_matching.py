@@ -216,3 +216,21 @@ def test_a_margin_keeps_the_part_as_given_unless_another_orientation_is_that_muc
         assert ("kept the part as given" in prep.notes[0]) != turned
     with pytest.raises(ValueError, match="margin"):
         OrientationSearch(margin=0.5)
+
+
+def test_a_pair_above_max_pairs_is_matched_as_given_and_the_note_says_so():
+    """The rotated cap scores below the gate, but the pair has more vertex pairs than the
+    search's limit: only the identity is tried, and the note says why; the command
+    line's ``always`` has no limit."""
+    from partialmatch.matching import orientation_option
+
+    full, cap = _lumpy_sphere_and_cap()
+    part = rotated_about_centroid(cap, octahedral_rotations()[11])
+    cfg = OrientationSearch(gate=0.5, max_pairs=full.n_verts * part.n_verts - 1)
+    prep = PartialMatcher(_XYZ(), field=None, orientation=cfg, cache=False).prepare(full, part, normalize=False)
+    assert prep.orientation == 0 and len(prep.notes) == 1 and "orientation search skipped" in prep.notes[0]
+    np.testing.assert_allclose(prep.F_part, part.vertices, atol=1e-12)
+    cfg = OrientationSearch(gate=0.5, max_pairs=full.n_verts * part.n_verts)
+    prep = PartialMatcher(_XYZ(), field=None, orientation=cfg, cache=False).prepare(full, part, normalize=False)
+    np.testing.assert_allclose(prep.F_part, cap.vertices, atol=1e-9)
+    assert orientation_option("always").max_pairs is None and orientation_option("gated").max_pairs == 1e9

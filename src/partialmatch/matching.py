@@ -260,6 +260,12 @@ class OrientationSearch:
     #: better: with ``rerank="distortion"``, a distortion at most the given one's /
     #: ``margin``; without, a score at least ``margin`` × the given one's.
     margin: float = 1.0
+    #: search only when ``n_full × n_part`` is at most this: each orientation costs a
+    #: similarity pass over that many vertex pairs (a 200k-vertex shape with a 50k part:
+    #: 10¹⁰; its anchor stage, one such pass with the filter and spreading, took 318 s on
+    #: this project's CPU, docs/robustness.md). Larger pairs are matched as given and the
+    #: result's notes say so. ``None``: no limit.
+    max_pairs: float | None = None
 
     def __post_init__(self):
         if self.score not in ("mutual", "consistent"):
@@ -289,7 +295,8 @@ class OrientationSearch:
 #: training pairs of the three fold models (``benchmarks/orientation_rescore.py``), mean
 #: IoU 0.638 with the most mutual pairs → 0.683 (as stored 0.585 → 0.637, turned at
 #: random 0.782 → 0.808).
-DEFAULT_ORIENTATION = OrientationSearch(gate=0.05, rerank="distortion", margin=2.0)
+#: Pairs of more than 10⁹ vertex pairs (CUTS: at most 5·10⁷) are not searched.
+DEFAULT_ORIENTATION = OrientationSearch(gate=0.05, rerank="distortion", margin=2.0, max_pairs=1e9)
 
 
 #: the command line's orientation modes (``--orientation-search``)
@@ -298,10 +305,11 @@ ORIENTATION_MODES = ("gated", "always", "off")
 
 def orientation_option(mode: str | None) -> OrientationSearch | None:
     """The orientation search of a mode of :data:`ORIENTATION_MODES`: ``"gated"`` (and
-    ``None``) :data:`DEFAULT_ORIENTATION`, ``"always"`` every pair, ``"off"`` none."""
+    ``None``) :data:`DEFAULT_ORIENTATION`, ``"always"`` every pair (of any size), ``"off"``
+    none."""
     if mode not in (None,) + ORIENTATION_MODES:
         raise ValueError(f"unknown orientation mode {mode!r} (use {', '.join(ORIENTATION_MODES)})")
-    always = replace(DEFAULT_ORIENTATION, gate=None)
+    always = replace(DEFAULT_ORIENTATION, gate=None, max_pairs=None)
     return {None: DEFAULT_ORIENTATION, "gated": DEFAULT_ORIENTATION, "always": always, "off": None}[mode]
 
 
@@ -348,7 +356,8 @@ def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh,
     :func:`mutual_fraction` or :func:`consistent_fraction`).
 
     Returns every rotation's score ``(m,)`` (NaN for those not tried: with ``config.gate``
-    set and the part as given scoring at least that, only the identity is tried) and the
+    set and the part as given scoring at least that, or with more than
+    ``config.max_pairs`` vertex pairs, only the identity is tried) and the
     candidates ``(index, features (n_part, d), mutual_stats or None)``: the identity first,
     then the ``top`` best other rotations, best first (ties: the first). Only those
     candidates' features are kept while the others are tried."""
@@ -362,6 +371,8 @@ def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh,
                      else consistent_fraction(full, part, F_full, F))
         kept.append((i, F, st))
         if i == 0 and config.gate is not None and scores[0] >= config.gate:
+            break
+        if i == 0 and config.max_pairs is not None and full.n_verts * part.n_verts > config.max_pairs:
             break
         if i > 0:      # the identity, then the best ``top`` others (stable: ties keep the first)
             kept = kept[:1] + sorted(kept[1:], key=lambda c: -scores[c[0]])[:top]
@@ -494,8 +505,14 @@ class PartialMatcher:
         prepared pairs ``preps``) the search keeps, and the note saying so (none when
         only the part as given was tried)."""
         cfg = self.orientation
-        if len(index) == 1:                # the part as given scored at least the gate
-            return 0, []
+        if len(index) == 1:                # the part as given scored at least the gate, or too large
+            passed = cfg.gate is not None and scores[0] >= cfg.gate
+            pairs = preps[0].full.n_verts * preps[0].part.n_verts
+            if passed or cfg.max_pairs is None or pairs <= cfg.max_pairs:
+                return 0, []
+            return 0, [f"orientation search skipped: {scores[0]:.1%} of partial vertices in mutual pairs is "
+                       f"below the gate, but {pairs:.2g} vertex pairs exceed its limit of {cfg.max_pairs:.2g} "
+                       "(24 similarity passes); matched as given (--orientation-search always forces it)"]
         if cfg.rerank is None:
             best = max(range(1, len(index)), key=lambda c: (scores[index[c]], -c))
             better = scores[index[best]] > scores[0] and scores[index[best]] >= cfg.margin * scores[0]
