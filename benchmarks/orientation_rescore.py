@@ -142,6 +142,7 @@ def main(argv=None) -> int:
     from scipy.spatial.transform import Rotation
     from tqdm import tqdm
 
+    from partialmatch.bench import append_row, finished_rows
     from partialmatch.datasets import load_pairs
     from partialmatch.matching import (NetworkFeatures, OrientationSearch, PartialMatcher, Prepared, WKSFeatures,
                                        orientation_candidates)
@@ -155,12 +156,12 @@ def main(argv=None) -> int:
     rotate = set(trained_on(state, args.rotated_per_class))
     matcher = PartialMatcher(NetworkFeatures(args.checkpoint), orientation=None)
     wks = WKSFeatures()
-    partial = Path(args.json + ".partial.jsonl")
-    rows = [json.loads(line) for line in partial.read_text().splitlines()] if partial.exists() else []
-    done = {(r["name"], r["variant"]) for r in rows}
+    settings = {"checkpoint": args.checkpoint, "top": args.top, "gate": args.gate,
+                "rotated_per_class": args.rotated_per_class, "seed": args.seed}
+    partial, finished = finished_rows(args.json, True, settings=settings, key=lambda r: (r["name"], r["variant"]))
+    rows, done = list(finished.values()), set(finished)
     rng = np.random.default_rng(args.seed)
     turn = {n: Rotation.random(random_state=int(rng.integers(2 ** 31))).as_matrix() for n in names}
-    partial.parent.mkdir(parents=True, exist_ok=True)
     for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names), desc="pairs"):
         variants = [v for v in (("stored", "rotated") if pair.name in rotate else ("stored",))
                     if (pair.name, v) not in done]
@@ -177,8 +178,7 @@ def main(argv=None) -> int:
             if len(kept) == 1:           # scored at least the gate as given: not searched
                 row = {"name": pair.name, "variant": variant, "searched": False, "score_given": float(mutual[0])}
                 rows.append(row)
-                with partial.open("a") as fh:
-                    fh.write(json.dumps(row) + "\n")
+                append_row(partial, row, settings)
                 continue
             W_part = wks(part, ops_p)
             cands = []
@@ -191,8 +191,7 @@ def main(argv=None) -> int:
             row = {"name": pair.name, "variant": variant, "searched": True, "score_given": float(mutual[0]),
                    "mutual_all": mutual.tolist(), "candidates": cands}
             rows.append(row)
-            with partial.open("a") as fh:
-                fh.write(json.dumps(row) + "\n")
+            append_row(partial, row, settings)
     searched = [r for r in rows if r.get("searched")]
     summary = summarize(searched) if searched else {}
     print(f"{args.checkpoint}: {len(searched)} searched rows (the identity and {args.top} candidates each)")

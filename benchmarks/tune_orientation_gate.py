@@ -74,6 +74,7 @@ def main(argv=None) -> int:
     from scipy.spatial.transform import Rotation
     from tqdm import tqdm
 
+    from partialmatch.bench import append_row, finished_rows
     from partialmatch.datasets import list_pairs, load_pairs
     from partialmatch.matching import (NetworkFeatures, OrientationSearch, PartialMatcher, Prepared, mutual_fraction,
                                        orientation_option, search_orientation)
@@ -85,12 +86,11 @@ def main(argv=None) -> int:
     matcher = PartialMatcher(NetworkFeatures(args.checkpoint), orientation=None)   # features given below
     searcher = (None if args.search == "mutual" else
                 PartialMatcher(matcher.features, orientation=orientation_option("always")))
-    partial = Path(args.json + ".partial.jsonl")
-    rows = [json.loads(line) for line in partial.read_text().splitlines()] if partial.exists() else []
-    done = {(r["name"], r["variant"]) for r in rows}
+    settings = {"dataset": args.dataset, "checkpoint": args.checkpoint, "seed": args.seed, "search": args.search}
+    partial, finished = finished_rows(args.json, True, settings=settings, key=lambda r: (r["name"], r["variant"]))
+    rows, done = list(finished.values()), set(finished)
     rng = np.random.default_rng(args.seed)
     rotations = {n: Rotation.random(random_state=int(rng.integers(2 ** 31))).as_matrix() for n in names}
-    partial.parent.mkdir(parents=True, exist_ok=True)
     density = {}      # partial vertices per full vertex expected in the region: the "region" gate's factor
     for pair in tqdm(load_pairs(args.dataset, args.data_dir, names=names), total=len(names), desc="pairs"):
         gt, areas, full = pair.gt_region(), pair.full_areas, pair.full
@@ -124,8 +124,7 @@ def main(argv=None) -> int:
                    "score_best": float(score_best), "iou_given": i_given,
                    "iou_best": i_given if best == 0 else iou(F_best)}
             rows.append(row)
-            with partial.open("a") as fh:
-                fh.write(json.dumps(row) + "\n")
+            append_row(partial, row, settings)
 
     table = []
     for gate in GATES:

@@ -649,6 +649,26 @@ def test_bench_resumes_and_skips_finished_pairs(tmp_path, monkeypatch):
     assert len(computed) == 4
 
 
+def test_resume_rows_by_another_key_and_only_of_the_same_settings(tmp_path):
+    """The resume file of a benchmark whose rows are (pair, variant): ``finished_rows``
+    keys them as asked, drops a line cut by an interruption and the rows of other
+    settings, and ``append_row`` starts a fresh line after the cut one."""
+    from partialmatch.bench import append_row, finished_rows
+
+    out = tmp_path / "t.json"
+    path, done = finished_rows(out, True, log=lambda s: None, settings={"seed": 0})
+    assert done == {}
+    append_row(path, {"name": "a", "variant": "stored", "iou": 0.5}, {"seed": 0})
+    append_row(path, {"name": "a", "variant": "rotated", "iou": 0.25}, {"seed": 1})
+    with open(path, "a") as fh:
+        fh.write('{"name": "b", "vari')                                     # cut by an interruption
+    append_row(path, {"name": "a", "variant": "rotated", "iou": 0.75}, {"seed": 0})
+    key = lambda r: (r["name"], r["variant"])                               # noqa: E731
+    _, done = finished_rows(out, True, log=lambda s: None, settings={"seed": 0}, key=key)
+    assert done == {("a", "stored"): {"name": "a", "variant": "stored", "iou": 0.5},
+                    ("a", "rotated"): {"name": "a", "variant": "rotated", "iou": 0.75}}
+
+
 def test_bench_resume_ignores_rows_of_other_weights(tmp_path, monkeypatch):
     """A checkpoint file replaced between two runs (same name, same settings, other
     weights, as when shipped models are retrained) makes its finished rows stale."""

@@ -23,7 +23,7 @@ import json
 import os
 from dataclasses import asdict, dataclass, is_dataclass
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Hashable, Iterable
 
 import numpy as np
 
@@ -170,12 +170,13 @@ def run_settings(**parts) -> dict:
 
 
 def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callable[[str], None] = print,
-                  settings: dict | None = None) -> tuple[Path | None, dict[str, dict]]:
+                  settings: dict | None = None, key: Callable[[dict], Hashable] = lambda row: row["name"]
+                  ) -> tuple[Path | None, dict]:
     """The resume file ``<json_out>.partial.jsonl`` (``None`` without ``json_out``) and the
-    rows it already holds, by ``name`` (none when ``resume`` is false). A line cut by
-    an interruption is skipped, and so is a row written under other ``settings``
-    (:func:`run_settings`; the log says how many), so changing a setting never reuses
-    stale rows."""
+    rows it already holds, by ``key(row)`` (the pair's ``name``; none when ``resume`` is
+    false). A line cut by an interruption is skipped, and so is a row written under other
+    ``settings`` (:func:`run_settings`; the log says how many), so changing a setting never
+    reuses stale rows."""
     partial_path = Path(str(json_out) + ".partial.jsonl") if json_out else None
     done: dict[str, dict] = {}
     other = 0
@@ -183,7 +184,7 @@ def finished_rows(json_out: str | os.PathLike | None, resume: bool, log: Callabl
         for line in partial_path.read_text().splitlines():
             try:
                 row = json.loads(line)
-                name = row["name"]
+                name = key(row)
             except (json.JSONDecodeError, KeyError, TypeError):
                 continue
             if row.pop("settings", None) != settings:

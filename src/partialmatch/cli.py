@@ -410,10 +410,12 @@ def build_parser() -> argparse.ArgumentParser:
                             "part's area; 1.1: the previous default); docs/fields.md")
         s.add_argument("--orientation-search", nargs="?", const="always", default=None,
                        choices=("gated", "always", "off"), metavar="gated|always|off",   # matching.ORIENTATION_MODES
-                       help="partial-to-full, network features: try the part's features in 24 orientations and keep "
-                            "the best, for a part in another frame than the full shape (a body lying down, a scan); "
-                            "24 feature passes. gated (the default): only when the part as given has under 5%% of "
-                            "its vertices in mutual pairs; always (the flag alone); off (docs/status.md)")
+                       help="partial-to-full, network features: try the part's features in 24 orientations, for a "
+                            "part in another frame than the full shape (a body lying down, a scan); the part as given "
+                            "and the 4 with the most mutual pairs go through the anchors, and the part is turned only "
+                            "if that halves its map's distortion. gated (the default): only when the part as given "
+                            "has under 5%% of its vertices in mutual pairs, and the pair at most 1e9 vertex pairs; "
+                            "always (the flag alone): every pair; off (docs/status.md)")
 
     s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
     s.add_argument("full", help="the full shape (.off/.ply/.obj)")

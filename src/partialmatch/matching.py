@@ -235,11 +235,12 @@ def octahedral_rotations() -> np.ndarray:
 class OrientationSearch:
     """Extract the part's features in each of the 24 octahedral orientations (rotated
     about its centroid) and keep those that find the most mutual nearest neighbours on
-    the full shape, or (``rerank="distortion"``) those of the part as given and of the
-    ``top`` best orientations whose anchors give the least distorted map, turning the
-    part only at a ``margin`` (the default, :data:`DEFAULT_ORIENTATION`). Not in the paper: the xyz-input network expects both shapes in one
-    upright frame (trained with ±45° about the up axis), and scans come in their own
-    frames. 24 feature passes cost several seconds per pair, so the default pipeline
+    the full shape, or (``rerank="distortion"``) those, among the part as given and the
+    ``top`` best orientations, whose anchors give the least distorted map; another
+    orientation than the part as given wins only by a ``margin`` (the default,
+    :data:`DEFAULT_ORIENTATION`). Not in the paper: the xyz-input network expects both
+    shapes in one upright frame (trained with ±45° about the up axis), and scans come in
+    their own frames. 24 feature passes cost several seconds per pair, so the default pipeline
     searches only below a gate (:data:`DEFAULT_ORIENTATION`); on randomly rotated CUTS
     training parts the search recovered 40–55 % of what the rotation cost
     (docs/status.md, ``match --orientation-search``)."""
@@ -379,16 +380,28 @@ def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh,
     return scores, kept
 
 
+def best_other(values: list[float], margin: float = 1.0, lower: bool = False) -> tuple[int, bool]:
+    """The best of ``values[1:]`` (the candidates other than the part as given, which is
+    ``values[0]``; highest, or lowest with ``lower``; ties: the first) and whether it
+    replaces the part as given: strictly better, and by the factor ``margin``."""
+    v = np.asarray(values, dtype=float)
+    best = 1 + int(np.argmin(v[1:]) if lower else np.argmax(v[1:]))
+    better = v[best] < v[0] and v[best] <= v[0] / margin if lower else v[best] > v[0] and v[best] >= margin * v[0]
+    return best, bool(better)
+
+
 def search_orientation(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
                        F_full: np.ndarray, config: OrientationSearch = OrientationSearch()
                        ) -> tuple[int, np.ndarray, np.ndarray, dict | None]:
     """The rotation in which ``part``'s features score best (:func:`orientation_candidates`;
-    ties: the first). Returns its index, the part's features in it ``(n_part, d)``, every
-    rotation's score ``(m,)`` (NaN where not tried) and, with the ``"mutual"`` score, the
-    winner's :func:`mutual_stats` (else ``None``), which the anchors can reuse."""
+    ties: the first; another than the part as given only by ``config.margin``). Returns its
+    index, the part's features in it ``(n_part, d)``, every rotation's score ``(m,)`` (NaN
+    where not tried) and, with the ``"mutual"`` score, the winner's :func:`mutual_stats`
+    (else ``None``), which the anchors can reuse."""
     scores, cands = orientation_candidates(features, full, part, ops_part, F_full, config, top=1)
-    best = max(cands, key=lambda c: (scores[c[0]], -c[0]))
-    return best[0], best[1], scores, best[2]
+    best, better = best_other([scores[c[0]] for c in cands], config.margin) if len(cands) > 1 else (0, False)
+    i, F, st = cands[best if better else 0]
+    return i, F, scores, st
 
 
 class PartialMatcher:
@@ -505,21 +518,18 @@ class PartialMatcher:
         prepared pairs ``preps``) the search keeps, and the note saying so (none when
         only the part as given was tried)."""
         cfg = self.orientation
-        if len(index) == 1:                # the part as given scored at least the gate, or too large
-            passed = cfg.gate is not None and scores[0] >= cfg.gate
-            pairs = preps[0].full.n_verts * preps[0].part.n_verts
-            if passed or cfg.max_pairs is None or pairs <= cfg.max_pairs:
+        if len(index) == 1:                # not searched: passed the gate, or over the size limit
+            if cfg.gate is not None and scores[0] >= cfg.gate:
                 return 0, []
+            pairs = preps[0].full.n_verts * preps[0].part.n_verts
             return 0, [f"orientation search skipped: {scores[0]:.1%} of partial vertices in mutual pairs is "
                        f"below the gate, but {pairs:.2g} vertex pairs exceed its limit of {cfg.max_pairs:.2g} "
                        "(24 similarity passes); matched as given (--orientation-search always forces it)"]
         if cfg.rerank is None:
-            best = max(range(1, len(index)), key=lambda c: (scores[index[c]], -c))
-            better = scores[index[best]] > scores[0] and scores[index[best]] >= cfg.margin * scores[0]
+            best, better = best_other([scores[i] for i in index], cfg.margin)
         else:                              # "distortion"
             distortion = [self.map_distortion(p) for p in preps]
-            best = 1 + int(np.argmin(distortion[1:]))            # ties: the first
-            better = distortion[best] < distortion[0] and distortion[best] <= distortion[0] / cfg.margin
+            best, better = best_other(distortion, cfg.margin, lower=True)
         j = index[best]
         what = "mutual pairs" if cfg.score == "mutual" else "consistent mutual pairs"
         angle = np.degrees(np.arccos(np.clip((np.trace(cfg.matrices()[j]) - 1) / 2, -1, 1)))
