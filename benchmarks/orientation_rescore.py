@@ -15,7 +15,9 @@ candidate its IoU and several scores that need no ground truth:
   former (a wrong placement is not an isometry);
 * ``level``: minus ``|log(area of the field's level set / the part's area)|`` (a sure
   field's level set has the part's area);
-* ``kept``: the fraction of the mutual-pair anchors that the consistency filter keeps.
+* ``kept``: the fraction of the mutual-pair anchors that the consistency filter keeps;
+* ``reversal``: minus the fraction of small sample triangles whose orientation the map
+  reverses (``anchors.map_reversal``: a mirror-image placement scores near −1).
 
 Rows are the fold checkpoint's *training* pairs, never its test pairs: every training
 pair as stored that the gate searches (``stored``), and ``--rotated-per-class`` of
@@ -38,12 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
-SCORES = ("mutual", "wks", "distortion", "level", "kept")
+SCORES = ("mutual", "wks", "distortion", "level", "kept", "reversal")
 
 
 def candidate_scores(prep, res, W_full: np.ndarray, W_part: np.ndarray, rule, consistency) -> dict[str, float]:
     """The scores of one candidate orientation (see the module's docstring)."""
-    from partialmatch.anchors import map_distortion
+    from partialmatch.anchors import map_distortion, map_reversal
     from partialmatch.matching import mutual_fraction, unit_rows
     from partialmatch.mesh import total_area
 
@@ -58,12 +60,16 @@ def candidate_scores(prep, res, W_full: np.ndarray, W_part: np.ndarray, rule, co
     kept, _ = prep.anchors(rule, consistency)
     return {"mutual": mutual_fraction(prep.F_full, prep.F_part, stats=prep.similarity), "wks": wks,
             "distortion": -map_distortion(prep.full, prep.part, pmap), "level": float(level),
-            "kept": float(kept.mask.sum() / max(raw.mask.sum(), 1))}
+            "kept": float(kept.mask.sum() / max(raw.mask.sum(), 1)),
+            "reversal": -map_reversal(prep.full, prep.part, pmap)}
 
 
 #: the margins of the second rule (runs/or/RULE.txt, docs/status.md): turn only when the
 #: best other candidate is at least this much better than the part as given
 MARGINS = {"mutual": (1.0, 1.25, 1.5, 2.0, 3.0), "distortion": (1.0, 1.25, 1.5, 2.0), "veto": (1.0, 1.25, 1.5, 2.0)}
+#: the third rule's thresholds: ``reversal@T`` drops the candidates reversing more than ``T``
+#: of their triangles, then distortion at margin 2 (:func:`choose`)
+MARGINS["reversal"] = (0.4, 0.5)
 
 
 def choose(row: dict, score: str, margin: float | None = None) -> dict:
@@ -71,10 +77,18 @@ def choose(row: dict, score: str, margin: float | None = None) -> dict:
     ``margin``, the best other candidate replaces the part as given only if it is
     ``margin`` × better: ``mutual`` at least ``margin`` × the identity's, ``distortion``
     at most the identity's / ``margin``; ``veto``: the best other by ``mutual``, only if
-    its distortion is at most the identity's / ``margin``."""
+    its distortion is at most the identity's / ``margin``; ``reversal`` (``margin`` is
+    then a threshold ``T``): the candidates whose map reverses more than ``T`` of its
+    triangles are dropped (all dropped: none is), then ``distortion`` at margin 2 among
+    the rest, or with no margin if the part as given was dropped."""
     cands = row["candidates"]
     if margin is None:
         return max(cands, key=lambda c: (c["scores"][score], -cands.index(c)))
+    if score == "reversal":
+        kept = [c for c in cands if not -c["scores"]["reversal"] > margin] or cands     # nan: kept
+        if kept[0] is cands[0]:
+            return choose({"candidates": kept}, "distortion", 2.0) if len(kept) > 1 else kept[0]
+        return min(kept, key=lambda c: (-c["scores"]["distortion"], kept.index(c)))
     given, others = cands[0], cands[1:]
     mutual = lambda c: c["scores"]["mutual"]                    # noqa: E731
     distortion = lambda c: -c["scores"]["distortion"]           # noqa: E731
@@ -156,7 +170,7 @@ def main(argv=None) -> int:
     rotate = set(trained_on(state, args.rotated_per_class))
     matcher = PartialMatcher(NetworkFeatures(args.checkpoint), orientation=None)
     wks = WKSFeatures()
-    settings = {"checkpoint": args.checkpoint, "top": args.top, "gate": args.gate,
+    settings = {"checkpoint": args.checkpoint, "top": args.top, "gate": args.gate, "scores": list(SCORES),
                 "rotated_per_class": args.rotated_per_class, "seed": args.seed}
     partial, finished = finished_rows(args.json, True, settings=settings, key=lambda r: (r["name"], r["variant"]))
     rows, done = list(finished.values()), set(finished)

@@ -232,25 +232,53 @@ def test_competing_consistent_sets_keep_the_larger_one():
     assert three[true].mean() > 0.9 and three[~true].mean() < 0.1
 
 
+def _sphere_cap_and_map(flip: np.ndarray):
+    """A sphere, its cap beyond x = 0.3, and the map of the cap to the sphere's vertices
+    nearest its vertices with their coordinates multiplied by ``flip`` ``(3,)``."""
+    from partialmatch.synthetic import icosphere, plane_cut, submesh
+
+    sphere = icosphere(3)
+    cap = submesh(sphere, plane_cut(sphere, [1.0, 0.0, 0.0], 0.3))
+    return sphere, cap, np.array([int(np.argmin(np.linalg.norm(sphere.vertices - v * flip, axis=1)))
+                                  for v in cap.vertices])
+
+
 def test_map_distortion_is_zero_for_isometries_and_large_for_a_scramble():
     """The true map of a bent cut (near-isometric) distorts little; the same cut mapped
     to its mirror image on a symmetric sphere not at all (a symmetric placement is an
     isometry too); a shuffled map a lot; too few mapped vertices cannot be judged."""
     from partialmatch.anchors import map_distortion
-    from partialmatch.synthetic import icosphere, plane_cut, submesh
 
     full, part = _cut_pair()
     true = part.vertex_map
     assert map_distortion(full, part, true) < 0.1
     shuffled = np.random.default_rng(0).permutation(true)
     assert map_distortion(full, part, shuffled) > 0.4
-    sphere = icosphere(3)
-    cap = submesh(sphere, plane_cut(sphere, [1.0, 0.0, 0.0], 0.3))
-    mirror = np.array([int(np.argmin(np.linalg.norm(sphere.vertices - v * [-1, 1, 1], axis=1)))
-                       for v in cap.vertices])
+    sphere, cap, mirror = _sphere_cap_and_map(np.array([-1.0, 1.0, 1.0]))
     own = map_distortion(sphere, cap, cap.vertex_map)      # paths the cut lengthens: a little
     assert own < 0.01 and abs(map_distortion(sphere, cap, mirror) - own) < 1e-9
     assert map_distortion(full, part, np.r_[true[:2], np.full(part.n_verts - 2, -1)]) == np.inf
+
+
+def test_map_reversal_tells_a_mirror_image_from_the_right_placement():
+    """A cap of a sphere mapped to itself, or turned by a rotation, keeps its
+    orientation; mapped to its mirror image (as isometric as the right placement) it
+    reverses every triangle; a scramble reverses some; the part moved rigidly changes
+    nothing; too few mapped vertices cannot be judged."""
+    from partialmatch.anchors import map_reversal
+    from partialmatch.mesh import rotated_about_centroid
+
+    sphere, cap, mirror = _sphere_cap_and_map(np.array([-1.0, 1.0, 1.0]))
+    _, _, turned = _sphere_cap_and_map(np.array([-1.0, -1.0, 1.0]))        # a half turn about z
+    assert map_reversal(sphere, cap, cap.vertex_map) == 0.0 and map_reversal(sphere, cap, turned) == 0.0
+    assert map_reversal(sphere, cap, mirror) == 1.0
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    assert map_reversal(sphere, rotated_about_centroid(cap, R), mirror) == 1.0
+    scramble = map_reversal(sphere, cap, np.random.default_rng(0).permutation(cap.vertex_map))
+    assert 0.2 < scramble < 0.8
+    full, part = _cut_pair()
+    assert map_reversal(full, part, part.vertex_map) < 0.1          # bent, not mirrored
+    assert np.isnan(map_reversal(sphere, cap, np.r_[mirror[:2], np.full(cap.n_verts - 2, -1)]))
 
 
 @pytest.mark.parametrize("shape", [(1000, 37), (1003, 5), (17, 3), (15, 4), (1, 2)])

@@ -463,6 +463,54 @@ def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarr
     return out, residual
 
 
+def _mapped_samples(part, pmap: np.ndarray, n: int, seed: int) -> np.ndarray | None:
+    """``n`` farthest-point samples ``(min(n, m),)`` of the ``m`` partial vertices that
+    ``pmap`` ``(n_part,)`` maps (``pmap < 0``: not mapped); ``None`` when fewer than three."""
+    mapped = np.flatnonzero(np.asarray(pmap) >= 0)
+    return mapped[farthest_points(part.vertices[mapped], n, seed)] if len(mapped) >= 3 else None
+
+
+def map_reversal(full, part, pmap: np.ndarray, n: int = 32, neighbours: int = 3, min_sine: float = 0.2,
+                 seed: int = 0) -> float:
+    """The fraction of small sample triangles whose orientation the point map part →
+    full reverses: 0 for a map that keeps the surface's orientation, 1 for a mirror
+    image (a part placed on its left-right symmetric counterpart by a reflection, which
+    :func:`map_distortion` cannot tell from the right placement), about 0.5 for a
+    scramble.
+
+    Triangles join each of ``n`` farthest-point samples of the mapped partial vertices
+    to two of its ``neighbours`` nearest samples (graph distance, one component); the
+    orientation of one is the sign of ``(b − a) × (c − a) · normal(a)``, on the part with
+    its vertex normals and on the full shape with the images under ``pmap`` ``(n_part,)``
+    and the full shape's normal at ``a``'s image. Triangles thinner than ``min_sine`` (the
+    sine of the angle at ``a``) on either shape are not counted. Both meshes' faces must
+    be wound alike (as in one benchmark; the comparison is between maps of one pair).
+    Invariant to rigid motions of either shape, not to a reflection of one. ``nan`` when
+    no triangle counts."""
+    from partialmatch.geometry import graph_distances, vertex_normals
+
+    s = _mapped_samples(part, pmap, n, seed)
+    if s is None:
+        return float("nan")
+    D = graph_distances(part, s)[:, s]
+    np.fill_diagonal(D, np.inf)
+    near = np.argsort(D, axis=1)[:, :neighbours]                      # (m, neighbours)
+    j, k = np.triu_indices(near.shape[1], 1)                          # every two of the neighbours
+    a = np.repeat(np.arange(len(s)), len(j))
+    b, c = near[:, j].ravel(), near[:, k].ravel()
+    ok = np.isfinite(D[a, b]) & np.isfinite(D[a, c])
+
+    def sines(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        u, w = points[b] - points[a], points[c] - points[a]
+        area = np.einsum("ij,ij->i", np.cross(u, w), normals[a])
+        return area / np.maximum(np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
+
+    sp = sines(part.vertices[s], vertex_normals(part)[s])
+    sf = sines(full.vertices[pmap[s]], vertex_normals(full)[pmap[s]])
+    ok &= (np.abs(sp) >= min_sine) & (np.abs(sf) >= min_sine)
+    return float(np.mean(np.sign(sp[ok]) != np.sign(sf[ok]))) if ok.any() else float("nan")
+
+
 def map_distortion(full, part, pmap: np.ndarray, n: int = 64, seed: int = 0) -> float:
     """How far a point map part → full is from an isometry: the mean ``|d_part − d_full|``
     over the pairs of ``n`` farthest-point samples of the mapped partial vertices (graph
@@ -473,10 +521,9 @@ def map_distortion(full, part, pmap: np.ndarray, n: int = 64, seed: int = 0) -> 
     when fewer than three partial vertices are mapped (``pmap < 0``: not mapped)."""
     from partialmatch.geometry import graph_distances
 
-    mapped = np.flatnonzero(np.asarray(pmap) >= 0)
-    if len(mapped) < 3:
+    s = _mapped_samples(part, pmap, n, seed)
+    if s is None:
         return float("inf")
-    s = mapped[farthest_points(part.vertices[mapped], n, seed)]
     Dp = graph_distances(part, s)[:, s]
     Df = graph_distances(full, pmap[s])[:, pmap[s]]
     ok = np.isfinite(Dp) & np.isfinite(Df) & ~np.eye(len(s), dtype=bool)
