@@ -81,26 +81,26 @@ def choose(row: dict, score: str, margin: float | None = None) -> dict:
     then a threshold ``T``): the candidates whose map reverses more than ``T`` of its
     triangles are dropped (all dropped: none is), then ``distortion`` at margin 2 among
     the rest, or with no margin if the part as given was dropped."""
+    from partialmatch.matching import best_other
+
     cands = row["candidates"]
     if margin is None:
         return max(cands, key=lambda c: (c["scores"][score], -cands.index(c)))
     if score == "reversal":
         kept = [c for c in cands if not -c["scores"]["reversal"] > margin] or cands     # nan: kept
-        if kept[0] is cands[0]:
-            return choose({"candidates": kept}, "distortion", 2.0) if len(kept) > 1 else kept[0]
-        return min(kept, key=lambda c: (-c["scores"]["distortion"], kept.index(c)))
-    given, others = cands[0], cands[1:]
-    mutual = lambda c: c["scores"]["mutual"]                    # noqa: E731
-    distortion = lambda c: -c["scores"]["distortion"]           # noqa: E731
+        if kept[0] is not cands[0]:       # the part as given dropped: the least distorted of the rest
+            return min(kept, key=lambda c: (-c["scores"]["distortion"], kept.index(c)))
+        if len(kept) == 1:
+            return kept[0]
+        cands, score, margin = kept, "distortion", 2.0
+    distortion = [-c["scores"]["distortion"] for c in cands]
     if score == "distortion":
-        best = min(others, key=lambda c: (distortion(c), others.index(c)))
-        turn = distortion(best) < distortion(given) and distortion(best) <= distortion(given) / margin
-    else:
-        best = max(others, key=lambda c: (mutual(c), -others.index(c)))
-        turn = mutual(best) > mutual(given)
-        turn &= (mutual(best) >= margin * mutual(given) if score == "mutual"
-                 else distortion(best) < distortion(given) and distortion(best) <= distortion(given) / margin)
-    return best if turn else given
+        best, turn = best_other(distortion, margin, lower=True)
+    else:                                 # "mutual", or "veto": the best by mutual, if it distorts less
+        best, turn = best_other([c["scores"]["mutual"] for c in cands], margin if score == "mutual" else 1.0)
+        if score == "veto":
+            turn &= best_other([distortion[0], distortion[best]], margin, lower=True)[1]
+    return cands[best] if turn else cands[0]
 
 
 def summarize(rows: list[dict]) -> dict:

@@ -108,21 +108,22 @@ def main(argv=None) -> int:
                 best, F_best, scores, _ = search_orientation(matcher.features, full, part, ops_p, F_full,
                                                              OrientationSearch())
                 score_given, score_best = scores[0], scores[best]
-            else:
-                prep = searcher.prepare(full, part, normalize=False)
-                best, F_best = prep.orientation, prep.F_part
+            else:                     # the pick's similarity pass and anchors are reused below
+                found = searcher.prepare(full, part, normalize=False)
+                best, F_best = found.orientation, found.F_part
+                score_best = mutual_fraction(F_full, F_best, stats=found.similarity)
             F_given = F_best if best == 0 else matcher.features(part, ops_p)   # rotation 0 is the part as given
             if searcher is not None:
-                score_given, score_best = mutual_fraction(F_full, F_given), mutual_fraction(F_full, F_best)
+                score_given = score_best if best == 0 else mutual_fraction(F_full, F_given)
 
-            def iou(F_part):
-                res = matcher.match_prepared(Prepared(full, part, ops_f, ops_p, F_full, F_part, {}))
-                return region_scores(res.region, gt, areas)["iou"]
+            def iou(F_part, prepared=None):
+                prepared = prepared or Prepared(full, part, ops_f, ops_p, F_full, F_part, {})
+                return region_scores(matcher.match_prepared(prepared).region, gt, areas)["iou"]
 
-            i_given = iou(F_given)
+            i_best = iou(F_best, found if searcher is not None else None)
             row = {"name": pair.name, "variant": variant, "best": int(best), "score_given": float(score_given),
-                   "score_best": float(score_best), "iou_given": i_given,
-                   "iou_best": i_given if best == 0 else iou(F_best)}
+                   "score_best": float(score_best), "iou_given": i_best if best == 0 else iou(F_given),
+                   "iou_best": i_best}
             rows.append(row)
             append_row(partial, row, settings)
 

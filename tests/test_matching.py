@@ -20,9 +20,10 @@ class _XYZ:
         return np.asarray(mesh.vertices, dtype=float)
 
 
-def _sphere_and_cap():
-    """A cap about a direction no cube rotation fixes, so no other orientation fits it."""
-    full = icosphere(3)
+def _sphere_and_cap(full=None):
+    """A cap about a direction no cube rotation fixes, so no other orientation fits it, of
+    ``full`` (default: a sphere)."""
+    full = icosphere(3) if full is None else full
     return full, submesh(full, full.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3)
 
 
@@ -176,10 +177,10 @@ def test_ensemble_cosine_is_the_mean_of_the_models_cosines():
 def _lumpy_sphere_and_cap():
     """A sphere deformed without symmetry, and a cap of it: only the identity places the
     cap's coordinates on the shape, so only the inverse of a rotation undoes it."""
-    full = icosphere(3)
-    x, y, z = full.vertices.T
-    full = full.with_vertices(full.vertices * (1.0 + 0.25 * x + 0.15 * y * z + 0.1 * x * y)[:, None])
-    return full, submesh(full, full.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3)
+    sphere = icosphere(3)
+    x, y, z = sphere.vertices.T
+    lumps = 1.0 + 0.25 * x + 0.15 * y * z + 0.1 * x * y
+    return _sphere_and_cap(sphere.with_vertices(sphere.vertices * lumps[:, None]))
 
 
 def test_rerank_by_distortion_undoes_a_rotation_and_says_so():
