@@ -30,6 +30,18 @@ them per class turned by a seeded random rotation (``rotated``). Rows are append
 
 The summary also gives each score with a margin for turning the part (:func:`choose`):
 the second rule of docs/status.md chose the default's ``distortion`` at margin 2 there.
+
+``--screen F`` ranks the other orientations by their count on a seeded random fraction
+F of each shape's vertices (``OrientationSearch.screen``: ``F²`` of each similarity
+pass), then takes the ``--top`` of them through the pipeline as before. It is a speed
+setting, judged by a rule fixed before its rows were computed: screening at F = 0.25
+becomes the default if the default's choice (``distortion`` at margin 2) on its rows
+loses at most 0.005 mean IoU on all searched rows of the three folds against the rows
+without screening, and at most 0.01 on either kind (stored, turned at random); if it
+fails, F = 0.5 is judged by the same rule, and if that fails too nothing changes::
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/orientation_rescore.py --checkpoint cuts-fold0 --screen 0.25 \
+        --json docs/results/orientation_rescore_screen0.25_fold0.json      # likewise folds 1, 2; 0.5
 """
 
 from __future__ import annotations
@@ -137,6 +149,9 @@ def main(argv=None) -> int:
     ap.add_argument("--checkpoint", help="a fold checkpoint (its training pairs)")
     ap.add_argument("--top", type=int, default=4, help="candidates besides the identity, best by the mutual count")
     ap.add_argument("--gate", type=float, default=0.05, help="stored pairs: only those scoring below this")
+    ap.add_argument("--screen", type=float, default=None,
+                    help="OrientationSearch.screen: rank the other orientations on this fraction of each "
+                         "shape's vertices (the candidates' anchors still use all of them)")
     ap.add_argument("--rotated-per-class", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0, help="the random rotations")
     ap.add_argument("--data-dir", default=None)
@@ -171,7 +186,7 @@ def main(argv=None) -> int:
     matcher = PartialMatcher(NetworkFeatures(args.checkpoint), orientation=None)
     wks = WKSFeatures()
     settings = {"checkpoint": args.checkpoint, "top": args.top, "gate": args.gate, "scores": list(SCORES),
-                "rotated_per_class": args.rotated_per_class, "seed": args.seed}
+                "rotated_per_class": args.rotated_per_class, "seed": args.seed, "screen": args.screen}
     partial, finished = finished_rows(args.json, True, settings=settings, key=lambda r: (r["name"], r["variant"]))
     rows, done = list(finished.values()), set(finished)
     rng = np.random.default_rng(args.seed)
@@ -188,7 +203,7 @@ def main(argv=None) -> int:
             part = pair.part if variant == "stored" else rotated_about_centroid(pair.part, turn[pair.name])
             ops_p = matcher.operators(part)
             mutual, kept = orientation_candidates(matcher.features, full, part, ops_p, F_full,
-                                                  OrientationSearch(gate=args.gate), top=args.top)
+                                                  OrientationSearch(gate=args.gate, screen=args.screen), top=args.top)
             if len(kept) == 1:           # scored at least the gate as given: not searched
                 row = {"name": pair.name, "variant": variant, "searched": False, "score_given": float(mutual[0])}
                 rows.append(row)
@@ -212,7 +227,7 @@ def main(argv=None) -> int:
     if summary:
         print_summary(summary)
     Path(args.json).write_text(json.dumps({"checkpoint": args.checkpoint, "top": args.top, "gate": args.gate,
-                                           "seed": args.seed, "summary": summary, "rows": searched,
+                                           "seed": args.seed, "screen": args.screen, "summary": summary, "rows": searched,
                                            "not_searched": [r for r in rows if not r.get("searched")]}, indent=1))
     print(f"wrote {args.json}")
     return 0

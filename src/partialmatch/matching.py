@@ -267,6 +267,12 @@ class OrientationSearch:
     #: this project's CPU, docs/robustness.md). Larger pairs are matched as given and the
     #: result's notes say so. ``None``: no limit.
     max_pairs: float | None = None
+    #: the other rotations are first scored on a seeded random ``screen`` fraction of
+    #: each shape's vertices (``screen²`` of the similarity pass); only the candidates
+    #: kept are then scored on all vertices, and their anchors use those full statistics.
+    #: ``None``: every rotation on all vertices. Only with ``score="mutual"``.
+    screen: float | None = None
+    seed: int = 0                   # the screening subsets
 
     def __post_init__(self):
         if self.score not in ("mutual", "consistent"):
@@ -277,6 +283,11 @@ class OrientationSearch:
             raise ValueError(f"OrientationSearch.top must be at least 1, not {self.top}")
         if not self.margin >= 1.0:
             raise ValueError(f"OrientationSearch.margin must be at least 1, not {self.margin}")
+        if self.screen is not None:
+            if not 0.0 < self.screen <= 1.0:
+                raise ValueError(f"OrientationSearch.screen must lie in (0, 1], not {self.screen}")
+            if self.score != "mutual":
+                raise ValueError("OrientationSearch.screen needs score='mutual'")
 
     def matrices(self) -> np.ndarray:
         """The candidate rotations ``(m, 3, 3)``, the identity first."""
@@ -349,6 +360,14 @@ def consistent_fraction(full: Mesh, part: Mesh, F_full: np.ndarray, F_part: np.n
     return float(keep.sum() / part.n_verts)
 
 
+def screen_subsets(n_full: int, n_part: int, fraction: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Seeded random subsets of ``round(fraction · n)`` vertices (at least one) of each
+    shape, sorted: ``(m_full,)`` and ``(m_part,)`` indices."""
+    rng = np.random.default_rng(seed)
+    pick = [np.sort(rng.choice(n, max(1, int(round(fraction * n))), replace=False)) for n in (n_full, n_part)]
+    return pick[0], pick[1]
+
+
 def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
                            F_full: np.ndarray, config: OrientationSearch = OrientationSearch(), top: int = 1
                            ) -> tuple[np.ndarray, list[tuple[int, np.ndarray, dict | None]]]:
@@ -361,15 +380,22 @@ def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh,
     ``config.max_pairs`` vertex pairs, only the identity is tried) and the
     candidates ``(index, features (n_part, d), mutual_stats or None)``: the identity first,
     then the ``top`` best other rotations, best first (ties: the first). Only those
-    candidates' features are kept while the others are tried."""
+    candidates' features are kept while the others are tried. With ``config.screen``,
+    the other rotations are ranked by their score on the screening subsets
+    (:func:`screen_subsets`) and only the candidates are then scored on all vertices:
+    their scores are those, the others' the screening scores."""
     rotations = config.matrices()
     scores = np.full(len(rotations), np.nan)
     kept: list[tuple[int, np.ndarray, dict | None]] = []
+    sub = None if config.screen is None else screen_subsets(full.n_verts, part.n_verts, config.screen, config.seed)
     for i, R in enumerate(rotations):
         F = features(rotated_about_centroid(part, R), ops_part)
-        st = mutual_stats(F_full, F) if config.score == "mutual" else None
-        scores[i] = (mutual_fraction(F_full, F, stats=st) if st is not None
-                     else consistent_fraction(full, part, F_full, F))
+        if i > 0 and sub is not None:       # screened: full statistics only for the candidates kept
+            st, scores[i] = None, mutual_fraction(F_full[sub[0]], F[sub[1]])
+        else:
+            st = mutual_stats(F_full, F) if config.score == "mutual" else None
+            scores[i] = (mutual_fraction(F_full, F, stats=st) if st is not None
+                         else consistent_fraction(full, part, F_full, F))
         kept.append((i, F, st))
         if i == 0 and config.gate is not None and scores[0] >= config.gate:
             break
@@ -377,6 +403,11 @@ def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh,
             break
         if i > 0:      # the identity, then the best ``top`` others (stable: ties keep the first)
             kept = kept[:1] + sorted(kept[1:], key=lambda c: -scores[c[0]])[:top]
+    for n, (i, F, st) in enumerate(kept):
+        if st is None and config.score == "mutual":
+            st = mutual_stats(F_full, F)
+            scores[i] = mutual_fraction(F_full, F, stats=st)
+            kept[n] = (i, F, st)
     return scores, kept
 
 
