@@ -235,3 +235,29 @@ def test_a_pair_above_max_pairs_is_matched_as_given_and_the_note_says_so():
     prep = PartialMatcher(_XYZ(), field=None, orientation=cfg, cache=False).prepare(full, part, normalize=False)
     np.testing.assert_allclose(prep.F_part, cap.vertices, atol=1e-9)
     assert orientation_option("always").max_pairs is None and orientation_option("gated").max_pairs == 1e9
+
+
+def test_screening_ranks_on_a_subset_and_scores_the_candidates_on_all_vertices():
+    """With ``screen`` the other rotations are ranked on seeded subsets (all vertices:
+    the same scores as without), and the candidates kept carry the statistics of all
+    vertices, their scores being those."""
+    from partialmatch.matching import mutual_fraction, mutual_stats, orientation_candidates, screen_subsets
+
+    full, cap = _sphere_and_cap()
+    F_full = _XYZ()(full, None)
+    part = rotated_about_centroid(cap, octahedral_rotations()[11])
+    plain, _ = orientation_candidates(_XYZ(), full, part, None, F_full, OrientationSearch(), top=2)
+    whole, _ = orientation_candidates(_XYZ(), full, part, None, F_full, OrientationSearch(screen=1.0), top=2)
+    np.testing.assert_array_equal(whole, plain)
+    scores, cands = orientation_candidates(_XYZ(), full, part, None, F_full, OrientationSearch(screen=0.5), top=2)
+    assert len(cands) == 3 and cands[0][0] == 0 and scores[0] == plain[0]
+    for i, F, st in cands:
+        full_stats = mutual_stats(F_full, F)
+        assert all(np.array_equal(st[k], full_stats[k]) for k in full_stats)
+        assert scores[i] == mutual_fraction(F_full, F) == plain[i]
+    a, b = screen_subsets(100, 40, 0.25, seed=3)
+    assert len(a) == 25 and len(b) == 10 and np.all(np.diff(a) > 0)
+    assert all(np.array_equal(x, y) for x, y in zip((a, b), screen_subsets(100, 40, 0.25, seed=3)))
+    for bad in (dict(screen=0.0), dict(screen=1.5), dict(screen=0.5, score="consistent")):
+        with pytest.raises(ValueError, match="screen"):
+            OrientationSearch(**bad)

@@ -307,8 +307,13 @@ class OrientationSearch:
 #: training pairs of the three fold models (``benchmarks/orientation_rescore.py``), mean
 #: IoU 0.638 with the most mutual pairs → 0.683 (as stored 0.585 → 0.637, turned at
 #: random 0.782 → 0.808).
-#: Pairs of more than 10⁹ vertex pairs (CUTS: at most 5·10⁷) are not searched.
-DEFAULT_ORIENTATION = OrientationSearch(gate=0.05, rerank="distortion", margin=2.0, max_pairs=1e9)
+#: Pairs of more than 10⁹ vertex pairs (CUTS: at most 5·10⁷) are not searched. The
+#: other orientations are ranked on a random quarter of each shape's vertices (a
+#: sixteenth of each similarity pass; the candidates' anchors use all of them), a speed
+#: setting judged on the same 75 rows by a rule fixed beforehand (lose at most 0.005
+#: mean IoU): 0.683 → 0.688 (as stored 0.637 → 0.645, turned 0.808 → 0.808; the
+#: candidate sets differ in 52 of the 75 rows, so the gain is not a claim).
+DEFAULT_ORIENTATION = OrientationSearch(gate=0.05, rerank="distortion", margin=2.0, max_pairs=1e9, screen=0.25)
 
 
 #: the command line's orientation modes (``--orientation-search``)
