@@ -38,7 +38,9 @@ setting, judged by a rule fixed before its rows were computed: screening at F = 
 becomes the default if the default's choice (``distortion`` at margin 2) on its rows
 loses at most 0.005 mean IoU on all searched rows of the three folds against the rows
 without screening, and at most 0.01 on either kind (stored, turned at random); if it
-fails, F = 0.5 is judged by the same rule, and if that fails too nothing changes::
+fails, F = 0.5 is judged by the same rule, and if that fails too nothing changes (F =
+0.25 passed, 0.683 → 0.688, but lost 0.007 on the CUTS test folds and was not kept:
+docs/status.md)::
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/orientation_rescore.py --checkpoint cuts-fold0 --screen 0.25 \
         --json docs/results/orientation_rescore_screen0.25_fold0.json      # likewise folds 1, 2; 0.5

@@ -270,7 +270,11 @@ class OrientationSearch:
     #: the other rotations are first scored on a seeded random ``screen`` fraction of
     #: each shape's vertices (``screen²`` of the similarity pass); only the candidates
     #: kept are then scored on all vertices, and their anchors use those full statistics.
-    #: ``None``: every rotation on all vertices. Only with ``score="mutual"``.
+    #: ``None``: every rotation on all vertices. Only with ``score="mutual"``. Not the
+    #: default: at 0.25 it passed its rule on the 75 searched CUTS training rows
+    #: (``orientation_rescore.py --screen``, 0.683 → 0.688), but on the CUTS test folds
+    #: it lost 0.007 (0.811 → 0.804), where parts with ~1 % of their vertices in mutual
+    #: pairs let a wrong candidate into the screened four (docs/status.md).
     screen: float | None = None
     seed: int = 0                   # the screening subsets
 
@@ -307,13 +311,8 @@ class OrientationSearch:
 #: training pairs of the three fold models (``benchmarks/orientation_rescore.py``), mean
 #: IoU 0.638 with the most mutual pairs → 0.683 (as stored 0.585 → 0.637, turned at
 #: random 0.782 → 0.808).
-#: Pairs of more than 10⁹ vertex pairs (CUTS: at most 5·10⁷) are not searched. The
-#: other orientations are ranked on a random quarter of each shape's vertices (a
-#: sixteenth of each similarity pass; the candidates' anchors use all of them), a speed
-#: setting judged on the same 75 rows by a rule fixed beforehand (lose at most 0.005
-#: mean IoU): 0.683 → 0.688 (as stored 0.637 → 0.645, turned 0.808 → 0.808; the
-#: candidate sets differ in 52 of the 75 rows, so the gain is not a claim).
-DEFAULT_ORIENTATION = OrientationSearch(gate=0.05, rerank="distortion", margin=2.0, max_pairs=1e9, screen=0.25)
+#: Pairs of more than 10⁹ vertex pairs (CUTS: at most 5·10⁷) are not searched.
+DEFAULT_ORIENTATION = OrientationSearch(gate=0.05, rerank="distortion", margin=2.0, max_pairs=1e9)
 
 
 #: the command line's orientation modes (``--orientation-search``)
