@@ -239,16 +239,23 @@ def test_a_pair_above_max_pairs_is_matched_as_given_and_the_note_says_so():
 
 def test_screening_ranks_on_a_subset_and_scores_the_candidates_on_all_vertices():
     """With ``screen`` the other rotations are ranked on seeded subsets (all vertices:
-    the same scores as without), and the candidates kept carry the statistics of all
-    vertices, their scores being those."""
+    the same scores and candidates as without; a screen that keeps every rotation: the
+    same scores), and the candidates kept carry the statistics of all vertices, their
+    scores being those."""
     from partialmatch.matching import mutual_fraction, mutual_stats, orientation_candidates, screen_subsets
 
     full, cap = _sphere_and_cap()
     F_full = _XYZ()(full, None)
     part = rotated_about_centroid(cap, octahedral_rotations()[11])
-    plain, _ = orientation_candidates(_XYZ(), full, part, None, F_full, OrientationSearch(), top=2)
-    whole, _ = orientation_candidates(_XYZ(), full, part, None, F_full, OrientationSearch(screen=1.0), top=2)
-    np.testing.assert_array_equal(whole, plain)
+    plain, first = orientation_candidates(_XYZ(), full, part, None, F_full, OrientationSearch(), top=2)
+    for keep in (None, 5):
+        whole, same = orientation_candidates(_XYZ(), full, part, None, F_full,
+                                             OrientationSearch(screen=1.0, screen_keep=keep), top=2)
+        np.testing.assert_array_equal(whole, plain)
+        assert [c[0] for c in same] == [c[0] for c in first]
+    wide, _ = orientation_candidates(_XYZ(), full, part, None, F_full,        # the screen keeps them all
+                                     OrientationSearch(screen=0.5, screen_keep=23), top=2)
+    np.testing.assert_array_equal(wide, plain)
     scores, cands = orientation_candidates(_XYZ(), full, part, None, F_full, OrientationSearch(screen=0.5), top=2)
     assert len(cands) == 3 and cands[0][0] == 0 and scores[0] == plain[0]
     for i, F, st in cands:
@@ -258,6 +265,7 @@ def test_screening_ranks_on_a_subset_and_scores_the_candidates_on_all_vertices()
     a, b = screen_subsets(100, 40, 0.25, seed=3)
     assert len(a) == 25 and len(b) == 10 and np.all(np.diff(a) > 0)
     assert all(np.array_equal(x, y) for x, y in zip((a, b), screen_subsets(100, 40, 0.25, seed=3)))
-    for bad in (dict(screen=0.0), dict(screen=1.5), dict(screen=0.5, score="consistent")):
+    for bad in (dict(screen=0.0), dict(screen=1.5), dict(screen=0.5, score="consistent"),
+                dict(screen=0.5, screen_keep=2)):
         with pytest.raises(ValueError, match="screen"):
             OrientationSearch(**bad)

@@ -276,6 +276,11 @@ class OrientationSearch:
     #: it lost 0.007 (0.811 → 0.804), where parts with ~1 % of their vertices in mutual
     #: pairs let a wrong candidate into the screened four (docs/status.md).
     screen: float | None = None
+    #: with ``screen``: how many orientations the screen keeps, to be scored on all
+    #: vertices, of which the ``top`` best go on (``None``: ``top``). Where the screen's
+    #: best ``screen_keep`` hold the ``top`` best on all vertices, the candidates are
+    #: exactly those of the search without the screen.
+    screen_keep: int | None = None
     seed: int = 0                   # the screening subsets
 
     def __post_init__(self):
@@ -292,6 +297,8 @@ class OrientationSearch:
                 raise ValueError(f"OrientationSearch.screen must lie in (0, 1], not {self.screen}")
             if self.score != "mutual":
                 raise ValueError("OrientationSearch.screen needs score='mutual'")
+        if self.screen_keep is not None and self.screen_keep < self.top:
+            raise ValueError(f"OrientationSearch.screen_keep must be at least top ({self.top}), not {self.screen_keep}")
 
     def matrices(self) -> np.ndarray:
         """The candidate rotations ``(m, 3, 3)``, the identity first."""
@@ -386,12 +393,14 @@ def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh,
     then the ``top`` best other rotations, best first (ties: the first). Only those
     candidates' features are kept while the others are tried. With ``config.screen``,
     the other rotations are ranked by their score on the screening subsets
-    (:func:`screen_subsets`) and only the candidates are then scored on all vertices:
-    their scores are those, the others' the screening scores."""
+    (:func:`screen_subsets`); the best ``config.screen_keep`` (default ``top``) are then
+    scored on all vertices and the ``top`` best of those kept: their scores are those of
+    all vertices, the others' the screening scores."""
     rotations = config.matrices()
     scores = np.full(len(rotations), np.nan)
     kept: list[tuple[int, np.ndarray, dict | None]] = []
     sub = None if config.screen is None else screen_subsets(full.n_verts, part.n_verts, config.screen, config.seed)
+    keep = top if sub is None else max(top, config.screen_keep or top)   # candidates kept while trying
     for i, R in enumerate(rotations):
         F = features(rotated_about_centroid(part, R), ops_part)
         if i > 0 and sub is not None:       # screened: full statistics only for the candidates kept
@@ -406,13 +415,15 @@ def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh,
         if i == 0 and config.max_pairs is not None and full.n_verts * part.n_verts > config.max_pairs:
             break
         if i > 0:      # the identity, then the best ``top`` others (stable: ties keep the first)
-            kept = kept[:1] + sorted(kept[1:], key=lambda c: -scores[c[0]])[:top]
+            kept = kept[:1] + sorted(kept[1:], key=lambda c: -scores[c[0]])[:keep]
+    if sub is None:
+        return scores, kept
     for n, (i, F, st) in enumerate(kept):
-        if st is None and config.score == "mutual":
+        if st is None:
             st = mutual_stats(F_full, F)
             scores[i] = mutual_fraction(F_full, F, stats=st)
             kept[n] = (i, F, st)
-    return scores, kept
+    return scores, kept[:1] + sorted(kept[1:], key=lambda c: (-scores[c[0]], c[0]))[:top]
 
 
 def best_other(values: list[float], margin: float = 1.0, lower: bool = False) -> tuple[int, bool]:
