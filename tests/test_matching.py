@@ -269,3 +269,30 @@ def test_screening_ranks_on_a_subset_and_scores_the_candidates_on_all_vertices()
                 dict(screen=0.5, screen_keep=2)):
         with pytest.raises(ValueError, match="screen"):
             OrientationSearch(**bad)
+
+
+@pytest.mark.parametrize("keep", [4, 7, 23])
+def test_orientation_screen_benchmark_predicts_the_matchers_candidates(keep):
+    """``benchmarks/orientation_screen.py`` judges a screen from the counts alone: its
+    candidates from the counts on all vertices and on the screen are the matcher's."""
+    import importlib.util
+    from pathlib import Path
+
+    from partialmatch.matching import mutual_fraction, orientation_candidates, screen_subsets
+
+    spec = importlib.util.spec_from_file_location(
+        "orientation_screen", Path(__file__).parents[1] / "benchmarks" / "orientation_screen.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    full, cap = _lumpy_sphere_and_cap()
+    part = rotated_about_centroid(cap, octahedral_rotations()[11])
+    F_full = _XYZ()(full, None)
+    Fs = [_XYZ()(rotated_about_centroid(part, R), None) for R in octahedral_rotations()]
+    sf, sp = screen_subsets(full.n_verts, part.n_verts, 0.5)
+    counts = [mutual_fraction(F_full, F) for F in Fs]
+    screen = [mutual_fraction(F_full[sf], F[sp]) for F in Fs]
+    _, cands = orientation_candidates(_XYZ(), full, part, None, F_full,
+                                      OrientationSearch(screen=0.5, screen_keep=keep), top=4)
+    assert [c[0] for c in cands[1:]] == bench.candidates(counts, screen, keep)
+    _, plain = orientation_candidates(_XYZ(), full, part, None, F_full, OrientationSearch(), top=4)
+    assert [c[0] for c in plain[1:]] == bench.candidates(counts, None, 0)

@@ -318,8 +318,14 @@ class OrientationSearch:
 #: training pairs of the three fold models (``benchmarks/orientation_rescore.py``), mean
 #: IoU 0.638 with the most mutual pairs → 0.683 (as stored 0.585 → 0.637, turned at
 #: random 0.782 → 0.808).
-#: Pairs of more than 10⁹ vertex pairs (CUTS: at most 5·10⁷) are not searched.
-DEFAULT_ORIENTATION = OrientationSearch(gate=0.05, rerank="distortion", margin=2.0, max_pairs=1e9)
+#: Pairs of more than 10⁹ vertex pairs (CUTS: at most 5·10⁷) are not searched. The
+#: other orientations are first counted on a random quarter of each shape's vertices and
+#: the best 16 of those on all of them (``screen``, ``screen_keep``: 18.4 similarity
+#: passes in place of 24), which keeps the candidates of the search on all vertices in
+#: every searched pair of CUTS, HOLES, PFARM and the FAUST validation pairs and in all 75
+#: searched training rows (``benchmarks/orientation_screen.py``, docs/status.md).
+DEFAULT_ORIENTATION = OrientationSearch(gate=0.05, rerank="distortion", margin=2.0, max_pairs=1e9,
+                                        screen=0.25, screen_keep=16)
 
 
 #: the command line's orientation modes (``--orientation-search``)
