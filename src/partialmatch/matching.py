@@ -270,11 +270,12 @@ class OrientationSearch:
     #: the other rotations are first scored on a seeded random ``screen`` fraction of
     #: each shape's vertices (``screen²`` of the similarity pass); only the candidates
     #: kept are then scored on all vertices, and their anchors use those full statistics.
-    #: ``None``: every rotation on all vertices. Only with ``score="mutual"``. Not the
-    #: default: at 0.25 it passed its rule on the 75 searched CUTS training rows
-    #: (``orientation_rescore.py --screen``, 0.683 → 0.688), but on the CUTS test folds
-    #: it lost 0.007 (0.811 → 0.804), where parts with ~1 % of their vertices in mutual
-    #: pairs let a wrong candidate into the screened four (docs/status.md).
+    #: ``None``: every rotation on all vertices. Only with ``score="mutual"``. Keeping
+    #: only ``top`` (4) on the screen at 0.25 passed its rule on the 75 searched CUTS
+    #: training rows (``orientation_rescore.py --screen``, 0.683 → 0.688) but lost 0.007
+    #: on the CUTS test folds (0.811 → 0.804): parts with ~1 % of their vertices in
+    #: mutual pairs let a wrong candidate in. The default keeps 16 (``screen_keep``),
+    #: which kept the unscreened candidates exactly (docs/status.md).
     screen: float | None = None
     #: with ``screen``: how many orientations the screen keeps, to be scored on all
     #: vertices, of which the ``top`` best go on (``None``: ``top``). Where the screen's
