@@ -57,6 +57,15 @@ import numpy as np
 SCORES = ("mutual", "wks", "distortion", "level", "kept", "reversal")
 
 
+def training_turns(names: list[str], seed: int) -> dict[str, np.ndarray]:
+    """The seeded random rotation ``(3, 3)`` of each of a fold model's training pairs
+    ``names`` (its ``rotated`` rows; uniform over all rotations)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    return {n: Rotation.random(random_state=int(rng.integers(2 ** 31))).as_matrix() for n in names}
+
+
 def candidate_scores(prep, res, W_full: np.ndarray, W_part: np.ndarray, rule, consistency) -> dict[str, float]:
     """The scores of one candidate orientation (see the module's docstring)."""
     from partialmatch.anchors import map_distortion, map_reversal
@@ -170,7 +179,6 @@ def main(argv=None) -> int:
         ap.error("--checkpoint and --json are needed (or --summarize)")
 
     import torch
-    from scipy.spatial.transform import Rotation
     from tqdm import tqdm
 
     from partialmatch.bench import append_row, finished_rows
@@ -191,8 +199,7 @@ def main(argv=None) -> int:
                 "rotated_per_class": args.rotated_per_class, "seed": args.seed, "screen": args.screen}
     partial, finished = finished_rows(args.json, True, settings=settings, key=lambda r: (r["name"], r["variant"]))
     rows, done = list(finished.values()), set(finished)
-    rng = np.random.default_rng(args.seed)
-    turn = {n: Rotation.random(random_state=int(rng.integers(2 ** 31))).as_matrix() for n in names}
+    turn = training_turns(names, args.seed)
     for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names), desc="pairs"):
         variants = [v for v in (("stored", "rotated") if pair.name in rotate else ("stored",))
                     if (pair.name, v) not in done]

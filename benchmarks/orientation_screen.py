@@ -35,7 +35,6 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
 
 FRACTIONS = (0.25, 0.5)
 KEEPS = (4, 6, 8, 10, 12, 16)
@@ -88,7 +87,6 @@ def main(argv=None) -> int:
         ap.error("--dataset and --json are needed (or --summarize)")
 
     import torch
-    from scipy.spatial.transform import Rotation
     from tqdm import tqdm
 
     from partialmatch.bench import checkpoint_for_pair
@@ -97,6 +95,8 @@ def main(argv=None) -> int:
                                        screen_subsets)
     from partialmatch.mesh import normalize_pair, rotated_about_centroid
     from partialmatch.training import default_split_path, load_fold_checkpoint, read_split, trained_on
+
+    from orientation_rescore import training_turns     # the rescore rows' turns (this script's folder)
 
     torch.set_num_threads(args.threads)
     split = read_split(default_split_path()) if default_split_path().exists() else None
@@ -115,7 +115,7 @@ def main(argv=None) -> int:
         if given >= DEFAULT_ORIENTATION.gate:
             return {"searched": False, "score_given": given}
         Fs += [m.features(rotated_about_centroid(part, R), ops_p) for R in octahedral_rotations()[1:]]
-        out = {"searched": True, "score_given": given, "full": [mutual_fraction(F_full, F) for F in Fs]}
+        out = {"searched": True, "score_given": given, "full": [given] + [mutual_fraction(F_full, F) for F in Fs[1:]]}
         for f in FRACTIONS:
             sf, sp = screen_subsets(full.n_verts, part.n_verts, f, DEFAULT_ORIENTATION.seed)
             out[f"screen_{f}"] = [mutual_fraction(F_full[sf], F[sp]) for F in Fs]
@@ -128,9 +128,7 @@ def main(argv=None) -> int:
                 res = json.loads(Path(path).read_text())
                 ck = res["checkpoint"]
                 _, state = load_fold_checkpoint(ck)
-                rng = np.random.default_rng(res["seed"])
-                turn = {n: Rotation.random(random_state=int(rng.integers(2 ** 31))).as_matrix()
-                        for n in trained_on(state)}
+                turn = training_turns(trained_on(state), res["seed"])
                 want = {(r["name"], r["variant"]) for r in res["rows"]}
                 names = sorted({n for n, _ in want})
                 for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names), desc=ck):

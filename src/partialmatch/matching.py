@@ -382,8 +382,8 @@ def screen_subsets(n_full: int, n_part: int, fraction: float, seed: int = 0) -> 
     """Seeded random subsets of ``round(fraction · n)`` vertices (at least one) of each
     shape, sorted: ``(m_full,)`` and ``(m_part,)`` indices."""
     rng = np.random.default_rng(seed)
-    pick = [np.sort(rng.choice(n, max(1, int(round(fraction * n))), replace=False)) for n in (n_full, n_part)]
-    return pick[0], pick[1]
+    full, part = (np.sort(rng.choice(n, max(1, int(round(fraction * n))), replace=False)) for n in (n_full, n_part))
+    return full, part
 
 
 def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
@@ -408,10 +408,11 @@ def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh,
     kept: list[tuple[int, np.ndarray, dict | None]] = []
     sub = None if config.screen is None else screen_subsets(full.n_verts, part.n_verts, config.screen, config.seed)
     keep = top if sub is None else max(top, config.screen_keep or top)   # candidates kept while trying
+    F_full_screen = None if sub is None else F_full[sub[0]]             # (m_full, d), once for all rotations
     for i, R in enumerate(rotations):
         F = features(rotated_about_centroid(part, R), ops_part)
         if i > 0 and sub is not None:       # screened: full statistics only for the candidates kept
-            st, scores[i] = None, mutual_fraction(F_full[sub[0]], F[sub[1]])
+            st, scores[i] = None, mutual_fraction(F_full_screen, F[sub[1]])
         else:
             st = mutual_stats(F_full, F) if config.score == "mutual" else None
             scores[i] = (mutual_fraction(F_full, F, stats=st) if st is not None
