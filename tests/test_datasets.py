@@ -84,3 +84,28 @@ def test_check_fold_refuses_folds_only_where_a_data_set_has_none():
     check_fold("cuts", 1)                       # aliases resolve
     with pytest.raises(DatasetError, match="--fold all"):
         check_fold("cp2p-all", 0)
+
+
+def test_name_lines_one_or_two_a_line_with_comments(tmp_path):
+    from partialmatch.datasets import read_name_lines
+
+    f = tmp_path / "names.txt"
+    f.write_text("# two parts\n\ncuts_dog_shape_14   # the searched one\n\tcuts_cat_shape_3\n")
+    assert read_name_lines(f) == ["cuts_dog_shape_14", "cuts_cat_shape_3"]
+    f.write_text("a b\nc d # x\n")
+    assert read_name_lines(f, 2) == [("a", "b"), ("c", "d")]
+
+
+@pytest.mark.parametrize("text, per_line, problem", [("a\nb c\n", 1, "line 2: expected one name"),
+                                                     ("a b\nc\n", 2, "line 2: expected 2 names"),
+                                                     ("a b\nc c\n", 2, "line 2: a shape paired with itself")])
+def test_name_lines_bad_line_names_file_and_line(tmp_path, text, per_line, problem):
+    from partialmatch.datasets import read_name_lines
+
+    f = tmp_path / "bad.txt"
+    f.write_text(text)
+    with pytest.raises(DatasetError, match=problem) as e:
+        read_name_lines(f, per_line, "pair-name list")
+    assert "bad.txt" in str(e.value)
+    with pytest.raises(DatasetError, match="pair-name list not found"):
+        read_name_lines(tmp_path / "none.txt", per_line, "pair-name list")

@@ -146,6 +146,17 @@ def test_nearest_rows_float64_far_queries_in_many_dimensions():
     np.testing.assert_array_equal(nearest_rows(Q, X, dtype=torch.float64), cKDTree(X).query(Q)[1])
 
 
+def test_nearest_rows_does_not_depend_on_the_chunking():
+    """Chunks of the queries (the default's cache-sized blocks, one block of everything,
+    a few rows) give the same nearest rows, in float32 and float64."""
+    rng = np.random.default_rng(2)
+    X, Q = rng.random((6000, 32)), rng.random((1500, 32))
+    for dtype in (torch.float32, torch.float64):
+        ref = nearest_rows(Q, X, dtype=dtype)
+        np.testing.assert_array_equal(nearest_rows(Q, X, dtype=dtype, chunk_bytes=2 ** 30), ref)
+        np.testing.assert_array_equal(nearest_rows(Q, X, dtype=dtype, chunk=7), ref)
+
+
 def test_pointwise_map_of_the_true_fmap_is_the_true_map(isometry):
     ops, opp, perm = isometry
     C = gt_fmap(ops.evecs, opp.evecs, opp.mass, perm)

@@ -296,3 +296,32 @@ def test_orientation_screen_benchmark_predicts_the_matchers_candidates(keep):
     assert [c[0] for c in cands[1:]] == bench.candidates(counts, screen, keep)
     _, plain = orientation_candidates(_XYZ(), full, part, None, F_full, OrientationSearch(), top=4)
     assert [c[0] for c in plain[1:]] == bench.candidates(counts, None, 0)
+
+
+def test_timing_scripts_tell_searched_pairs_by_the_matchers_notes():
+    """``benchmarks/timing_compare.py`` splits a run into searched and unsearched pairs
+    by the notes the matcher writes: searched (turned or kept), passed the gate, or
+    skipped by the size limit."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "timing_compare", Path(__file__).parents[1] / "benchmarks" / "timing_compare.py")
+    timing = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(timing)
+    full, cap = _lumpy_sphere_and_cap()
+    part = rotated_about_centroid(cap, octahedral_rotations()[11])
+
+    def row(cfg, p, seconds):
+        prep = PartialMatcher(_XYZ(), field=None, orientation=cfg, cache=False).prepare(full, p, normalize=False)
+        return {"name": "x" if p is part else "y", "methods": {"lbo": {"notes": prep.notes, "seconds": seconds,
+                                                                      "iou": 1.0}}}
+
+    searched = row(OrientationSearch(gate=0.5), part, 4.0)
+    as_given = row(OrientationSearch(gate=0.5), cap, 1.0)
+    skipped = row(OrientationSearch(gate=0.5, max_pairs=1), part, 1.0)
+    assert [timing.searched(r, "lbo") for r in (searched, as_given, skipped)] == [True, False, False]
+    faster = {"pairs": [dict(searched, methods={"lbo": {**searched["methods"]["lbo"], "seconds": 2.0}}), as_given]}
+    ref, other = timing.compare([{"pairs": [searched, as_given]}, faster])
+    assert (ref["mean"], ref["mean_searched"], ref["mean_unsearched"]) == (2.5, 4.0, 1.0)
+    assert (other["ratio_median_searched"], other["ratio_median_unsearched"], other["same_iou"]) == (0.5, 1.0, 2)

@@ -283,6 +283,26 @@ def test_bench_fold_models_only_where_there_are_folds(capsys):
     assert rc == 2 and len(err) == 1 and "--fold-models" in err[0]
 
 
+def test_bench_pairs_file_runs_only_the_named_pairs(tmp_path, monkeypatch, capsys):
+    """`bench DATASET --pairs FILE` runs the pairs FILE names (in the data set's order);
+    a name the data set lacks is a one-line error naming it (exit code 2)."""
+    import partialmatch.datasets.synthetic as syn
+
+    real_make = syn.make_pair
+    monkeypatch.setattr(syn, "make_pair", lambda pose, cut: real_make(pose, cut, subdivisions=3))
+    names = tmp_path / "names.txt"
+    names.write_text("# one pair\narticulated_pose2_cut0\n")
+    out = tmp_path / "b.json"
+    rc = main(["bench", "synthetic", "--pairs", str(names), "--methods", "wks+lbo", "--quiet", "--json", str(out)])
+    assert rc == 0
+    assert [r["name"] for r in json.loads(out.read_text())["pairs"]] == ["articulated_pose2_cut0"]
+    capsys.readouterr()
+    names.write_text("articulated_pose2_cut0\nno_such_pair\n")
+    rc = main(["bench", "synthetic", "--pairs", str(names), "--methods", "wks+lbo", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "no_such_pair" in err[0]
+
+
 def test_bench_spread_rounds_must_be_positive(capsys):
     rc = main(["bench", "pfarm", "--spread-rounds", "0", "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()

@@ -28,7 +28,7 @@ from typing import Callable, Hashable, Iterable
 import numpy as np
 
 from partialmatch.anchors import AnchorConfig, SpreadConfig
-from partialmatch.errors import CheckpointError
+from partialmatch.errors import CheckpointError, DatasetError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
 from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_REGION_SCALE, NetworkFeatures, OrientationSearch,
@@ -85,7 +85,9 @@ class BenchConfig:
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
-    """All methods on one pair: ``{method: {precision, recall, iou, seconds}}`` plus the pair's info."""
+    """All methods on one pair: ``{method: {precision, recall, iou, seconds, stage_seconds,
+    ...}}`` plus the pair's info (``stage_seconds``: ``MatchResult.seconds`` by stage,
+    operators, features, anchors, field, map; they add up to ``seconds``)."""
     gt = pair.gt_region()
     areas = pair.full_areas
     out = {"name": pair.name, "n_full": pair.full.n_verts, "n_part": pair.part.n_verts, "methods": {}}
@@ -107,6 +109,7 @@ def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> 
             res = m.match_prepared(prepared[key], field=config.field)
         s = region_scores(res.region, gt, areas)
         s["seconds"] = float(res.seconds["total"])  # as if this method ran alone, operators included
+        s["stage_seconds"] = {k: round(float(v), 4) for k, v in res.seconds.items() if k != "total"}
         s["anchors"] = int(res.anchors.sum())
         if method in GEODESIC_METHODS and config.geodesic_samples:
             err = geodesic_errors(pair.full.vertices, pair.full.faces, res.map, pair.corr.nearest_vertex(),
@@ -312,6 +315,9 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
 
     all_names = list_pairs(dataset, data_dir)
     if names is not None:
+        unknown = sorted(set(names) - set(all_names))
+        if unknown:
+            raise DatasetError(f"{len(unknown)} pair name(s) not in {dataset}: {', '.join(unknown[:5])}")
         all_names = [n for n in all_names if n in set(names)]
     if limit is not None:
         all_names = all_names[:limit]

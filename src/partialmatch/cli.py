@@ -292,6 +292,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from partialmatch.training import default_split_path, fold_names, read_split
 
         names = fold_names(read_split(default_split_path()), int(args.fold))[1]
+    if args.pairs is not None:
+        from partialmatch.datasets import read_name_lines
+
+        listed = read_name_lines(args.pairs, 1, "pair-name list")
+        names = listed if names is None else [n for n in names if n in set(listed)]
     if args.fold_models is not None and args.dataset != "shrec16-cuts":
         raise PartialMatchError("--fold-models applies to shrec16-cuts and cp2p only (the fold protocols)")
     config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models,
@@ -462,7 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="shrec16-cuts only: just the shapes of this fold of the shipped split (each still "
                         "evaluated by the checkpoint that did not train on it)")
     s.add_argument("--pairs", default=None,
-                   help="cp2p only: pair list (two shape names a line; default: the shipped seed-0 test list)")
+                   help="cp2p: a pair list (two shape names a line; default: the shipped seed-0 test list); "
+                        "the other data sets: only the pairs named in FILE (one name a line, e.g. "
+                        "cuts_dog_shape_14; # starts a comment), in the data set's order")
     _partial_to_full_args(s)
     s.add_argument("--fold-models", default=None, choices=["cuts", "shrec16-cuts", "cuts-poses", "cp2p"],
                    help="shrec16-cuts and cp2p, without --checkpoint: which shipped fold models (shrec16-cuts: "

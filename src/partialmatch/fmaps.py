@@ -179,18 +179,22 @@ class ZoomOutConfig:
 
 
 def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int | None = None,
-                 chunk_bytes: int = 256 * 2 ** 20, dtype: torch.dtype = torch.float32) -> np.ndarray:
+                 chunk_bytes: int = 16 * 2 ** 20, dtype: torch.dtype = torch.float32) -> np.ndarray:
     """For each row of ``queries`` ``(n_q, d)`` the index of the nearest row of
     ``points`` ``(n, d)`` in Euclidean distance; ``(n_q,)`` int64. Brute force by matrix
     products in ``dtype`` (float64 for ties as exact as a k-d tree's), so the cost is
     ``n_q · n · d`` whatever the data, where a k-d tree in many dimensions can approach
     it from far queries anyway. Queries go in chunks of ``chunk`` rows (default: as many
-    as keep one ``(chunk, n)`` block within ``chunk_bytes``), so memory stays bounded
-    for large meshes."""
+    as keep one ``(chunk, n)`` block within ``chunk_bytes``, at least 32), so memory
+    stays bounded for large meshes. The default block (8 MiB of distances) stays in
+    the processor's cache between the product and the arg-min: on a CUTS pair's
+    32-dimensional float64 signatures (10,000 × 5,202) that took 0.17–0.18 s against
+    0.31–0.32 s with 256 MiB, with the same result (docs/status.md, "Seconds per
+    pair")."""
     X = torch.as_tensor(np.asarray(points), dtype=dtype)
     Q = torch.as_tensor(np.asarray(queries), dtype=dtype)
     if chunk is None:
-        chunk = max(1, min(4096, int(chunk_bytes // (2 * X.element_size() * max(len(X), 1)))))
+        chunk = max(32, min(4096, int(chunk_bytes // (2 * X.element_size() * max(len(X), 1)))))
     xx = (X * X).sum(dim=1)
     Xt = X.T.contiguous()
     out = np.empty(len(Q), dtype=np.int64)

@@ -121,6 +121,36 @@ def resolve_data_dir(dataset: str, data_dir: str | os.PathLike | None = None) ->
     return mod.resolve_data_dir(d, data_dir)
 
 
+def read_name_lines(path: str | os.PathLike, per_line: int = 1, what: str = "name list") -> list:
+    """Read a text file of names, ``per_line`` on each line separated by whitespace;
+    ``#`` starts a comment, blank lines are skipped. Returns the names in file order:
+    ``[name, ...]`` for one a line, else ``[(name, ...), ...]``.
+
+    Raises:
+        DatasetError: the file is missing or not text, a line holds another number of
+            names, or one name twice; the message names the file (as ``what``) and line.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"{what} not found", path)
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise DatasetError(f"{what} is not text", path) from None
+    out = []
+    for i, line in enumerate(text.splitlines(), 1):
+        tok = line.split("#", 1)[0].split()
+        if not tok:
+            continue
+        if len(tok) != per_line:
+            expected = "one name" if per_line == 1 else f"{per_line} names separated by whitespace"
+            raise DatasetError(f"line {i}: expected {expected}, got {line.strip()!r}", path)
+        if len(set(tok)) < len(tok):
+            raise DatasetError(f"line {i}: a shape paired with itself ({line.strip()})", path)
+        out.append(tok[0] if per_line == 1 else tuple(tok))
+    return out
+
+
 def list_pairs(dataset: str, data_dir: str | os.PathLike | None = None) -> list[str]:
     """The pair names of ``dataset`` in the fixed order (see module docstring)."""
     d, mod = _module(dataset)

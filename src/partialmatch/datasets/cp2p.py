@@ -42,27 +42,12 @@ def read_pair_list(path: str | os.PathLike) -> list[tuple[str, str]]:
 
     Raises:
         DatasetError: the file is missing, or a line (after removing a ``#`` comment)
-            is neither blank nor exactly two names; the message names the file and line.
+            is neither blank nor exactly two names, or pairs a shape with itself; the
+            message names the file and line.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise DatasetError("pair list not found", path)
-    try:
-        text = path.read_text()
-    except UnicodeDecodeError:
-        raise DatasetError("pair list is not text", path) from None
-    out: list[tuple[str, str]] = []
-    for i, line in enumerate(text.splitlines(), 1):
-        tok = line.split("#", 1)[0].split()
-        if not tok:
-            continue
-        if len(tok) != 2:
-            raise DatasetError(f"line {i}: expected two shape names separated by whitespace, got {line.strip()!r}",
-                               path)
-        if tok[0] == tok[1]:
-            raise DatasetError(f"line {i}: a shape paired with itself ({tok[0]})", path)
-        out.append((tok[0], tok[1]))
-    return out
+    from partialmatch.datasets import read_name_lines
+
+    return read_name_lines(path, 2, "pair list")
 
 
 def write_pair_list(path: str | os.PathLike, pairs: Iterable[tuple[str, str]], header: str = "") -> Path:

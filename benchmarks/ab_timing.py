@@ -1,0 +1,134 @@
+"""Interleaved timing of the default pipeline: operators cached or computed, the
+orientation search screened or not.
+
+    OMP_NUM_THREADS=2 OPENBLAS_NUM_THREADS=2 MKL_NUM_THREADS=2 .venv/bin/python benchmarks/ab_timing.py \
+        --searched-in docs/results/bench_shrec16_cuts_timing120.json --json docs/results/ab_timing.json
+
+Each SHREC'16 CUTS pair (all 120, or ``--pairs FILE``, one name a line) is matched by
+the default pipeline (the fold model that did not train on it, method ``lbo``) once per
+variant, the variants one after another on the same pair, in an order that rotates
+from pair to pair. This machine's speed drifts by up to 1.5× within minutes
+(docs/status.md, "Seconds per pair"), so back-to-back runs of whole benchmarks cannot
+measure a change of 10 %; interleaved on each pair, a drift falls on every variant
+alike. Variants:
+
+* ``cached``: operators (eigenpairs, gradient operators) from ``$PARTIALMATCH_CACHE``,
+  as the benchmark runs them;
+* ``computed``: the same with an empty cache made for this run, as on a user's first
+  run: every part's operators are computed (a searched part's gradient operators in
+  each orientation tried), and each full shape's once, on its class's first pair, then
+  read from that cache as a user matching many parts to one shape would;
+* ``unscreened``: cached operators, the orientation search without its screen; only
+  on the pairs the search searched in the run ``--searched-in`` (its rows' notes; on
+  the others the two variants run the same code).
+
+Prints and saves each variant's mean seconds per pair (and per stage), its mean over
+the searched and the other pairs, the median ratio to ``cached``, and on how many pairs
+its IoU equals ``cached``'s. Run it with the machine to itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import tempfile
+from dataclasses import replace
+
+import numpy as np
+
+
+@contextlib.contextmanager
+def cache_at(root: str | None):
+    """``$PARTIALMATCH_CACHE`` set to ``root`` inside the block (unchanged for ``None``)."""
+    old = os.environ.get("PARTIALMATCH_CACHE")
+    if root is not None:
+        os.environ["PARTIALMATCH_CACHE"] = root
+    try:
+        yield
+    finally:
+        if root is not None:
+            if old is None:
+                os.environ.pop("PARTIALMATCH_CACHE", None)
+            else:
+                os.environ["PARTIALMATCH_CACHE"] = old
+
+
+def summarise(rows: list[dict], variants: list[str]) -> dict:
+    """Per variant: ``pairs``, ``mean``, ``mean_searched``, ``mean_unsearched``,
+    ``stages`` (mean seconds per stage), ``ratio_median`` to ``cached`` and ``same_iou``,
+    over the rows that ran it (a variant that ran on none is left out)."""
+    out = {}
+    for v in variants:
+        rs = [r for r in rows if v in r]
+        if not rs:
+            continue
+        sec = np.array([r[v]["seconds"] for r in rs])
+        s = np.array([r["searched"] for r in rs], dtype=bool)
+        stages = sorted({k for r in rs for k in r[v]["stage_seconds"]})
+        out[v] = {"pairs": len(rs), "mean": float(sec.mean()),
+                  "mean_searched": float(sec[s].mean()) if s.any() else float("nan"),
+                  "mean_unsearched": float(sec[~s].mean()) if (~s).any() else float("nan"),
+                  "stages": {k: float(np.mean([r[v]["stage_seconds"].get(k, 0.0) for r in rs])) for k in stages},
+                  "ratio_median": float(np.median([r[v]["seconds"] / r["cached"]["seconds"] for r in rs])),
+                  "same_iou": int(sum(r[v]["iou"] == r["cached"]["iou"] for r in rs))}
+    return out
+
+
+def main() -> None:
+    import torch
+    from tqdm import tqdm
+
+    from partialmatch.bench import BenchConfig, checkpoint_for_pair, run_pair, write_result
+    from partialmatch.datasets import list_pairs, load_pairs, read_name_lines
+    from partialmatch.matching import DEFAULT_ORIENTATION, NetworkFeatures, PartialMatcher
+    from partialmatch.training import default_split_path, read_split
+
+    from timing_compare import searched
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--searched-in", required=True, help="a bench JSON of shrec16-cuts: which pairs are searched")
+    ap.add_argument("--pairs", default=None, help="only these pairs (one name a line)")
+    ap.add_argument("--data-dir", default=None)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+
+    torch.set_num_threads(args.threads)
+    ref = json.loads(open(args.searched_in).read())
+    is_searched = {r["name"]: searched(r, "lbo") for r in ref["pairs"] if "lbo" in r["methods"]}
+    names = read_name_lines(args.pairs, 1, "pair-name list") if args.pairs else list_pairs("shrec16-cuts",
+                                                                                          args.data_dir)
+    empty = tempfile.mkdtemp(prefix="partialmatch-ab-cache-")
+    variants = {"cached": (DEFAULT_ORIENTATION, None), "computed": (DEFAULT_ORIENTATION, empty),
+                "unscreened": (replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None), None)}
+    config = BenchConfig(methods=("lbo",), geodesic_samples=0)
+    split = read_split(default_split_path())
+    matchers: dict[tuple[str, str], PartialMatcher] = {}
+    rows = []
+    for n, pair in enumerate(tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names),
+                                  desc="pairs")):
+        ckpt = checkpoint_for_pair("shrec16-cuts", pair.name, None, split)
+        row = {"name": pair.name, "searched": bool(is_searched.get(pair.name, False))}
+        todo = [v for v in variants if v != "unscreened" or row["searched"]]
+        for v in todo[n % len(todo):] + todo[:n % len(todo)]:
+            orientation, root = variants[v]
+            if (ckpt, v) not in matchers:
+                matchers[ckpt, v] = PartialMatcher(NetworkFeatures(ckpt), orientation=orientation)
+            with cache_at(root):
+                res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
+            row[v] = {k: res[k] for k in ("seconds", "stage_seconds", "iou")}
+        rows.append(row)
+    summary = summarise(rows, list(variants))
+    for v, s in summary.items():
+        print(f"{v:<11} {s['pairs']:4d} pairs  {s['mean']:6.2f} s/pair  searched {s['mean_searched']:6.2f}  "
+              f"others {s['mean_unsearched']:5.2f}  median ratio to cached {s['ratio_median']:.3f}  "
+              f"IoU as cached on {s['same_iou']}  stages " +
+              ", ".join(f"{k} {x:.2f}" for k, x in s["stages"].items()))
+    if args.json:
+        write_result(args.json, {"threads": args.threads, "summary": summary, "rows": rows})
+
+
+if __name__ == "__main__":
+    main()
