@@ -6,16 +6,11 @@ file): no other exception, no numpy/scipy warning, no hang (a per-case time limi
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
+from scripts import load_benchmark
 
-_SPEC = importlib.util.spec_from_file_location(
-    "fuzz_readers", Path(__file__).resolve().parents[1] / "benchmarks" / "fuzz_readers.py")
-fuzz = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(fuzz)
+fuzz = load_benchmark("fuzz_readers")
 
 
 def _no_failures(counts, failures):

@@ -112,3 +112,18 @@ def test_graph_distances_on_a_grid_and_across_components():
     D2 = graph_distances(two, [0, g.n_verts])
     assert np.isinf(D2[0, g.n_verts:]).all() and np.isinf(D2[1, :g.n_verts]).all()
     assert (graph_distances(two, [0], unreachable=7.0)[0, g.n_verts:] == 7.0).all()
+
+
+def test_graph_distances_are_the_shortest_paths_of_the_undirected_edge_graph():
+    """On a bumpy sphere, the same numbers as scipy's undirected shortest paths of the
+    edge graph, and symmetric between sources."""
+    from scipy.sparse.csgraph import shortest_path
+
+    from partialmatch.geometry import edge_graph, graph_distances
+
+    s = icosphere(3)
+    s = s.with_vertices(s.vertices * (1 + 0.1 * np.sin(5 * s.vertices[:, :1])))
+    src = np.arange(0, s.n_verts, 37)
+    D = graph_distances(s, src)
+    np.testing.assert_array_equal(D, shortest_path(edge_graph(s), method="D", directed=False, indices=src))
+    np.testing.assert_allclose(D[:, src], D[:, src].T, rtol=1e-12)

@@ -9,6 +9,7 @@ import pytest
 from partialmatch.matching import OrientationSearch, PartialMatcher, octahedral_rotations, search_orientation
 from partialmatch.mesh import rotated_about_centroid
 from partialmatch.synthetic import icosphere, submesh
+from scripts import load_benchmark
 
 
 class _XYZ:
@@ -275,15 +276,9 @@ def test_screening_ranks_on_a_subset_and_scores_the_candidates_on_all_vertices()
 def test_orientation_screen_benchmark_predicts_the_matchers_candidates(keep):
     """``benchmarks/orientation_screen.py`` judges a screen from the counts alone: its
     candidates from the counts on all vertices and on the screen are the matcher's."""
-    import importlib.util
-    from pathlib import Path
-
     from partialmatch.matching import mutual_fraction, orientation_candidates, screen_subsets
 
-    spec = importlib.util.spec_from_file_location(
-        "orientation_screen", Path(__file__).parents[1] / "benchmarks" / "orientation_screen.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_benchmark("orientation_screen")
     full, cap = _lumpy_sphere_and_cap()
     part = rotated_about_centroid(cap, octahedral_rotations()[11])
     F_full = _XYZ()(full, None)
@@ -302,13 +297,7 @@ def test_timing_scripts_tell_searched_pairs_by_the_matchers_notes():
     """``benchmarks/timing_compare.py`` splits a run into searched and unsearched pairs
     by the notes the matcher writes: searched (turned or kept), passed the gate, or
     skipped by the size limit."""
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location(
-        "timing_compare", Path(__file__).parents[1] / "benchmarks" / "timing_compare.py")
-    timing = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(timing)
+    timing = load_benchmark("timing_compare")
     full, cap = _lumpy_sphere_and_cap()
     part = rotated_about_centroid(cap, octahedral_rotations()[11])
 

@@ -25,6 +25,7 @@ from partialmatch.geometry import compute_operators, get_operators
 from partialmatch.io import read_mesh, write_mesh
 from partialmatch.mesh import Mesh, MeshWarning, edge_counts, n_boundary_loops, non_manifold_edges, normalize_area
 from partialmatch.synthetic import grid, icosphere, merge, random_rotation
+from scripts import load_benchmark
 
 # ----------------------------------------------------------------------------- writers of (bad) files
 
@@ -1019,18 +1020,6 @@ def test_binary_ply_face_lists(tmp_path, capsys):
         assert read_mesh(p).n_faces == 2
 
 
-def _load_benchmark(name: str):
-    import importlib.util
-
-    key = f"benchmarks_{name}"
-    if key not in sys.modules:  # dataclasses look their module up in sys.modules
-        path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
-        spec = importlib.util.spec_from_file_location(key, path)
-        sys.modules[key] = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(sys.modules[key])
-    return sys.modules[key]
-
-
 def test_discretisation_variants_and_their_ground_truth():
     """benchmarks/discretisation.py: every variant of a cap of a sphere keeps the
     cap's surface (one boundary loop, one component, area within 2%), has about the
@@ -1039,7 +1028,7 @@ def test_discretisation_variants_and_their_ground_truth():
     from partialmatch.mesh import total_area, vertex_components
     from partialmatch.synthetic import submesh
 
-    disc = _load_benchmark("discretisation")
+    disc = load_benchmark("discretisation")
     full = icosphere(4)
     cap = submesh(full, full.vertices[:, 2] > 0.2, name="cap")
     corr = Correspondence.from_vertex_indices(cap.vertex_map, full.n_verts)
