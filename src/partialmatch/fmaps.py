@@ -187,10 +187,10 @@ def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int | None = No
     it from far queries anyway. Queries go in chunks of ``chunk`` rows (default: as many
     as keep one ``(chunk, n)`` block within ``chunk_bytes``, at least 32), so memory
     stays bounded for large meshes. The default block (8 MiB of distances) stays in
-    the processor's cache between the product and the arg-min: on a CUTS pair's
-    32-dimensional float64 signatures (10,000 × 5,202) that took 0.17–0.18 s against
-    0.31–0.32 s with 256 MiB, with the same result (docs/status.md, "Seconds per
-    pair")."""
+    the processor's cache between the product and the arg-min: on two CUTS pairs'
+    32-dimensional float64 signatures (5,202 and 3,799 × 10,000) a call took 0.12–0.23 s
+    against 0.22–0.35 s with 256 MiB, with the same result
+    (``benchmarks/anchor_steps_speed.py``; docs/status.md, "New in stop 25")."""
     X = torch.as_tensor(np.asarray(points), dtype=dtype)
     Q = torch.as_tensor(np.asarray(queries), dtype=dtype)
     if chunk is None:

@@ -360,7 +360,8 @@ def graph_distances(mesh: Mesh, sources: np.ndarray, unreachable: float = np.inf
 
     g = edge_graph(mesh) if graph is None else graph
     # the edge graph is symmetric, so its directed distances are the undirected ones,
-    # the same numbers, without scipy's undirected pass over the transpose (10 % faster)
+    # the same numbers, without scipy's undirected pass over the transpose (faster:
+    # benchmarks/anchor_steps_speed.py)
     D = dijkstra(g, directed=True, indices=np.asarray(sources, dtype=np.int64))
     D = np.atleast_2d(D)
     if np.isfinite(unreachable):
