@@ -24,7 +24,9 @@ alike. Variants:
 
 Prints and saves each variant's mean seconds per pair (and per stage), its mean over
 the searched and the other pairs, the median ratio to ``cached``, and on how many pairs
-its IoU equals ``cached``'s. Run it with the machine to itself.
+its IoU equals ``cached``'s. Run it with the machine to itself. Each finished pair is
+kept beside ``--json`` (``.partial.jsonl``) and skipped when the script is run again
+with the same settings: a pair's variants are always timed together.
 """
 
 from __future__ import annotations
@@ -80,7 +82,8 @@ def main() -> None:
     import torch
     from tqdm import tqdm
 
-    from partialmatch.bench import BenchConfig, checkpoint_for_pair, run_pair, write_result
+    from partialmatch.bench import (BenchConfig, append_row, checkpoint_for_pair, finished_rows, run_pair,
+                                    write_result)
     from partialmatch.datasets import list_pairs, load_pairs, read_name_lines
     from partialmatch.matching import DEFAULT_ORIENTATION, NetworkFeatures, PartialMatcher
     from partialmatch.training import default_split_path, read_split
@@ -106,9 +109,13 @@ def main() -> None:
     config = BenchConfig(methods=("lbo",), geodesic_samples=0)
     split = read_split(default_split_path())
     matchers: dict[tuple[str, str], PartialMatcher] = {}
-    rows = []
-    for n, pair in enumerate(tqdm(load_pairs("shrec16-cuts", args.data_dir, names=names), total=len(names),
-                                  desc="pairs")):
+    settings = {"threads": args.threads, "variants": list(variants), "searched_in": args.searched_in}
+    partial, done = finished_rows(args.json, True, settings=settings)
+    rows = [done[n] for n in names if n in done]
+    todo = [n for n in names if n not in done]
+    for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=todo) if todo else [], total=len(todo),
+                     desc="pairs"):
+        n = names.index(pair.name)
         ckpt = checkpoint_for_pair("shrec16-cuts", pair.name, None, split)
         row = {"name": pair.name, "searched": bool(is_searched.get(pair.name, False))}
         todo = [v for v in variants if v != "unscreened" or row["searched"]]
@@ -120,6 +127,9 @@ def main() -> None:
                 res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
             row[v] = {k: res[k] for k in ("seconds", "stage_seconds", "iou")}
         rows.append(row)
+        append_row(partial, row, settings)
+    order = {n: i for i, n in enumerate(names)}
+    rows.sort(key=lambda r: order[r["name"]])
     summary = summarise(rows, list(variants))
     for v, s in summary.items():
         print(f"{v:<11} {s['pairs']:4d} pairs  {s['mean']:6.2f} s/pair  searched {s['mean_searched']:6.2f}  "
