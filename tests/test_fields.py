@@ -271,3 +271,47 @@ def test_level_set_area_sums_the_areas_at_or_above_the_half_step():
     areas = np.array([1.0, 2.0, 4.0, 8.0, 16.0])
     assert level_set_area(probs, areas, FieldConfig()) == pytest.approx(19.0)          # h corrected: f >= 1/2
     assert level_set_area(probs, areas, FieldConfig(h="printed", alpha=5.0)) == pytest.approx(31.0)   # f >= 0.1
+
+
+def test_adam_is_torchs_adam():
+    """The fields' Adam gives torch.optim.Adam's parameters, bit for bit, over steps
+    where one parameter gets no gradient on some of them."""
+    import torch
+
+    from partialmatch.fields import _Adam
+
+    def run(make_opt):
+        torch.manual_seed(0)
+        net = torch.nn.Sequential(torch.nn.Linear(5, 16), torch.nn.ReLU(), torch.nn.Linear(16, 1))
+        extra = torch.nn.Parameter(torch.ones(3))
+        opt = make_opt(list(net.parameters()) + [extra])
+        g = torch.Generator().manual_seed(1)
+        for step in range(25):
+            opt.zero_grad()
+            x = torch.randn(64, 5, generator=g)
+            loss = (net(x) ** 2).mean() + (0 if step % 3 else (extra ** 2).sum())
+            loss.backward()
+            opt.step()
+        return [p.detach().clone() for p in list(net.parameters()) + [extra]]
+
+    ours = run(lambda ps: _Adam(ps, lr=3e-3))
+    theirs = run(lambda ps: torch.optim.Adam(ps, lr=3e-3))
+    for a, b in zip(ours, theirs):
+        assert torch.equal(a, b)
+
+
+def test_a_field_fit_does_not_import_torch_dynamo():
+    """A field fit in a fresh process leaves torch._dynamo unimported (importing it took
+    about 3 s per process, once per `match` or `demo`)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np\n"
+            "from partialmatch.fields import FieldConfig, NeuralField\n"
+            "from partialmatch.synthetic import icosphere\n"
+            "s = icosphere(2)\n"
+            "NeuralField(FieldConfig(steps=3, k=8)).fit(s, s.vertices[:, 2] > 0.5, target_area=1.0)\n"
+            "print('torch._dynamo' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "False"

@@ -330,6 +330,43 @@ class _Problem:
         return bce, area
 
 
+class _Adam:
+    """``torch.optim.Adam(params, lr=lr)`` with its defaults (betas 0.9 and 0.999, eps
+    1e-8, no weight decay), run through torch's own update ``torch.optim.adam.adam``
+    without the ``torch.optim.Optimizer`` class: that class imports ``torch._dynamo``
+    the first time it is used, which took about 3 s per process here, paid by every
+    ``match`` and ``demo`` in its first field fit. The same numbers as
+    ``torch.optim.Adam``, step for step (test ``test_adam_is_torchs_adam``)."""
+
+    def __init__(self, params, lr: float):
+        import torch
+
+        self.params = list(params)
+        self.lr = float(lr)
+        self.exp_avg = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in self.params]
+        self.exp_avg_sq = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in self.params]
+        # Adam keeps its step counts on the CPU unless capturable or fused (neither here)
+        dtype = torch.float64 if torch.get_default_dtype() == torch.float64 else torch.float32
+        self.steps = [torch.tensor(0.0, dtype=dtype, device="cpu") for _ in self.params]
+
+    def zero_grad(self) -> None:
+        for p in self.params:
+            p.grad = None
+
+    def step(self) -> None:
+        import torch
+        from torch.optim.adam import adam
+
+        have = [i for i, p in enumerate(self.params) if p.grad is not None]
+        with torch.no_grad():
+            adam([self.params[i] for i in have], [self.params[i].grad for i in have],
+                 [self.exp_avg[i] for i in have], [self.exp_avg_sq[i] for i in have], [],
+                 [self.steps[i] for i in have], amsgrad=False, has_complex=False, beta1=0.9, beta2=0.999,
+                 lr=self.lr, weight_decay=0.0, eps=1e-8, maximize=False, foreach=None, capturable=False,
+                 differentiable=False, fused=None, grad_scale=None, found_inf=None,
+                 decoupled_weight_decay=False)
+
+
 def _make_net(d_in: int, config: FieldConfig, seed: int):
     import torch
 
@@ -397,13 +434,13 @@ class NeuralField:
             raise ValueError("anchors is empty: at least one vertex must be an anchor")
         prob = _Problem(X, areas, anchors, cfg, cfg.seed)
         net = _make_net(X.shape[1], cfg, cfg.seed)
-        opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+        opt = _Adam(net.parameters(), lr=cfg.lr)
         use_area = target_area is not None and cfg.area_weight > 0
         a = float(target_area) if target_area is not None else 0.0
         norm = a if cfg.area_norm == "target" and a > 0 else 1.0
         hist = np.zeros(cfg.steps)
         for s in range(cfg.steps):
-            opt.zero_grad(set_to_none=True)
+            opt.zero_grad()
             bce, area = prob.step_terms(net)
             loss = bce + cfg.area_weight * ((area - a) / norm) ** 2 if use_area else bce
             loss.backward()
@@ -489,13 +526,13 @@ class TwoFields:
         p2 = _Problem(X2, A2, m2, cfg, cfg.seed + 1)
         n1 = _make_net(X1.shape[1], cfg, cfg.seed)
         n2 = _make_net(X2.shape[1], cfg, cfg.seed + 1)
-        opt = torch.optim.Adam(list(n1.parameters()) + list(n2.parameters()), lr=cfg.lr)
+        opt = _Adam(list(n1.parameters()) + list(n2.parameters()), lr=cfg.lr)
         # areas in units of the mean total area of the two shapes (scale-free; for shapes
         # normalised to unit area this is the paper's formula)
         unit = 0.5 * (float(A1.sum()) + float(A2.sum()))
         hist = np.zeros(cfg.steps)
         for s in range(cfg.steps):
-            opt.zero_grad(set_to_none=True)
+            opt.zero_grad()
             b1, a1 = p1.step_terms(n1)
             b2, a2 = p2.step_terms(n2)
             a1, a2 = a1 / unit, a2 / unit
