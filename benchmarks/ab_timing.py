@@ -35,6 +35,7 @@ import argparse
 import contextlib
 import json
 import os
+import shutil
 import tempfile
 from dataclasses import replace
 
@@ -130,6 +131,7 @@ def main() -> None:
         append_row(partial, row, settings)
     order = {n: i for i, n in enumerate(names)}
     rows.sort(key=lambda r: order[r["name"]])
+    shutil.rmtree(empty, ignore_errors=True)          # the "computed" variant's cache (about 1 GB for all 120)
     summary = summarise(rows, list(variants))
     for v, s in summary.items():
         print(f"{v:<11} {s['pairs']:4d} pairs  {s['mean']:6.2f} s/pair  searched {s['mean_searched']:6.2f}  "
