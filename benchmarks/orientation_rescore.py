@@ -44,6 +44,14 @@ docs/status.md)::
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/orientation_rescore.py --checkpoint cuts-fold0 --screen 0.25 \
         --json docs/results/orientation_rescore_screen0.25_fold0.json      # likewise folds 1, 2; 0.5
+
+``--summarize … --fewer`` also gives the default's choice when only the identity and
+the ``N`` best others by the mutual count (``OrientationSearch.top = N``) go through the
+anchors, for N = 3, 2, 1, from the same rows (each dropped candidate saves its anchors,
+about 1 s of a searched pair). A speed setting too, under a rule fixed before this
+summary was first printed (stop 25): the smallest N whose choice loses at most 0.005
+mean IoU on all 75 rows against N = 4, and at most 0.01 on either kind, may become the
+default, once the benchmarks have been run with it; if none passes, nothing changes.
 """
 
 from __future__ import annotations
@@ -143,6 +151,26 @@ def summarize(rows: list[dict]) -> dict:
     return out
 
 
+def fewer_candidates(rows: list[dict], keep: int) -> list[dict]:
+    """``rows`` with only the identity and the first ``keep`` other candidates (the
+    rows hold them best first by the mutual count, as the search passes them on)."""
+    return [{**r, "candidates": r["candidates"][:1 + keep]} for r in rows]
+
+
+def print_fewer(rows: list[dict], tops: tuple[int, ...] = (4, 3, 2, 1)) -> dict:
+    """The default's choice (distortion at margin 2) with ``top`` candidates besides the
+    identity, per kind of row; printed and returned ``{top: {kind: mean IoU}}``."""
+    out = {}
+    print("the default's choice (distortion@2) with fewer candidates through the anchors")
+    print(f"{'top':>5} " + " ".join(f"{k:>8}" for k in ("stored", "rotated", "all")))
+    for top in tops:
+        sub = fewer_candidates(rows, top)
+        out[top] = {k: float(np.mean([choose(r, "distortion", 2.0)["iou"] for r in sub
+                                      if k == "all" or r["variant"] == k])) for k in ("stored", "rotated", "all")}
+        print(f"{top:>5} " + " ".join(f"{out[top][k]:>8.3f}" for k in ("stored", "rotated", "all")))
+    return out
+
+
 def print_summary(summary: dict) -> None:
     cols = ("identity",) + SCORES + ("oracle",)
     print("mean IoU of the candidate each score picks")
@@ -169,11 +197,15 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--json", default=None)
     ap.add_argument("--summarize", nargs="+", default=None, help="pool these JSON files' rows and print")
+    ap.add_argument("--fewer", action="store_true",
+                    help="with --summarize: also the default's choice with 3, 2 and 1 candidates besides the identity")
     args = ap.parse_args(argv)
 
     if args.summarize:
         rows = [r for f in args.summarize for r in json.loads(Path(f).read_text())["rows"]]
         print_summary(summarize(rows))
+        if args.fewer:
+            print_fewer(rows)
         return 0
     if not (args.checkpoint and args.json):
         ap.error("--checkpoint and --json are needed (or --summarize)")
