@@ -314,3 +314,16 @@ def test_timing_scripts_tell_searched_pairs_by_the_matchers_notes():
     ref, other = timing.compare([{"pairs": [searched, as_given]}, faster])
     assert (ref["mean"], ref["mean_searched"], ref["mean_unsearched"]) == (2.5, 4.0, 1.0)
     assert (other["ratio_median_searched"], other["ratio_median_unsearched"], other["same_iou"]) == (0.5, 1.0, 2)
+
+
+def test_rescore_with_fewer_candidates_keeps_the_identity_and_the_best_by_count():
+    """``orientation_rescore.fewer_candidates`` keeps what ``OrientationSearch(top=N)``
+    would pass on: the part as given and the N others with the most mutual pairs."""
+    rescore = load_benchmark("orientation_rescore")
+    cands = [{"iou": i / 10, "scores": {"mutual": m, "distortion": -d}}
+             for i, (m, d) in enumerate([(0.01, 0.4), (0.05, 0.3), (0.04, 0.1), (0.03, 0.05), (0.02, 0.01)])]
+    rows = [{"variant": "stored", "candidates": cands}]
+    two = rescore.fewer_candidates(rows, 2)[0]["candidates"]
+    assert two == cands[:3] and rows[0]["candidates"] == cands        # the rows themselves untouched
+    assert rescore.choose({"candidates": two}, "distortion", 2.0) is cands[2]    # 0.1 <= 0.4 / 2
+    assert rescore.choose({"candidates": cands}, "distortion", 2.0) is cands[4]
