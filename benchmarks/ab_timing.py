@@ -59,23 +59,21 @@ def cache_at(root: str | None):
 
 
 def summarise(rows: list[dict], variants: list[str]) -> dict:
-    """Per variant: ``pairs``, ``mean``, ``mean_searched``, ``mean_unsearched``,
-    ``stages`` (mean seconds per stage), ``ratio_median`` to ``cached`` and ``same_iou``,
-    over the rows that ran it (a variant that ran on none is left out)."""
+    """Per variant, over the rows that ran it (a variant that ran on none is left out):
+    ``timing_compare.timing_stats`` against ``cached`` on the same pairs, and ``stages``
+    (mean seconds per stage)."""
+    from timing_compare import timing_stats
+
     out = {}
     for v in variants:
         rs = [r for r in rows if v in r]
         if not rs:
             continue
-        sec = np.array([r[v]["seconds"] for r in rs])
-        s = np.array([r["searched"] for r in rs], dtype=bool)
         stages = sorted({k for r in rs for k in r[v]["stage_seconds"]})
-        out[v] = {"pairs": len(rs), "mean": float(sec.mean()),
-                  "mean_searched": float(sec[s].mean()) if s.any() else float("nan"),
-                  "mean_unsearched": float(sec[~s].mean()) if (~s).any() else float("nan"),
-                  "stages": {k: float(np.mean([r[v]["stage_seconds"].get(k, 0.0) for r in rs])) for k in stages},
-                  "ratio_median": float(np.median([r[v]["seconds"] / r["cached"]["seconds"] for r in rs])),
-                  "same_iou": int(sum(r[v]["iou"] == r["cached"]["iou"] for r in rs))}
+        out[v] = {**timing_stats([r[v]["seconds"] for r in rs], [r["cached"]["seconds"] for r in rs],
+                                 [r["searched"] for r in rs], [r[v]["iou"] for r in rs],
+                                 [r["cached"]["iou"] for r in rs]),
+                  "stages": {k: float(np.mean([r[v]["stage_seconds"].get(k, 0.0) for r in rs])) for k in stages}}
     return out
 
 

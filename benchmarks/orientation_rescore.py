@@ -158,16 +158,15 @@ def fewer_candidates(rows: list[dict], keep: int) -> list[dict]:
 
 
 def print_fewer(rows: list[dict], tops: tuple[int, ...] = (4, 3, 2, 1)) -> dict:
-    """The default's choice (distortion at margin 2) with ``top`` candidates besides the
-    identity, per kind of row; printed and returned ``{top: {kind: mean IoU}}``."""
-    out = {}
+    """The default's choice (distortion at margin 2, :func:`summarize`'s
+    ``distortion@2``) with ``top`` candidates besides the identity, per kind of row;
+    printed and returned ``{top: {kind: mean IoU}}``."""
+    out = {top: {k: e["distortion@2"] for k, e in summarize(fewer_candidates(rows, top)).items()} for top in tops}
+    kinds = list(out[tops[0]])
     print("the default's choice (distortion@2) with fewer candidates through the anchors")
-    print(f"{'top':>5} " + " ".join(f"{k:>8}" for k in ("stored", "rotated", "all")))
+    print(f"{'top':>5} " + " ".join(f"{k:>8}" for k in kinds))
     for top in tops:
-        sub = fewer_candidates(rows, top)
-        out[top] = {k: float(np.mean([choose(r, "distortion", 2.0)["iou"] for r in sub
-                                      if k == "all" or r["variant"] == k])) for k in ("stored", "rotated", "all")}
-        print(f"{top:>5} " + " ".join(f"{out[top][k]:>8.3f}" for k in ("stored", "rotated", "all")))
+        print(f"{top:>5} " + " ".join(f"{out[top][k]:>8.3f}" for k in kinds))
     return out
 
 

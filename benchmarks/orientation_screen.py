@@ -118,7 +118,8 @@ def main(argv=None) -> int:
         out = {"searched": True, "score_given": given, "full": [given] + [mutual_fraction(F_full, F) for F in Fs[1:]]}
         for f in FRACTIONS:
             sf, sp = screen_subsets(full.n_verts, part.n_verts, f, DEFAULT_ORIENTATION.seed)
-            out[f"screen_{f}"] = [mutual_fraction(F_full[sf], F[sp]) for F in Fs]
+            F_screen = F_full[sf]                       # once for the 24 orientations
+            out[f"screen_{f}"] = [mutual_fraction(F_screen, F[sp]) for F in Fs]
         return out
 
     rows = []

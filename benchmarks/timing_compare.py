@@ -27,31 +27,40 @@ def searched(row: dict, method: str) -> bool:
     return any(n.startswith("orientation search:") for n in notes)
 
 
+def _mean(x: np.ndarray) -> float:
+    return float(np.mean(x)) if len(x) else float("nan")
+
+
+def _median(x: np.ndarray) -> float:
+    return float(np.median(x)) if len(x) else float("nan")
+
+
+def timing_stats(seconds, ref_seconds, is_searched, iou, ref_iou) -> dict:
+    """The summary of one run's pairs against the reference's same pairs (arrays ``(n,)``
+    each: seconds, the reference's seconds, whether the pair was searched, IoU, the
+    reference's IoU): ``{pairs, mean, median, searched, mean_searched, mean_unsearched,
+    ratio_median, ratio_median_searched, ratio_median_unsearched, same_iou}``."""
+    sec, s = np.asarray(seconds, dtype=float), np.asarray(is_searched, dtype=bool)
+    ratio = sec / np.asarray(ref_seconds, dtype=float)
+    return {"pairs": len(sec), "mean": _mean(sec), "median": _median(sec), "searched": int(s.sum()),
+            "mean_searched": _mean(sec[s]), "mean_unsearched": _mean(sec[~s]),
+            "ratio_median": _median(ratio), "ratio_median_searched": _median(ratio[s]),
+            "ratio_median_unsearched": _median(ratio[~s]),
+            "same_iou": int(np.sum(np.asarray(iou) == np.asarray(ref_iou)))}
+
+
 def compare(runs: list[dict], method: str = "lbo") -> list[dict]:
-    """One summary per run ``{pairs, mean, median, searched, mean_searched,
-    mean_unsearched, ratio_median, ratio_median_searched, ratio_median_unsearched,
-    same_iou}``; the ratios and ``same_iou`` are against ``runs[0]`` on the pairs both hold,
-    the search split is the reference's."""
-    ref = {r["name"]: r for r in runs[0]["pairs"] if method in r["methods"]}
+    """One :func:`timing_stats` per run against ``runs[0]``, on the pairs both hold (the
+    search split is the reference's)."""
+    ref = {r["name"]: r["methods"][method] | {"searched": searched(r, method)}
+           for r in runs[0]["pairs"] if method in r["methods"]}
     out = []
     for run in runs:
-        rows = [r for r in run["pairs"] if method in r["methods"] and r["name"] in ref]
-        sec = np.array([r["methods"][method]["seconds"] for r in rows])
-        ref_sec = np.array([ref[r["name"]]["methods"][method]["seconds"] for r in rows])
-        s = np.array([searched(ref[r["name"]], method) for r in rows], dtype=bool)
-        ratio = sec / ref_sec
-        same = sum(r["methods"][method]["iou"] == ref[r["name"]]["methods"][method]["iou"] for r in rows)
-
-        def mean(x):
-            return float(np.mean(x)) if len(x) else float("nan")
-
-        def median(x):
-            return float(np.median(x)) if len(x) else float("nan")
-
-        out.append({"pairs": len(rows), "mean": mean(sec), "median": median(sec), "searched": int(s.sum()),
-                    "mean_searched": mean(sec[s]), "mean_unsearched": mean(sec[~s]),
-                    "ratio_median": median(ratio), "ratio_median_searched": median(ratio[s]),
-                    "ratio_median_unsearched": median(ratio[~s]), "same_iou": int(same)})
+        rows = [(r["methods"][method], ref[r["name"]]) for r in run["pairs"] if method in r["methods"]
+                and r["name"] in ref]
+        out.append(timing_stats([m["seconds"] for m, _ in rows], [f["seconds"] for _, f in rows],
+                                [f["searched"] for _, f in rows], [m["iou"] for m, _ in rows],
+                                [f["iou"] for _, f in rows]))
     return out
 
 

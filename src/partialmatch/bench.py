@@ -315,10 +315,11 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
 
     all_names = list_pairs(dataset, data_dir)
     if names is not None:
-        unknown = sorted(set(names) - set(all_names))
+        wanted = set(names)
+        unknown = sorted(wanted - set(all_names))
         if unknown:
             raise DatasetError(f"{len(unknown)} pair name(s) not in {dataset}: {', '.join(unknown[:5])}")
-        all_names = [n for n in all_names if n in set(names)]
+        all_names = [n for n in all_names if n in wanted]
     if limit is not None:
         all_names = all_names[:limit]
     split = read_split(default_split_path()) if default_split_path().exists() else None

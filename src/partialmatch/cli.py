@@ -296,7 +296,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from partialmatch.datasets import read_name_lines
 
         listed = read_name_lines(args.pairs, 1, "pair-name list")
-        names = listed if names is None else [n for n in names if n in set(listed)]
+        names = listed if names is None else sorted(set(names) & set(listed))   # bench keeps the data set's order
     if args.fold_models is not None and args.dataset != "shrec16-cuts":
         raise PartialMatchError("--fold-models applies to shrec16-cuts and cp2p only (the fold protocols)")
     config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models,
