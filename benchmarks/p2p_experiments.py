@@ -32,6 +32,15 @@ a mutual pair having both ends in the overlap, the nearest-neighbour error.
 
 Each fit is scored under every region rule of ``RULES`` (the fields' own rule, and
 ``relative``: ``f ≥ ρ · median f on the anchors``), without refitting.
+
+Stop 26, equal areas (``P2PRegionConfig.equal_area``; docs/p2p.md, table I). The rule,
+written before any of its rows were computed: on the training pairs of each CUTS fold
+model (the default extractors of ``bench cp2p``; ``--checkpoint cuts-foldF --folds``
+the other two, ``--stride 4 --limit 24 --variants default``), ``rel0.02+min`` and
+``rel0.02+mean`` are scored against ``rel0.02`` (the default). The better of the two
+by the mean over the three folds' mean IoU becomes the default if it gains at least
+0.005 on that mean and loses no more than 0.01 on any fold; else nothing changes.
+Either way the 60 test pairs are then run once with it and reported.
 """
 
 from __future__ import annotations
@@ -74,6 +83,8 @@ RULES = {"field": P2PRegionConfig("field"), "rel0.005": P2PRegionConfig("relativ
          "rel0.05": P2PRegionConfig("relative", 0.05), "rel0.1": P2PRegionConfig("relative", 0.1),
          "rel0.25": P2PRegionConfig("relative", 0.25), "rel0.5": P2PRegionConfig("relative", 0.5),
          "rel0.75": P2PRegionConfig("relative", 0.75),
+         "rel0.02+min": P2PRegionConfig("relative", 0.02, "min"),
+         "rel0.02+mean": P2PRegionConfig("relative", 0.02, "mean"),
          "whole": None}                      # each whole shape: the trivial baseline, for reference
 
 

@@ -335,10 +335,17 @@ class P2PRegionConfig:
             the local anchor density, ~0.1 for sparse anchors and ~1 for dense ones,
             while ``h`` has a fixed step; measured in docs/p2p.md).
         rho: the fraction for ``"relative"``.
+        equal_area: the overlap has the same area on both shapes (the pair is near-isometric),
+            which the two level sets need not have. ``"min"``: both regions become the
+            largest-``f`` vertices of their shape up to the smaller region's area;
+            ``"mean"``: up to the mean of the two areas; ``None``: the regions as the rule
+            gives them. Not in the paper (its ``λ1`` term equalises the fields' soft
+            areas, not the regions'); judged on training pairs (docs/p2p.md, table I).
     """
 
     rule: Literal["field", "relative"] = "relative"   # docs/p2p.md: the field rule gave IoU 0.03 (oracle)
     rho: float = 0.02   # docs/p2p.md: best mean IoU over the 3 fine-tuned fold models, each on its own training pairs
+    equal_area: Literal["min", "mean"] | None = None
 
 
 def relative_regions(probabilities: tuple[np.ndarray, np.ndarray], anchors: tuple[np.ndarray, np.ndarray],
@@ -357,10 +364,33 @@ def region_from_fields(tf: TwoFields, anchors: tuple[np.ndarray, np.ndarray],
                        config: P2PRegionConfig) -> tuple[np.ndarray, np.ndarray]:
     """The two regions of fitted :class:`TwoFields` under ``config``."""
     if config.rule == "field":
-        return tf.regions_[0].copy(), tf.regions_[1].copy()
-    if config.rule == "relative":
-        return relative_regions(tf.probabilities_, anchors, config.rho)
-    raise ValueError(f"unknown region rule {config.rule!r} (use 'field' or 'relative')")
+        regions = tf.regions_[0].copy(), tf.regions_[1].copy()
+    elif config.rule == "relative":
+        regions = relative_regions(tf.probabilities_, anchors, config.rho)
+    else:
+        raise ValueError(f"unknown region rule {config.rule!r} (use 'field' or 'relative')")
+    if config.equal_area is None:
+        return regions
+    return equal_area_regions(tf.probabilities_, tf.areas_, regions, config.equal_area)
+
+
+def equal_area_regions(probabilities: tuple[np.ndarray, np.ndarray], areas: tuple[np.ndarray, np.ndarray],
+                       regions: tuple[np.ndarray, np.ndarray], how: str = "min") -> tuple[np.ndarray, np.ndarray]:
+    """``(region1 (n1,), region2 (n2,))`` of one area: on each shape its largest-``f``
+    vertices (:func:`partialmatch.fields.area_threshold`) up to the smaller (``"min"``)
+    or the mean (``"mean"``) of the two ``regions``' areas (``areas``: per-vertex, in one
+    unit for both shapes)."""
+    from partialmatch.fields import area_threshold
+
+    a = [float(np.asarray(A, dtype=np.float64)[np.asarray(r, dtype=bool)].sum()) for A, r in zip(areas, regions)]
+    if how == "min":
+        target = min(a)
+    elif how == "mean":
+        target = 0.5 * (a[0] + a[1])
+    else:
+        raise ValueError(f"unknown equal_area {how!r} (use 'min', 'mean' or None)")
+    out = tuple(area_threshold(f, A, target)[0] for f, A in zip(probabilities, areas))
+    return out[0], out[1]
 
 
 
