@@ -363,3 +363,20 @@ def test_prepared_anchors_are_computed_once_per_rule_and_stage():
     res = m.match_prepared(prep, use_field=False)
     res.anchors[0][:] = False
     assert anc.mask1.any()
+
+
+def test_equal_area_regions_give_both_shapes_one_area_by_largest_field_values():
+    from partialmatch.p2p import equal_area_regions
+
+    f1, f2 = np.array([0.9, 0.8, 0.7, 0.6, 0.5, 0.1]), np.array([0.2, 0.95, 0.9, 0.3, 0.85, 0.1, 0.05])
+    A1, A2 = np.ones(6), np.full(7, 0.5)
+    r1 = np.array([1, 1, 1, 1, 1, 0], bool)           # area 5
+    r2 = np.array([0, 1, 1, 0, 1, 0, 0], bool)        # area 1.5
+    m1, m2 = equal_area_regions((f1, f2), (A1, A2), (r1, r2), "min")
+    np.testing.assert_array_equal(m1, [1, 1, 0, 0, 0, 0])                  # 2 ≥ 1.5: the first to reach it
+    np.testing.assert_array_equal(m2, r2)
+    m1, m2 = equal_area_regions((f1, f2), (A1, A2), (r1, r2), "mean")     # 3.25
+    np.testing.assert_array_equal(m1, [1, 1, 1, 1, 0, 0])
+    np.testing.assert_array_equal(m2, [1, 1, 1, 1, 1, 1, 1])             # 3.5 ≥ 3.25, the whole shape
+    with pytest.raises(ValueError, match="equal_area"):
+        equal_area_regions((f1, f2), (A1, A2), (r1, r2), "max")

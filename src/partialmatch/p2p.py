@@ -25,7 +25,8 @@ Two partial shapes ``X1``, ``X2`` of one class; the task is the overlap: the par
    α = 5 (:class:`partialmatch.fields.TwoFields`, paper sec. 4.4/4.5);
 4. the two regions (one per shape), by :class:`P2PRegionConfig`: by default
    ``relative`` — ``f ≥ ρ · median(f on the anchors)`` per shape (chosen on training
-   pairs, ``benchmarks/p2p_experiments.py``, docs/p2p.md).
+   pairs, ``benchmarks/p2p_experiments.py``, docs/p2p.md), then both cut to one area,
+   the smaller of the two (``P2PRegionConfig.equal_area``; not in the paper).
 
 CP2P-style pairs (Attaiki et al. 2021 use 300 same-class SHREC'16 CUTS pairs with
 10–90 % overlap; their list is not public): :func:`make_pairs` builds them from
@@ -345,7 +346,8 @@ class P2PRegionConfig:
 
     rule: Literal["field", "relative"] = "relative"   # docs/p2p.md: the field rule gave IoU 0.03 (oracle)
     rho: float = 0.02   # docs/p2p.md: best mean IoU over the 3 fine-tuned fold models, each on its own training pairs
-    equal_area: Literal["min", "mean"] | None = None
+    #: docs/p2p.md, table I: on the CUTS fold models' training pairs 0.682 → 0.691 (None: 0.682, "mean": 0.679)
+    equal_area: Literal["min", "mean"] | None = "min"
 
 
 def relative_regions(probabilities: tuple[np.ndarray, np.ndarray], anchors: tuple[np.ndarray, np.ndarray],
