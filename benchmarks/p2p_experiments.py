@@ -40,7 +40,15 @@ the other two, ``--stride 4 --limit 24 --variants default``), ``rel0.02+min`` an
 ``rel0.02+mean`` are scored against ``rel0.02`` (the default). The better of the two
 by the mean over the three folds' mean IoU becomes the default if it gains at least
 0.005 on that mean and loses no more than 0.01 on any fold; else nothing changes.
-Either way the 60 test pairs are then run once with it and reported.
+Either way the 60 test pairs are then run once with it and reported. (It passed:
+``rel0.02+min``, 0.682 → 0.691.)
+
+Stop 26, ρ with equal areas. The rule, written after the rows above (in which
+``rel0.05`` without equal areas also beat ``rel0.02``) and before any row with equal
+areas at another ρ: on the same pairs and models, ``rel{0.01,0.05,0.1}+min`` against
+``rel0.02+min`` (now the default); the best by the mean over the three folds replaces
+ρ = 0.02 if it gains at least 0.005 on that mean and loses no more than 0.01 on any
+fold; else ρ stays. The test pairs are run again only if ρ changes.
 """
 
 from __future__ import annotations
@@ -77,13 +85,17 @@ VARIANTS: dict[str, tuple[FieldConfig, float, float]] = {
                                        10.0, 0.1),
 }
 
-#: region rules scored on each fit (partialmatch.p2p.P2PRegionConfig)
-RULES = {"field": P2PRegionConfig("field"), "rel0.005": P2PRegionConfig("relative", 0.005),
-         "rel0.01": P2PRegionConfig("relative", 0.01), "rel0.02": P2PRegionConfig("relative", 0.02),
-         "rel0.05": P2PRegionConfig("relative", 0.05), "rel0.1": P2PRegionConfig("relative", 0.1),
-         "rel0.25": P2PRegionConfig("relative", 0.25), "rel0.5": P2PRegionConfig("relative", 0.5),
-         "rel0.75": P2PRegionConfig("relative", 0.75),
+#: region rules scored on each fit (partialmatch.p2p.P2PRegionConfig); ``+min``/``+mean``:
+#: with ``equal_area`` (the default since stop 26 is ``rel0.02+min``), the others without
+RULES = {"field": P2PRegionConfig("field", equal_area=None), "rel0.005": P2PRegionConfig("relative", 0.005, None),
+         "rel0.01": P2PRegionConfig("relative", 0.01, None), "rel0.02": P2PRegionConfig("relative", 0.02, None),
+         "rel0.05": P2PRegionConfig("relative", 0.05, None), "rel0.1": P2PRegionConfig("relative", 0.1, None),
+         "rel0.25": P2PRegionConfig("relative", 0.25, None), "rel0.5": P2PRegionConfig("relative", 0.5, None),
+         "rel0.75": P2PRegionConfig("relative", 0.75, None),
+         "rel0.01+min": P2PRegionConfig("relative", 0.01, "min"),
          "rel0.02+min": P2PRegionConfig("relative", 0.02, "min"),
+         "rel0.05+min": P2PRegionConfig("relative", 0.05, "min"),
+         "rel0.1+min": P2PRegionConfig("relative", 0.1, "min"),
          "rel0.02+mean": P2PRegionConfig("relative", 0.02, "mean"),
          "whole": None}                      # each whole shape: the trivial baseline, for reference
 
