@@ -20,7 +20,12 @@ alike. Variants:
   read from that cache as a user matching many parts to one shape would;
 * ``unscreened``: cached operators, the orientation search without its screen; only
   on the pairs the search searched in the run ``--searched-in`` (its rows' notes; on
-  the others the two variants run the same code).
+  the others the two variants run the same code);
+* ``torch``: cached operators, the similarity passes in torch (MKL on the CPU), as
+  until stop 25, where ``cached`` runs them in numpy (OpenBLAS; stop 26).
+
+``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
+always run, as the reference).
 
 Prints and saves each variant's mean seconds per pair (and per stage), its mean over
 the searched and the other pairs, the median ratio to ``cached``, and on how many pairs
@@ -40,6 +45,25 @@ import tempfile
 from dataclasses import replace
 
 import numpy as np
+
+
+@contextlib.contextmanager
+def torch_similarity():
+    """Inside the block the similarity passes run in torch on the CPU, as until stop 25
+    (``anchors._similarity_stats_torch``), for every caller of ``similarity_stats``."""
+    import partialmatch.anchors as anchors
+    import partialmatch.matching as matching
+
+    def in_torch(F_full, F_part, normalize=True, tau=1.0, chunk_bytes=256 * 2 ** 20, with_mass=True):
+        Ff, Fp = anchors._prepare(F_full, normalize), anchors._prepare(F_part, normalize)
+        return anchors._similarity_stats_torch(Ff, Fp, tau, chunk_bytes, with_mass)
+
+    saved = anchors.similarity_stats, matching.similarity_stats
+    anchors.similarity_stats = matching.similarity_stats = in_torch
+    try:
+        yield
+    finally:
+        anchors.similarity_stats, matching.similarity_stats = saved
 
 
 @contextlib.contextmanager
@@ -94,6 +118,8 @@ def main() -> None:
     ap.add_argument("--pairs", default=None, help="only these pairs (one name a line)")
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--variants", default="cached,computed,unscreened",
+                    help="of cached, computed, unscreened, torch (cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -103,8 +129,16 @@ def main() -> None:
     names = read_name_lines(args.pairs, 1, "pair-name list") if args.pairs else list_pairs("shrec16-cuts",
                                                                                           args.data_dir)
     empty = tempfile.mkdtemp(prefix="partialmatch-ab-cache-")
-    variants = {"cached": (DEFAULT_ORIENTATION, None), "computed": (DEFAULT_ORIENTATION, empty),
-                "unscreened": (replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None), None)}
+    every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext),
+             "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext),
+             "unscreened": (replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None), None,
+                            contextlib.nullcontext),
+             "torch": (DEFAULT_ORIENTATION, None, torch_similarity)}
+    asked = [v.strip() for v in args.variants.split(",") if v.strip()]
+    unknown = sorted(set(asked) - set(every))
+    if unknown:
+        raise SystemExit(f"unknown variant(s) {', '.join(unknown)} (use {', '.join(every)})")
+    variants = {v: every[v] for v in every if v == "cached" or v in asked}
     config = BenchConfig(methods=("lbo",), geodesic_samples=0)
     split = read_split(default_split_path())
     matchers: dict[tuple[str, str], PartialMatcher] = {}
@@ -119,10 +153,10 @@ def main() -> None:
         row = {"name": pair.name, "searched": bool(is_searched.get(pair.name, False))}
         todo = [v for v in variants if v != "unscreened" or row["searched"]]
         for v in todo[n % len(todo):] + todo[:n % len(todo)]:
-            orientation, root = variants[v]
+            orientation, root, context = variants[v]
             if (ckpt, v) not in matchers:
                 matchers[ckpt, v] = PartialMatcher(NetworkFeatures(ckpt), orientation=orientation)
-            with cache_at(root):
+            with cache_at(root), context():
                 res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
             row[v] = {k: res[k] for k in ("seconds", "stage_seconds", "iou")}
         rows.append(row)

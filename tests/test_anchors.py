@@ -282,15 +282,28 @@ def test_map_reversal_tells_a_mirror_image_from_the_right_placement():
 
 
 @pytest.mark.parametrize("shape", [(1000, 37), (1003, 5), (17, 3), (15, 4), (1, 2)])
-def test_max_over_rows_is_torch_max_with_first_ties(shape):
-    """Values and arg-max of every column as ``torch.max(dim=0)``, ties to the first row,
-    for row counts that are and are not multiples of the block."""
-    import torch
-
+def test_max_over_rows_is_numpys_max_with_first_ties(shape):
+    """Values and arg-max of every column as numpy's ``max``/``argmax(axis=0)``, ties to
+    the first row, for row counts that are and are not multiples of the block."""
     from partialmatch.anchors import max_over_rows
 
-    g = torch.Generator().manual_seed(0)
-    for S in (torch.randn(shape, generator=g), torch.randint(0, 3, shape, generator=g).float()):
+    rng = np.random.default_rng(0)
+    for S in (rng.standard_normal(shape).astype(np.float32), rng.integers(0, 3, shape).astype(np.float32)):
         v, i = max_over_rows(S)
-        v0, i0 = S.max(dim=0)
-        assert torch.equal(v, v0) and torch.equal(i, i0)
+        np.testing.assert_array_equal(v, S.max(axis=0))
+        np.testing.assert_array_equal(i, S.argmax(axis=0))
+
+
+def test_similarity_pass_in_numpy_is_the_torch_pass():
+    """The CPU pass (numpy) and the pass on another device (torch, run here on the CPU)
+    find the same nearest neighbours and, to float32 rounding, the same similarities
+    and softmax mass."""
+    from partialmatch.anchors import _prepare, _similarity_stats_torch
+
+    F, P = _features(300), _features(120, seed=1)
+    st = similarity_stats(F, P, tau=0.1, chunk_bytes=12 * 300 * 7)
+    ref = _similarity_stats_torch(_prepare(F, True), _prepare(P, True), 0.1, 12 * 300 * 7, True)
+    for k in ("nn_full", "nn_part"):
+        np.testing.assert_array_equal(st[k], ref[k])
+    for k in ("nn_full_sim", "nn_part_sim", "mass"):
+        np.testing.assert_allclose(st[k], ref[k], rtol=1e-5, atol=1e-6)

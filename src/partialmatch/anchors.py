@@ -112,24 +112,27 @@ def _chunks(n_full: int, n_part: int, chunk_bytes: int):
         yield s, min(n_part, s + size)
 
 
-def max_over_rows(S: torch.Tensor, block: int = 16) -> tuple[torch.Tensor, torch.Tensor]:
-    """``S.max(dim=0)`` of ``S`` ``(n, m)``: each column's largest value and the row of its
-    first occurrence, ``(m,)`` each, the same as torch's. On the CPU torch's arg-max down
-    a column of a row-major matrix is not vectorised; here the rows are taken in blocks
-    of ``block``, whose maxima are vectorised, and the arg-max is sought only inside the
-    winning block (about 15× faster on a CUTS pair's similarity chunk)."""
+def max_over_rows(S: np.ndarray, block: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """``(S.max(axis=0), S.argmax(axis=0))`` of ``S`` ``(n, m)``: each column's largest
+    value and the row of its first occurrence, ``(m,)`` each. numpy's arg-max down a
+    column of a row-major matrix is not vectorised; here the rows are taken in blocks of
+    ``block``, whose maxima are vectorised, and the arg-max is sought only inside the
+    winning block."""
     n, m = S.shape
     nb = n // block
     if nb == 0:
-        return S.max(dim=0)
-    B = S[: nb * block].view(nb, block, m)
-    v, b = B.amax(dim=1).max(dim=0)                          # first block holding the maximum
-    j = (B[b, :, torch.arange(m)] == v[:, None]).to(torch.uint8).argmax(dim=1)   # first row in it
-    i = b * block + j
+        return S.max(axis=0), S.argmax(axis=0)
+    B = S[: nb * block].reshape(nb, block, m)
+    bm = B.max(axis=1)                                       # (nb, m) each block's maxima
+    b = bm.argmax(axis=0)                                    # first block holding the maximum
+    cols = np.arange(m)
+    v = bm[b, cols]
+    i = b * block + (B[b, :, cols] == v[:, None]).argmax(axis=1)   # first row in it
     if nb * block < n:                                       # the last rows, fewer than a block
-        vt, it = S[nb * block:].max(dim=0)
+        rest = S[nb * block:]
+        vt, it = rest.max(axis=0), rest.argmax(axis=0)
         later = vt > v
-        v, i = torch.where(later, vt, v), torch.where(later, it + nb * block, i)
+        v, i = np.where(later, vt, v), np.where(later, it + nb * block, i)
     return v, i
 
 
@@ -143,32 +146,80 @@ def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
         ``nn_full_sim`` its similarity (of ``F_f F_pᵀ``, without ``tau``);
         ``nn_part`` ``(n_full,)``: argmax over partial vertices per full vertex, and
         ``nn_part_sim``. ``with_mass=False`` skips the softmax (``mass`` is then zeros).
+
+    On the CPU the pass runs in numpy: its BLAS (OpenBLAS in numpy's wheels) took
+    about half the time of torch's (MKL) for these products on this project's AMD
+    processor, and switching between the two libraries' thread pools within a pass
+    cost more than it saved (``benchmarks/blas_speed.py``; docs/status.md, stop 26).
+    Features on another device stay there (torch).
     """
     Ff, Fp = _prepare(F_full, normalize), _prepare(F_part, normalize)
     if Ff.shape[1] != Fp.shape[1]:
         raise ValueError(f"feature sizes differ: full {Ff.shape[1]}, part {Fp.shape[1]}")
+    if not (Ff.device.type == Fp.device.type == "cpu"):
+        return _similarity_stats_torch(Ff, Fp, tau, chunk_bytes, with_mass)
+    Ff, Fp = Ff.detach().numpy(), Fp.detach().numpy()
     nf, npart = Ff.shape[0], Fp.shape[0]
-    mass = torch.zeros(nf, dtype=torch.float64)
-    nn_full = torch.empty(npart, dtype=torch.int64)
-    nn_full_sim = torch.empty(npart, dtype=torch.float32)
-    best_part_sim = torch.full((nf,), -torch.inf)
-    best_part = torch.zeros(nf, dtype=torch.int64)
+    mass = np.zeros(nf, dtype=np.float64)
+    nn_full = np.empty(npart, dtype=np.int64)
+    nn_full_sim = np.empty(npart, dtype=np.float32)
+    best_part_sim = np.full(nf, -np.inf, dtype=np.float32)
+    best_part = np.zeros(nf, dtype=np.int64)
+    for s, e in _chunks(nf, npart, chunk_bytes):
+        S = Ff @ Fp[s:e].T                                   # (nf, chunk)
+        nn_full_sim[s:e], nn_full[s:e] = max_over_rows(S)
+        i2 = S.argmax(axis=1)
+        v2 = S[np.arange(nf), i2]
+        better = v2 > best_part_sim                          # ties keep the earlier chunk's
+        best_part_sim[better], best_part[better] = v2[better], i2[better] + s
+        if with_mass:
+            mass += torch.softmax(torch.from_numpy(S / tau if tau != 1.0 else S), dim=0).sum(
+                dim=1, dtype=torch.float64).numpy()
+    return {"mass": mass, "nn_full": nn_full, "nn_full_sim": nn_full_sim,
+            "nn_part": best_part, "nn_part_sim": best_part_sim}
+
+
+def _max_over_rows_torch(S: torch.Tensor, block: int = 16) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`max_over_rows` in torch: ``S.max(dim=0)`` (first rows on ties), by blocks of
+    rows, as on the CPU torch's arg-max down a column is not vectorised (about 15× slower
+    on a CUTS pair's similarity chunk)."""
+    n, m = S.shape
+    nb = n // block
+    if nb == 0:
+        return S.max(dim=0)
+    B = S[: nb * block].view(nb, block, m)
+    v, b = B.amax(dim=1).max(dim=0)
+    cols = torch.arange(m, device=S.device)
+    i = b * block + (B[b, :, cols] == v[:, None]).to(torch.uint8).argmax(dim=1)
+    if nb * block < n:
+        vt, it = S[nb * block:].max(dim=0)
+        later = vt > v
+        v, i = torch.where(later, vt, v), torch.where(later, it + nb * block, i)
+    return v, i
+
+
+def _similarity_stats_torch(Ff: torch.Tensor, Fp: torch.Tensor, tau: float, chunk_bytes: int,
+                            with_mass: bool) -> dict[str, np.ndarray]:
+    """:func:`similarity_stats` in torch, on the features' device."""
+    dev = Ff.device
+    nf, npart = Ff.shape[0], Fp.shape[0]
+    mass = torch.zeros(nf, dtype=torch.float64, device=dev)
+    nn_full = torch.empty(npart, dtype=torch.int64, device=dev)
+    nn_full_sim = torch.empty(npart, dtype=torch.float32, device=dev)
+    best_part_sim = torch.full((nf,), -torch.inf, device=dev)
+    best_part = torch.zeros(nf, dtype=torch.int64, device=dev)
     with torch.no_grad():
         for s, e in _chunks(nf, npart, chunk_bytes):
             S = Ff @ Fp[s:e].T  # (nf, chunk)
-            v, i = max_over_rows(S)
-            nn_full[s:e], nn_full_sim[s:e] = i, v
+            nn_full_sim[s:e], nn_full[s:e] = _max_over_rows_torch(S)
             v2, i2 = S.max(dim=1)
             better = v2 > best_part_sim
             best_part_sim = torch.where(better, v2, best_part_sim)
             best_part = torch.where(better, i2 + s, best_part)
             if with_mass:
-                if tau != 1.0:
-                    S = S / tau
-                S = torch.softmax(S, dim=0)
-                mass += S.sum(dim=1, dtype=torch.float64)
-    return {"mass": mass.numpy(), "nn_full": nn_full.numpy(), "nn_full_sim": nn_full_sim.numpy(),
-            "nn_part": best_part.numpy(), "nn_part_sim": best_part_sim.numpy()}
+                mass += torch.softmax(S / tau, dim=0).sum(dim=1, dtype=torch.float64)
+    return {k: v.cpu().numpy() for k, v in (("mass", mass), ("nn_full", nn_full), ("nn_full_sim", nn_full_sim),
+                                             ("nn_part", best_part), ("nn_part_sim", best_part_sim))}
 
 
 def find_anchors(F_full, F_part, config: AnchorConfig = AnchorConfig(), stats: dict | None = None) -> Anchors:

@@ -386,6 +386,23 @@ def screen_subsets(n_full: int, n_part: int, fraction: float, seed: int = 0) -> 
     return full, part
 
 
+def _rotated_features(features: "FeatureExtractor", part: Mesh, ops_part: Operators, rotations: np.ndarray,
+                      group_bytes: int = 256 * 2 ** 20):
+    """Yield ``(i, features of part rotated by rotations[i])``: the identity alone first
+    (the gate may stop there), then the others computed a group at a time, as many as fit
+    in ``group_bytes``. Results as one by one; grouped, the network (torch) and the
+    similarity passes (numpy) take turns a few times instead of 23: each turn costs,
+    as the other library's threads are still spinning (docs/status.md, stop 26)."""
+    F = features(rotated_about_centroid(part, rotations[0]), ops_part)
+    yield 0, F
+    group = max(1, int(group_bytes // max(F.nbytes, 1)))
+    for s in range(1, len(rotations), group):
+        batch = [features(rotated_about_centroid(part, R), ops_part) for R in rotations[s:s + group]]
+        for k, Fk in enumerate(batch):
+            yield s + k, Fk
+        del batch
+
+
 def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
                            F_full: np.ndarray, config: OrientationSearch = OrientationSearch(), top: int = 1
                            ) -> tuple[np.ndarray, list[tuple[int, np.ndarray, dict | None]]]:
@@ -409,8 +426,7 @@ def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh,
     sub = None if config.screen is None else screen_subsets(full.n_verts, part.n_verts, config.screen, config.seed)
     keep = top if sub is None else max(top, config.screen_keep or top)   # candidates kept while trying
     F_full_screen = None if sub is None else F_full[sub[0]]             # (m_full, d), once for all rotations
-    for i, R in enumerate(rotations):
-        F = features(rotated_about_centroid(part, R), ops_part)
+    for i, F in _rotated_features(features, part, ops_part, rotations):
         if i > 0 and sub is not None:       # screened: full statistics only for the candidates kept
             st, scores[i] = None, mutual_fraction(F_full_screen, F[sub[1]])
         else:
