@@ -327,3 +327,31 @@ def test_rescore_with_fewer_candidates_keeps_the_identity_and_the_best_by_count(
     assert two == cands[:3] and rows[0]["candidates"] == cands        # the rows themselves untouched
     assert rescore.choose({"candidates": two}, "distortion", 2.0) is cands[2]    # 0.1 <= 0.4 / 2
     assert rescore.choose({"candidates": cands}, "distortion", 2.0) is cands[4]
+
+
+@pytest.mark.parametrize("group_bytes", [1, 3 * 10 * 4 * 4, 2 ** 30])
+def test_rotated_features_are_each_rotations_own_pass_in_order(group_bytes):
+    """The identity first and alone (the gate may stop after it), then the others in
+    order, each the features of its own rotated part, computed at most a group ahead."""
+    from partialmatch.matching import _rotated_features
+
+    part = icosphere(1)
+    rotations = octahedral_rotations()
+    calls = []
+
+    def features(mesh, ops):                         # (n, 4): the rotated coordinates and the call count
+        calls.append(len(calls))
+        return np.c_[mesh.vertices, np.full(mesh.n_verts, len(calls))].astype(np.float32)
+
+    gen = _rotated_features(features, part, None, rotations, group_bytes=group_bytes)
+    i, F = next(gen)
+    assert i == 0 and len(calls) == 1
+    group = max(1, group_bytes // F.nbytes)
+    got = [(i, F)]
+    for i, F in gen:
+        assert len(calls) <= min(len(rotations), i + group)        # at most a group ahead
+        got.append((i, F))
+    assert [i for i, _ in got] == list(range(len(rotations)))
+    for i, F in got:
+        np.testing.assert_allclose(F[:, :3], rotated_about_centroid(part, rotations[i]).vertices, atol=1e-6)
+    assert len(calls) == len(rotations)

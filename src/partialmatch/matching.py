@@ -388,19 +388,18 @@ def screen_subsets(n_full: int, n_part: int, fraction: float, seed: int = 0) -> 
 
 def _rotated_features(features: "FeatureExtractor", part: Mesh, ops_part: Operators, rotations: np.ndarray,
                       group_bytes: int = 256 * 2 ** 20):
-    """Yield ``(i, features of part rotated by rotations[i])``: the identity alone first
-    (the gate may stop there), then the others computed a group at a time, as many as fit
-    in ``group_bytes``. Results as one by one; grouped, the network (torch) and the
-    similarity passes (numpy) take turns a few times instead of 23: each turn costs,
-    as the other library's threads are still spinning (docs/status.md, stop 26)."""
+    """Yield ``(i, (n_part, d) features of part rotated by rotations[i])``: the identity
+    alone first (the gate may stop there), then the others a group at a time, as many
+    as fit in ``group_bytes``. Each is still its own network pass, so the features are
+    those of passes one by one; grouped, the network (torch) and the similarity passes
+    (numpy) take turns a few times instead of 23, and each turn costs while the other
+    library's threads are still spinning (docs/status.md, stop 26)."""
     F = features(rotated_about_centroid(part, rotations[0]), ops_part)
     yield 0, F
     group = max(1, int(group_bytes // max(F.nbytes, 1)))
     for s in range(1, len(rotations), group):
         batch = [features(rotated_about_centroid(part, R), ops_part) for R in rotations[s:s + group]]
-        for k, Fk in enumerate(batch):
-            yield s + k, Fk
-        del batch
+        yield from zip(range(s, s + len(batch)), batch)
 
 
 def orientation_candidates(features: "FeatureExtractor", full: Mesh, part: Mesh, ops_part: Operators,
