@@ -16,9 +16,9 @@ minimum and median are printed.
 Cases:
 * ``product torch`` / ``product numpy``: ``S = F_f F_pᵀ`` for one chunk, float32;
 * ``pass torch``: that product and the two arg-max reductions of a similarity chunk
-  in torch (what ``similarity_stats`` does); ``pass numpy+torch``: the product in numpy,
-  the reductions in torch; ``pass numpy``: all in numpy (the column arg-max by blocks of
-  16 rows, as ``anchors.max_over_rows`` does in torch);
+  in torch (what ``similarity_stats`` did on the CPU until stop 25, and does on another
+  device); ``pass numpy+torch``: the product in numpy, the reductions in torch;
+  ``pass numpy``: all in numpy (``similarity_stats`` on the CPU since stop 26);
 * ``signatures torch`` / ``signatures numpy``: one block of ``nearest_rows`` in float64,
   ``|x|² − 2 q·x`` and the row arg-min.
 
@@ -36,25 +36,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from partialmatch.anchors import max_over_rows
-
-
-def _np_max_over_rows(S: np.ndarray, block: int = 16) -> tuple[np.ndarray, np.ndarray]:
-    """numpy's ``(S.max(0), S.argmax(0))`` by blocks of rows (the first maximum)."""
-    n, m = S.shape
-    nb = n // block
-    B = S[: nb * block].reshape(nb, block, m)
-    bm = B.max(axis=1)                                    # (nb, m)
-    b = bm.argmax(axis=0)
-    v = bm[b, np.arange(m)]
-    j = (B[b, :, np.arange(m)] == v[:, None]).argmax(axis=1)
-    i = b * block + j
-    if nb * block < n:
-        rest = S[nb * block:]
-        vt, it = rest.max(axis=0), rest.argmax(axis=0)
-        later = vt > v
-        v, i = np.where(later, vt, v), np.where(later, it + nb * block, i)
-    return v, i
+from partialmatch.anchors import _max_over_rows_torch, max_over_rows
 
 
 def cases(seed: int = 0) -> dict:
@@ -68,20 +50,20 @@ def cases(seed: int = 0) -> dict:
     xn, Xtn, qn = xx.numpy(), Xt.numpy(), Q.numpy()
     block = np.empty((len(qn), len(xn)))
 
-    def pass_torch():
+    def pass_torch():                                     # anchors._similarity_stats_torch's steps
         S = Ff @ Fp.T
-        max_over_rows(S)
+        _max_over_rows_torch(S)
         S.max(dim=1)
 
     def pass_mixed():
         S = torch.from_numpy(a @ b.T)
-        max_over_rows(S)
+        _max_over_rows_torch(S)
         S.max(dim=1)
 
-    def pass_numpy():
+    def pass_numpy():                                     # anchors.similarity_stats' steps on the CPU
         S = a @ b.T
-        _np_max_over_rows(S)
-        S.max(axis=1), S.argmax(axis=1)
+        max_over_rows(S)
+        S[np.arange(len(S)), S.argmax(axis=1)]
 
     def sig_torch():
         torch.addmm(xx[None, :].expand(len(Q), -1), Q, Xt, beta=1.0, alpha=-2.0).argmin(dim=1)
