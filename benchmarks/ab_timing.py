@@ -22,7 +22,10 @@ alike. Variants:
   on the pairs the search searched in the run ``--searched-in`` (its rows' notes; on
   the others the two variants run the same code);
 * ``torch``: cached operators, the similarity passes in torch (MKL on the CPU), as
-  until stop 25, where ``cached`` runs them in numpy (OpenBLAS; stop 26).
+  until stop 25, where ``cached`` runs them in numpy (OpenBLAS; stop 26);
+* ``stop25``: as ``torch``, and the orientation search's feature passes one at a time
+  between its similarity passes, as until stop 25, where ``cached`` groups them
+  (``matching._rotated_features``): stop 25's code path, on the same operators.
 
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
@@ -64,6 +67,29 @@ def torch_similarity():
         yield
     finally:
         anchors.similarity_stats, matching.similarity_stats = saved
+
+
+@contextlib.contextmanager
+def one_pass_at_a_time():
+    """Inside the block the orientation search computes each orientation's features just
+    before its similarity pass, as until stop 25 (no groups)."""
+    import functools
+
+    import partialmatch.matching as matching
+
+    saved = matching._rotated_features
+    matching._rotated_features = functools.partial(saved, group_bytes=0)
+    try:
+        yield
+    finally:
+        matching._rotated_features = saved
+
+
+@contextlib.contextmanager
+def stop25_code():
+    """The similarity passes in torch and the feature passes one at a time."""
+    with torch_similarity(), one_pass_at_a_time():
+        yield
 
 
 @contextlib.contextmanager
@@ -119,7 +145,7 @@ def main() -> None:
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
-                    help="of cached, computed, unscreened, torch (cached always runs)")
+                    help="of cached, computed, unscreened, torch, stop25 (cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -133,7 +159,8 @@ def main() -> None:
              "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext),
              "unscreened": (replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None), None,
                             contextlib.nullcontext),
-             "torch": (DEFAULT_ORIENTATION, None, torch_similarity)}
+             "torch": (DEFAULT_ORIENTATION, None, torch_similarity),
+             "stop25": (DEFAULT_ORIENTATION, None, stop25_code)}
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:

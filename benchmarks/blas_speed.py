@@ -20,7 +20,9 @@ Cases:
   device); ``pass numpy+torch``: the product in numpy, the reductions in torch;
   ``pass numpy``: all in numpy (``similarity_stats`` on the CPU since stop 26);
 * ``signatures torch`` / ``signatures numpy``: one block of ``nearest_rows`` in float64,
-  ``|x|² − 2 q·x`` and the row arg-min.
+  ``|x|² − 2 q·x`` and the row arg-min;
+* ``linear torch`` / ``linear numpy``: one of the feature network's linear layers on a
+  full shape, ``(10,000, 128) @ (128, 128)``, float32 (the network runs in torch).
 
 Not a test: it measures, and says nothing about the results, which differ between the
 two libraries in the last digits (so a switch would change benchmark results).
@@ -49,6 +51,9 @@ def cases(seed: int = 0) -> dict:
     xx, Xt = (X * X).sum(dim=1), X.T.contiguous()
     xn, Xtn, qn = xx.numpy(), Xt.numpy(), Q.numpy()
     block = np.empty((len(qn), len(xn)))
+    H = torch.randn(10000, 128, generator=g)
+    W = torch.randn(128, 128, generator=g)
+    Hn, Wn = H.numpy(), W.numpy()
 
     def pass_torch():                                     # anchors._similarity_stats_torch's steps
         S = Ff @ Fp.T
@@ -76,7 +81,8 @@ def cases(seed: int = 0) -> dict:
 
     return {"product torch": lambda: Ff @ Fp.T, "product numpy": lambda: a @ b.T,
             "pass torch": pass_torch, "pass numpy+torch": pass_mixed, "pass numpy": pass_numpy,
-            "signatures torch": sig_torch, "signatures numpy": sig_numpy}
+            "signatures torch": sig_torch, "signatures numpy": sig_numpy,
+            "linear torch": lambda: H @ W, "linear numpy": lambda: Hn @ Wn}
 
 
 def main() -> None:

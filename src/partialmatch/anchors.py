@@ -151,6 +151,7 @@ def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
     about half the time of torch's (MKL) for these products on this project's AMD
     processor, and switching between the two libraries' thread pools within a pass
     cost more than it saved (``benchmarks/blas_speed.py``; docs/status.md, stop 26).
+    The softmax of the paper's rule (``with_mass``; not the default rule) is still torch's.
     Features on another device stay there (torch).
     """
     Ff, Fp = _prepare(F_full, normalize), _prepare(F_part, normalize)

@@ -60,7 +60,7 @@ from partialmatch.correspondence import overlap_masks, transfer_region  # noqa: 
 from partialmatch.datasets.cp2p import (SPLITS_DIR, default_pair_list, read_pair_list,  # noqa: F401 (re-exported)
                                         write_pair_list)
 from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
-from partialmatch.fields import PairConfig, TwoFields, random_anchors
+from partialmatch.fields import PairConfig, TwoFields, area_threshold, random_anchors
 from partialmatch.geometry import Operators, get_operators
 from partialmatch.io import atomic_path
 from partialmatch.mesh import Mesh, area_centroid, total_area, vertex_areas
@@ -382,8 +382,6 @@ def equal_area_regions(probabilities: tuple[np.ndarray, np.ndarray], areas: tupl
     vertices (:func:`partialmatch.fields.area_threshold`) up to the smaller (``"min"``)
     or the mean (``"mean"``) of the two ``regions``' areas (``areas``: per-vertex, in one
     unit for both shapes)."""
-    from partialmatch.fields import area_threshold
-
     a = [float(np.asarray(A, dtype=np.float64)[np.asarray(r, dtype=bool)].sum()) for A, r in zip(areas, regions)]
     if how == "min":
         target = min(a)
