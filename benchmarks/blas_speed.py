@@ -10,8 +10,9 @@ On this project's AMD processor the two differ, and mixing them costs: a numpy p
 leaves OpenBLAS's threads spinning while torch's threads run the next step. Sizes are
 those of a CUTS pair (10,000 full vertices, a chunk of 2,237 partial ones, 128 features;
 5,202 × 10,000 signatures of 32 graph distances, in blocks of 8 MiB). Random data, a
-fixed seed; each case is timed ``--repeat`` times in turn with the others, and the
-minimum and median are printed.
+fixed seed; each case is timed ``--repeat`` times in turn with the others (as in the
+pipeline, where each step follows another library's), then ``--repeat`` times alone (the
+library's own speed), and the minimum and median of both are printed.
 
 Cases:
 * ``product torch`` / ``product numpy``: ``S = F_f F_pᵀ`` for one chunk, float32;
@@ -85,6 +86,13 @@ def cases(seed: int = 0) -> dict:
             "linear torch": lambda: H @ W, "linear numpy": lambda: Hn @ Wn}
 
 
+def timed(f) -> float:
+    """Seconds of one call of ``f``."""
+    t = time.perf_counter()
+    f()
+    return time.perf_counter() - t
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=15)
@@ -95,17 +103,22 @@ def main() -> None:
     cs = cases()
     for f in cs.values():                                 # warm up
         f()
-    times: dict[str, list[float]] = {k: [] for k in cs}
+    turns: dict[str, list[float]] = {k: [] for k in cs}
     for _ in range(a.repeat):                             # in turn, so a drift falls on every case alike
         for k, f in cs.items():
-            t = time.perf_counter()
-            f()
-            times[k].append(time.perf_counter() - t)
-    print(f"{'case':<20} {'min ms':>8} {'median ms':>10}")
+            turns[k].append(timed(f))
+    alone = {}
+    for k, f in cs.items():                               # each alone: no other library's threads between runs
+        f()
+        alone[k] = [timed(f) for _ in range(a.repeat)]
+    print(f"{'case':<20} {'in turn: min ms':>16} {'median ms':>10} {'alone: min ms':>14} {'median ms':>10}")
     rows = {}
-    for k, ts in times.items():
-        rows[k] = {"min_s": float(np.min(ts)), "median_s": float(np.median(ts)), "all_s": ts}
-        print(f"{k:<20} {1e3 * np.min(ts):8.1f} {1e3 * np.median(ts):10.1f}")
+    for k in cs:
+        rows[k] = {"min_s": float(np.min(turns[k])), "median_s": float(np.median(turns[k])), "all_s": turns[k],
+                   "alone_min_s": float(np.min(alone[k])), "alone_median_s": float(np.median(alone[k])),
+                   "alone_all_s": alone[k]}
+        print(f"{k:<20} {1e3 * rows[k]['min_s']:16.1f} {1e3 * rows[k]['median_s']:10.1f} "
+              f"{1e3 * rows[k]['alone_min_s']:14.1f} {1e3 * rows[k]['alone_median_s']:10.1f}")
     print(f"torch {torch.__version__} ({'MKL' if torch.backends.mkl.is_available() else 'no MKL'}), "
           f"numpy {np.__version__}, {a.threads} torch threads")
     if a.json:
