@@ -355,3 +355,11 @@ def test_rotated_features_are_each_rotations_own_pass_in_order(group_bytes):
     for i, F in got:
         np.testing.assert_allclose(F[:, :3], rotated_about_centroid(part, rotations[i]).vertices, atol=1e-6)
     assert len(calls) == len(rotations)
+
+
+def test_humans_model_rule_needs_the_margin_over_cuts_and_gives_ties_to_cuts():
+    rule = load_benchmark("humans_model_rule")
+    assert rule.verdict({"cuts": 0.730, "cuts-fold0": 0.734, "cuts-fold2": 0.733}) == "cuts"
+    assert rule.verdict({"cuts": 0.730, "cuts-fold0": 0.735, "cuts-fold2": 0.740}) == "cuts-fold2"
+    assert rule.verdict({"cuts": 0.740, "cuts-fold0": 0.740}) == "cuts"
+    assert rule.verdict({"cuts": 0.740, "cuts-fold1": 0.700}) == "cuts"
