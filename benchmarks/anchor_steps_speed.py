@@ -16,21 +16,11 @@ sources of the full shape is timed undirected and directed on the symmetric edge
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from timing_compare import best_of
 
 CHUNKS_MIB = (256, 64, 16, 4)
-
-
-def best_of(repeats: int, fn) -> tuple[float, object]:
-    """The shortest wall time of ``repeats`` calls of ``fn`` and its last result."""
-    times, out = [], None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return min(times), out
 
 
 def main() -> None:

@@ -6,8 +6,8 @@
 The similarity pass (:func:`partialmatch.anchors.similarity_stats`) and the nearest
 signatures (:func:`partialmatch.fmaps.nearest_rows`) spend most of their time in one
 product each. torch's CPU wheels run them through MKL; numpy's wheels through OpenBLAS.
-On this project's AMD processor the two differ, and mixing them costs: a numpy product
-leaves OpenBLAS's threads spinning while torch's threads run the next step. Sizes are
+On this project's AMD processor the two differ, and taking turns between them costs
+(our reading: one library's threads still spin while the other's run). Sizes are
 those of a CUTS pair (10,000 full vertices, a chunk of 2,237 partial ones, 128 features;
 5,202 × 10,000 signatures of 32 graph distances, in blocks of 8 MiB). Random data, a
 fixed seed; each case is timed ``--repeat`` times in turn with the others (as in the
@@ -33,11 +33,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from timing_compare import timed
 
 from partialmatch.anchors import _max_over_rows_torch, max_over_rows
 
@@ -86,13 +86,6 @@ def cases(seed: int = 0) -> dict:
             "linear torch": lambda: H @ W, "linear numpy": lambda: Hn @ Wn}
 
 
-def timed(f) -> float:
-    """Seconds of one call of ``f``."""
-    t = time.perf_counter()
-    f()
-    return time.perf_counter() - t
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=15)
@@ -106,11 +99,11 @@ def main() -> None:
     turns: dict[str, list[float]] = {k: [] for k in cs}
     for _ in range(a.repeat):                             # in turn, so a drift falls on every case alike
         for k, f in cs.items():
-            turns[k].append(timed(f))
+            turns[k].append(timed(f)[0])
     alone = {}
     for k, f in cs.items():                               # each alone: no other library's threads between runs
         f()
-        alone[k] = [timed(f) for _ in range(a.repeat)]
+        alone[k] = [timed(f)[0] for _ in range(a.repeat)]
     print(f"{'case':<20} {'in turn: min ms':>16} {'median ms':>10} {'alone: min ms':>14} {'median ms':>10}")
     rows = {}
     for k in cs:

@@ -36,8 +36,8 @@ MARGIN = 0.005
 
 def verdict(ious: dict[str, float], margin: float = MARGIN) -> str:
     """The model the rule picks from ``{checkpoint: mean IoU}`` (which must hold ``cuts``)."""
-    best = max(sorted(ious), key=lambda c: (ious[c], c == "cuts"))
-    return best if best != "cuts" and ious[best] >= ious["cuts"] + margin else "cuts"
+    best = max(sorted(ious), key=ious.get)      # cuts itself never clears the margin over cuts
+    return best if ious[best] >= ious["cuts"] + margin else "cuts"
 
 
 def main() -> None:

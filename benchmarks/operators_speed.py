@@ -24,7 +24,6 @@ import os
 import platform
 import sys
 import tempfile
-import time
 import warnings
 from pathlib import Path
 
@@ -38,15 +37,7 @@ from partialmatch.datasets import resolve_data_dir
 from partialmatch.geometry import generalized_eigenpairs, get_operators, laplacian
 from partialmatch.io import read_mesh
 from partialmatch.mesh import Mesh, normalize_area
-
-
-def _best(fn, repeat: int):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
+from timing_compare import best_of
 
 
 def _meshes(data_dir, shapes: list[str] | None, big: bool) -> list[Mesh]:
@@ -75,15 +66,15 @@ def main(argv: list[str] | None = None) -> int:
     meshes = _meshes(args.data_dir, args.shapes, not args.no_big)
     rows = []
     for m in tqdm(meshes, desc="meshes", file=sys.stderr):
-        t_lap, (L, mass) = _best(lambda: laplacian(m), args.repeat)
-        t_ours, (ev, _) = _best(lambda: generalized_eigenpairs(L, mass, args.k), args.repeat)
+        t_lap, (L, mass) = best_of(args.repeat, lambda: laplacian(m))
+        t_ours, (ev, _) = best_of(args.repeat, lambda: generalized_eigenpairs(L, mass, args.k))
 
         def plain():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 return sla.eigsh(L, k=args.k, M=sp.diags(mass), sigma=-1e-8)
 
-        t_plain, (ev_p, _) = _best(plain, args.repeat)
+        t_plain, (ev_p, _) = best_of(args.repeat, plain)
         rows.append({"mesh": m.name, "n_verts": m.n_verts, "lap_s": t_lap, "ours_s": t_ours,
                      "plain_s": t_plain, "ratio": t_ours / t_plain,
                      "max_rel_eval_diff": float(np.max(np.abs(np.sort(ev_p) - ev)[1:] / np.sort(ev_p)[1:]))})
@@ -92,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         cache = Cache(tmp)
         get_operators(cat, args.k, cache=cache)                  # compute + save
-        t_load, _ = _best(lambda: get_operators(cat, args.k, cache=cache), max(args.repeat, 5))
+        t_load, _ = best_of(max(args.repeat, 5), lambda: get_operators(cat, args.k, cache=cache))
 
     print(f"\n{'mesh':16s} {'n':>6s} {'lap s':>7s} {'ours s':>7s} {'plain s':>8s} {'ratio':>6s}")
     for r in rows:

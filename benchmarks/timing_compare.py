@@ -16,8 +16,25 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 
 import numpy as np
+
+
+def timed(fn) -> tuple[float, object]:
+    """The wall time of one call of ``fn`` and its result (the benchmarks' timer)."""
+    t = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t, out
+
+
+def best_of(repeats: int, fn) -> tuple[float, object]:
+    """The shortest wall time of ``repeats`` calls of ``fn`` and its last result."""
+    times, out = [], None
+    for _ in range(repeats):
+        t, out = timed(fn)
+        times.append(t)
+    return min(times), out
 
 
 def searched(row: dict, method: str) -> bool:
