@@ -15,6 +15,7 @@ from partialmatch.metrics import region_scores
 from partialmatch.p2p import (P2PAnchorConfig, P2PMatcher, default_pair_list, overlap_fractions, overlap_masks,
                               p2p_anchors, read_pair_list, transfer_region, write_pair_list)
 from partialmatch.synthetic import icosphere, submesh
+from scripts import load_benchmark
 
 
 # ------------------------------------------------------------------ pair lists
@@ -380,3 +381,14 @@ def test_equal_area_regions_give_both_shapes_one_area_by_largest_field_values():
     np.testing.assert_array_equal(m2, [1, 1, 1, 1, 1, 1, 1])             # 3.5 ≥ 3.25, the whole shape
     with pytest.raises(ValueError, match="equal_area"):
         equal_area_regions((f1, f2), (A1, A2), (r1, r2), "max")
+
+
+def test_p2p_anchor_rule_needs_the_margin_and_no_fold_loss():
+    rule = load_benchmark("p2p_anchor_rule")
+    d = rule.DEFAULT
+    assert rule.verdict({d: [0.6, 0.6, 0.6], "a": [0.61, 0.6, 0.6]}) == d              # +0.0033: under the margin
+    assert rule.verdict({d: [0.6, 0.6, 0.6], "a": [0.62, 0.6, 0.6]}) == "a"            # +0.0067
+    assert rule.verdict({d: [0.6, 0.6, 0.6], "a": [0.64, 0.6, 0.585]}) == d            # a fold loses 0.015
+    assert rule.verdict({d: [0.6, 0.6, 0.6], "a": [0.62, 0.6, 0.6], "b": [0.6, 0.6, 0.6]}) == "a"
+    assert rule.rule_label({"sigma": 0.1, "slack": 1.0}, {"max_residual": 0.08, "rounds": 2}) == d
+    assert rule.rule_label(None, None) == "none none"

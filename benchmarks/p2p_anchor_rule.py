@@ -1,0 +1,85 @@
+"""The partial-to-partial anchors retuned for the CUTS fold models: a rule written
+before its rows (stop 27).
+
+The consistency filter (σ 0.1 / slack 1) and the spreading's residual bound (0.08, two
+rounds) were chosen with the fine-tuned ``cp2p-fold*`` models (docs/p2p.md, tables E,
+F, H); since stop 25 the CUTS fold models ``cuts-fold*`` are the default extractors of
+``bench cp2p`` and have not been tuned for. Each fold model is tuned on its own
+training pairs (both shapes in the other two folds; the pairs of tables E–I):
+
+    for F in 0 1 2; do
+        python -m partialmatch.p2p tune --checkpoint cuts-fold$F --folds OTHERS --stride 4 --limit 24 \
+            --thresholds none --filters 0.05/1,0.1/1,0.2/1 --spreads 0.06x2,0.08x2,0.1x2,0.12x2 \
+            --json docs/results/cp2p_tune_anchors_cutsfold$F.json
+    done                                    # OTHERS: 1,2 for fold 0; 0,2 for fold 1; 0,1 for fold 2
+    .venv/bin/python benchmarks/p2p_anchor_rule.py docs/results/cp2p_tune_anchors_cutsfold*.json
+
+**The rule**, committed before any of the three runs: of the 12 rules (3 filters × 4
+residuals, two rounds each, the default region rule with equal areas), the one with the
+highest mean over the three folds of each fold's mean IoU replaces the default (filter
+0.1/1, residual 0.08) if that mean is at least 0.005 above the default's and it loses
+no more than 0.01 on any fold; otherwise the default stays. Ties go to the default. The
+60 test pairs are run once after the choice, only if the default changes.
+
+Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+#: the gain the winner needs over the default (mean over the folds), and the most it may lose on a fold
+MARGIN, FOLD_LOSS = 0.005, 0.01
+DEFAULT = "0.1/1 0.08x2"
+
+
+def rule_label(filt: dict | None, spread: dict | None) -> str:
+    """``"SIGMA/SLACK RESIDUALxROUNDS"`` of one tuned rule (``none`` where absent)."""
+    f = "none" if filt is None else f"{filt['sigma']:g}/{filt['slack']:g}"
+    s = "none" if spread is None else f"{spread['max_residual']:g}x{spread['rounds']}"
+    return f"{f} {s}"
+
+
+def verdict(per_fold: dict[str, list[float]], default: str = DEFAULT, margin: float = MARGIN,
+            fold_loss: float = FOLD_LOSS) -> str:
+    """The rule picked from ``{label: [mean IoU on fold 0, 1, 2]}`` (which must hold ``default``)."""
+    mean = {k: sum(v) / len(v) for k, v in per_fold.items()}
+    best = max(sorted(mean), key=mean.get)
+    base = per_fold[default]
+    ok = (mean[best] >= mean[default] + margin
+          and all(b >= d - fold_loss for b, d in zip(per_fold[best], base)))
+    return best if ok else default
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("results", nargs=3, help="the three tune JSON files, folds 0, 1, 2 in any order")
+    a = ap.parse_args()
+    runs = {}
+    for path in a.results:
+        d = json.loads(open(path).read())
+        fold = d["checkpoint"].rsplit("fold", 1)[-1] if d.get("checkpoint") else None
+        if fold not in {"0", "1", "2"} or not d["checkpoint"].startswith("cuts-fold"):
+            raise SystemExit(f"{path}: not a tune run of a cuts-fold model")
+        runs[int(fold)] = d
+    if sorted(runs) != [0, 1, 2]:
+        raise SystemExit("need one run of each of cuts-fold0, cuts-fold1, cuts-fold2")
+    per_fold: dict[str, list[float]] = {}
+    precision: dict[str, list[float]] = {}
+    for f in (0, 1, 2):
+        d = runs[f]
+        for filt, spread, iou, prec in zip(d["filters"], d["spreads"], d["iou"], d["anchor_precision"]):
+            per_fold.setdefault(rule_label(filt, spread), []).append(iou)
+            precision.setdefault(rule_label(filt, spread), []).append(prec)
+    if DEFAULT not in per_fold or any(len(v) != 3 for v in per_fold.values()):
+        raise SystemExit("the three runs must tune the same rules, the default among them")
+    print(f"{'filter spread':<16} {'fold 0':>7} {'fold 1':>7} {'fold 2':>7} {'mean':>7} {'anchor prec':>11}")
+    for k, v in per_fold.items():
+        print(f"{k:<16} {v[0]:7.3f} {v[1]:7.3f} {v[2]:7.3f} {sum(v) / 3:7.3f} {sum(precision[k]) / 3:11.3f}")
+    print(f"rule (the best by the mean, if {MARGIN} above {DEFAULT!r} and no fold {FOLD_LOSS} below): "
+          f"{verdict(per_fold)}")
+
+
+if __name__ == "__main__":
+    main()
