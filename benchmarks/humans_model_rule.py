@@ -30,14 +30,15 @@ from __future__ import annotations
 import argparse
 import json
 
+from rules import verdict as rule_verdict
+
 #: the margin the winner needs over ``cuts`` (mean IoU on the 40 pairs)
 MARGIN = 0.005
 
 
 def verdict(ious: dict[str, float], margin: float = MARGIN) -> str:
     """The model the rule picks from ``{checkpoint: mean IoU}`` (which must hold ``cuts``)."""
-    best = max(sorted(ious), key=ious.get)      # cuts itself never clears the margin over cuts
-    return best if ious[best] >= ious["cuts"] + margin else "cuts"
+    return rule_verdict({k: [v] for k, v in ious.items()}, "cuts", margin)
 
 
 def main() -> None:

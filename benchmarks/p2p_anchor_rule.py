@@ -29,6 +29,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from rules import verdict
+
 #: the gain the winner needs over the default (mean over the folds), and the most it may lose on a fold
 MARGIN, FOLD_LOSS = 0.005, 0.01
 DEFAULT = "0.1/1 0.08x2"
@@ -39,17 +41,6 @@ def rule_label(filt: dict | None, spread: dict | None) -> str:
     f = "none" if filt is None else f"{filt['sigma']:g}/{filt['slack']:g}"
     s = "none" if spread is None else f"{spread['max_residual']:g}x{spread['rounds']}"
     return f"{f} {s}"
-
-
-def verdict(per_fold: dict[str, list[float]], default: str = DEFAULT, margin: float = MARGIN,
-            fold_loss: float = FOLD_LOSS) -> str:
-    """The rule picked from ``{label: [mean IoU on fold 0, 1, 2]}`` (which must hold ``default``)."""
-    mean = {k: sum(v) / len(v) for k, v in per_fold.items()}
-    best = max(sorted(mean), key=mean.get)
-    base = per_fold[default]
-    ok = (mean[best] >= mean[default] + margin
-          and all(b >= d - fold_loss for b, d in zip(per_fold[best], base)))
-    return best if ok else default
 
 
 def main() -> None:
@@ -78,7 +69,7 @@ def main() -> None:
     for k, v in per_fold.items():
         print(f"{k:<16} {v[0]:7.3f} {v[1]:7.3f} {v[2]:7.3f} {sum(v) / 3:7.3f} {sum(precision[k]) / 3:11.3f}")
     print(f"rule (the best by the mean, if {MARGIN} above {DEFAULT!r} and no fold {FOLD_LOSS} below): "
-          f"{verdict(per_fold)}")
+          f"{verdict(per_fold, DEFAULT, MARGIN, FOLD_LOSS)}")
 
 
 if __name__ == "__main__":

@@ -383,12 +383,18 @@ def test_equal_area_regions_give_both_shapes_one_area_by_largest_field_values():
         equal_area_regions((f1, f2), (A1, A2), (r1, r2), "max")
 
 
-def test_p2p_anchor_rule_needs_the_margin_and_no_fold_loss():
+
+def test_a_rule_needs_the_margin_on_the_mean_and_no_set_far_below():
+    rules = load_benchmark("rules")
+    d = "default"
+    assert rules.verdict({d: [0.6, 0.6, 0.6], "a": [0.61, 0.6, 0.6]}, d) == d              # +0.0033 on the mean
+    assert rules.verdict({d: [0.6, 0.6, 0.6], "a": [0.62, 0.6, 0.6]}, d) == "a"            # +0.0067
+    assert rules.verdict({d: [0.6, 0.6, 0.6], "a": [0.64, 0.6, 0.585]}, d) == d            # a set 0.015 below
+    assert rules.verdict({d: [0.6, 0.6, 0.6], "a": [0.62, 0.6, 0.6], "b": [0.6, 0.6, 0.6]}, d) == "a"
+    assert rules.verdict({d: [0.6], "a": [0.6]}, d) == d                                    # ties: the default
+
+
+def test_p2p_anchor_rule_labels_its_rules_as_the_tune_writes_them():
     rule = load_benchmark("p2p_anchor_rule")
-    d = rule.DEFAULT
-    assert rule.verdict({d: [0.6, 0.6, 0.6], "a": [0.61, 0.6, 0.6]}) == d              # +0.0033: under the margin
-    assert rule.verdict({d: [0.6, 0.6, 0.6], "a": [0.62, 0.6, 0.6]}) == "a"            # +0.0067
-    assert rule.verdict({d: [0.6, 0.6, 0.6], "a": [0.64, 0.6, 0.585]}) == d            # a fold loses 0.015
-    assert rule.verdict({d: [0.6, 0.6, 0.6], "a": [0.62, 0.6, 0.6], "b": [0.6, 0.6, 0.6]}) == "a"
-    assert rule.rule_label({"sigma": 0.1, "slack": 1.0}, {"max_residual": 0.08, "rounds": 2}) == d
+    assert rule.rule_label({"sigma": 0.1, "slack": 1.0}, {"max_residual": 0.08, "rounds": 2}) == rule.DEFAULT
     assert rule.rule_label(None, None) == "none none"

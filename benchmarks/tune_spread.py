@@ -1,0 +1,105 @@
+"""The partial-to-full spreading's landmarks and rounds, rechecked with the fold models of
+stop 24 (trainable diffusion times) on pairs that are no model's test pairs: a rule
+written before its rows (stop 27).
+
+Spreading (:class:`partialmatch.anchors.SpreadConfig`) places every partial vertex by
+its graph distances to 32 landmark pairs, in two rounds. Both were chosen with the
+92–93-epoch fold models (16 landmarks 0.837, 32 0.841; three rounds 0.855 against 0.853;
+docs/anchors.md). Each pair is prepared once with the default pipeline (its orientation
+chosen as shipped); every variant then spreads, fits the field and cuts the region:
+
+    for F in 0 1 2; do
+        OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_spread.py --dataset shrec16-cuts \\
+            --checkpoint cuts-fold$F --train-of-fold $F --limit 40 --json docs/results/tune_spread_cutstrain_fold$F.json
+    done
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_spread.py --dataset faust-cuts \\
+        --checkpoint cuts-fold0 --limit 40 --json docs/results/tune_spread_faust_fold0.json
+    .venv/bin/python benchmarks/tune_spread.py --verdict docs/results/tune_spread_*.json
+
+**The rule**, committed before any of the four runs: the variant with the highest mean
+over the four sets of each set's mean IoU replaces the default (32 landmarks, two
+rounds) if that mean is at least 0.005 above the default's and it loses no more than
+0.01 on any set; otherwise the default stays (ties go to it). The held-out CUTS pairs
+are run once after the choice, only if the default changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from rules import verdict
+
+#: label -> (landmarks, rounds); "32x2" is the default
+VARIANTS = {"32x2": (32, 2), "16x2": (16, 2), "48x2": (48, 2), "64x2": (64, 2), "32x3": (32, 3), "64x3": (64, 3)}
+DEFAULT = "32x2"
+MARGIN, SET_LOSS = 0.005, 0.01
+
+
+def pair_row(matcher, pair, variants: dict[str, tuple[int, int]]) -> dict:
+    """``{"name", "iou": {label: IoU}}`` of one pair, prepared once."""
+    from partialmatch.metrics import region_scores
+
+    prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
+    gt, areas = pair.gt_region(), pair.full_areas
+    base = matcher.spread_config
+    row = {"name": pair.name, "iou": {}}
+    for label, (landmarks, rounds) in variants.items():
+        res = matcher.match_prepared(prep, spread=replace(base, landmarks=landmarks, rounds=rounds))
+        row["iou"][label] = region_scores(res.region, gt, areas)["iou"]
+    return row
+
+
+def print_verdict(paths: list[str]) -> None:
+    import json
+
+    per_set: dict[str, list[float]] = {}
+    names = []
+    for path in paths:
+        d = json.loads(open(path).read())
+        names.append(f"{d['dataset']} {d['checkpoint']}" + ("" if d["train_of_fold"] is None
+                                                             else f" (training shapes of fold {d['train_of_fold']})"))
+        for k, v in d["mean_iou"].items():
+            per_set.setdefault(k, []).append(v)
+    if DEFAULT not in per_set or any(len(v) != len(paths) for v in per_set.values()):
+        raise SystemExit("the runs must measure the same variants, the default among them")
+    for i, n in enumerate(names):
+        print(f"set {i}: {n}")
+    print(f"{'variant':<8} " + " ".join(f"{'set ' + str(i):>7}" for i in range(len(paths))) + f" {'mean':>7}")
+    for k, v in per_set.items():
+        print(f"{k:<8} " + " ".join(f"{x:7.3f}" for x in v) + f" {np.mean(v):7.3f}")
+    print(f"rule (the best by the mean, if {MARGIN} above {DEFAULT} and no set {SET_LOSS} below): {verdict(per_set, DEFAULT, MARGIN, SET_LOSS)}")
+
+
+def main(argv=None) -> int:
+    import sys
+
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--verdict":
+        print_verdict(argv[1:])
+        return 0
+    from partialmatch.bench import tuning_parser, tuning_rows, write_result
+    from partialmatch.matching import PartialMatcher
+
+    ap = tuning_parser(__doc__)
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    args = ap.parse_args(argv)
+    variants = {k: VARIANTS[k] for k in args.variants.split(",")}
+    matcher = PartialMatcher.from_pretrained(args.checkpoint)        # the default pipeline
+    rows = tuning_rows(args, matcher, lambda m, pair: pair_row(m, pair, variants))
+    iou = np.array([[r["iou"][k] for k in variants] for r in rows])
+    print(f"{args.dataset}, {args.checkpoint}, {len(rows)} pairs" +
+          (f" (training shapes of fold {args.train_of_fold})" if args.train_of_fold is not None else ""))
+    for j, k in enumerate(variants):
+        d = iou[:, j] - iou[:, 0]
+        print(f"{k:<8} IoU {iou[:, j].mean():.3f}  gained > 0.05: {int((d > 0.05).sum())}  "
+              f"lost > 0.05: {int((d < -0.05).sum())}")
+    if args.json:
+        write_result(args.json, {"dataset": args.dataset, "checkpoint": args.checkpoint,
+                                 "train_of_fold": args.train_of_fold, "variants": variants,
+                                 "mean_iou": dict(zip(variants, iou.mean(0).tolist())), "pairs": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
