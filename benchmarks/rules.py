@@ -13,3 +13,32 @@ def verdict(per_set: dict[str, list[float]], default: str, margin: float = 0.005
     ok = (mean[best] >= mean[default] + margin
           and all(b >= d - set_loss for b, d in zip(per_set[best], per_set[default])))
     return best if ok else default
+
+
+def set_name(d: dict) -> str:
+    """How a tuning run's JSON (keys ``dataset``, ``checkpoint``, ``train_of_fold``,
+    optionally ``variant``, ``pairs``) names its set of pairs."""
+    return (f"{d['dataset']} {d['checkpoint']}" + (f", parts {d['variant']}" if d.get("variant") else "")
+            + ("" if d.get("train_of_fold") is None else f" (training shapes of fold {d['train_of_fold']})")
+            + f", {len(d['pairs'])} pairs")
+
+
+def print_verdict(paths: list[str], default: str, margin: float = 0.005, set_loss: float = 0.01) -> str:
+    """Read tuning runs (JSON with ``mean_iou``: ``{label: mean IoU}``, one set each), print
+    each label's mean IoU per set and over the sets, and the :func:`verdict`; return it."""
+    import json
+
+    per_set: dict[str, list[float]] = {}
+    for i, path in enumerate(paths):
+        d = json.loads(open(path).read())
+        print(f"set {i}: {set_name(d)}")
+        for k, v in d["mean_iou"].items():
+            per_set.setdefault(k, []).append(v)
+    if default not in per_set or any(len(v) != len(paths) for v in per_set.values()):
+        raise SystemExit("the runs must measure the same settings, the default among them")
+    print(f"{'setting':<8} " + " ".join(f"{'set ' + str(i):>7}" for i in range(len(paths))) + f" {'mean':>7}")
+    for k, v in per_set.items():
+        print(f"{k:<8} " + " ".join(f"{x:7.3f}" for x in v) + f" {sum(v) / len(v):7.3f}")
+    pick = verdict(per_set, default, margin, set_loss)
+    print(f"rule (the best by the mean, if {margin} above {default} and no set {set_loss} below): {pick}")
+    return pick

@@ -28,7 +28,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from rules import verdict
+from rules import print_verdict
 
 #: label -> (landmarks, rounds); "32x2" is the default
 VARIANTS = {"32x2": (32, 2), "16x2": (16, 2), "48x2": (48, 2), "64x2": (64, 2), "32x3": (32, 3), "64x3": (64, 3)}
@@ -50,33 +50,12 @@ def pair_row(matcher, pair, variants: dict[str, tuple[int, int]]) -> dict:
     return row
 
 
-def print_verdict(paths: list[str]) -> None:
-    import json
-
-    per_set: dict[str, list[float]] = {}
-    names = []
-    for path in paths:
-        d = json.loads(open(path).read())
-        names.append(f"{d['dataset']} {d['checkpoint']}" + ("" if d["train_of_fold"] is None
-                                                             else f" (training shapes of fold {d['train_of_fold']})"))
-        for k, v in d["mean_iou"].items():
-            per_set.setdefault(k, []).append(v)
-    if DEFAULT not in per_set or any(len(v) != len(paths) for v in per_set.values()):
-        raise SystemExit("the runs must measure the same variants, the default among them")
-    for i, n in enumerate(names):
-        print(f"set {i}: {n}")
-    print(f"{'variant':<8} " + " ".join(f"{'set ' + str(i):>7}" for i in range(len(paths))) + f" {'mean':>7}")
-    for k, v in per_set.items():
-        print(f"{k:<8} " + " ".join(f"{x:7.3f}" for x in v) + f" {np.mean(v):7.3f}")
-    print(f"rule (the best by the mean, if {MARGIN} above {DEFAULT} and no set {SET_LOSS} below): {verdict(per_set, DEFAULT, MARGIN, SET_LOSS)}")
-
-
 def main(argv=None) -> int:
     import sys
 
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--verdict":
-        print_verdict(argv[1:])
+        print_verdict(argv[1:], DEFAULT, MARGIN, SET_LOSS)
         return 0
     from partialmatch.bench import tuning_parser, tuning_rows, write_result
     from partialmatch.matching import PartialMatcher

@@ -363,3 +363,52 @@ def test_humans_model_rule_needs_the_margin_over_cuts_and_gives_ties_to_cuts():
     assert rule.verdict({"cuts": 0.730, "cuts-fold0": 0.735, "cuts-fold2": 0.740}) == "cuts-fold2"
     assert rule.verdict({"cuts": 0.740, "cuts-fold0": 0.740}) == "cuts"
     assert rule.verdict({"cuts": 0.740, "cuts-fold1": 0.700}) == "cuts"
+
+
+def _dense_cap():
+    """A sphere (642 vertices) and a cap cut from a 4× denser copy of it."""
+    full, dense = icosphere(3), icosphere(4)
+    return full, submesh(dense, dense.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3)
+
+
+@pytest.mark.parametrize("orientation", [None, OrientationSearch(gate=0.0)])    # the gate passes the part as given
+def test_a_denser_part_is_matched_decimated_and_its_map_carried_back_to_its_vertices(orientation):
+    from partialmatch.mesh import mean_edge_length, vertex_density
+
+    full, cap = _dense_cap()
+    assert vertex_density(cap) / vertex_density(full) > 3.5
+    matcher = PartialMatcher(_XYZ(), field=None, orientation=orientation, cache=False, part_density=1.5)
+    prep = matcher.prepare(full, cap, normalize=False)
+    assert prep.part_source is cap and prep.to_part.shape == (cap.n_verts,)
+    ratio = vertex_density(prep.part) / vertex_density(full)
+    assert prep.part.n_verts < cap.n_verts / 2 and 1.2 < ratio < 1.8, ratio
+    res = matcher.match_prepared(prep)
+    assert res.part is cap and res.map.shape == (cap.n_verts,)
+    # xyz features: each partial vertex goes to a full vertex near it
+    assert np.median(np.linalg.norm(full.vertices[res.map] - cap.vertices, axis=1)) < mean_edge_length(full)
+    assert any("decimated from" in n for n in res.notes)
+    assert np.isclose(res.target_area * 4 * np.pi, 0.5 * (1 - 0.3) * 4 * np.pi, rtol=0.05)   # the given part's area
+
+
+def test_a_part_no_denser_than_the_bound_is_matched_as_given():
+    full, cap = _sphere_and_cap()
+    for density in (1.5, None):
+        prep = PartialMatcher(_XYZ(), field=None, orientation=None, cache=False,
+                              part_density=density).prepare(full, cap, normalize=False)
+        assert prep.part is cap and prep.to_part is None and not prep.notes
+    with pytest.raises(ValueError, match="positive"):
+        PartialMatcher(_XYZ(), part_density=0)
+
+
+def test_cli_part_density_is_partial_to_full_and_positive(capsys, tmp_path):
+    from partialmatch.cli import main
+    from partialmatch.io import write_mesh
+
+    mesh = tmp_path / "s.off"
+    write_mesh(mesh, icosphere(1))
+    for argv, word in ((["match", str(mesh), str(mesh), "--p2p", "--part-density", "1.5"], "--part-density"),
+                       (["match", str(mesh), str(mesh), "--part-density", "0"], "positive"),
+                       (["match", str(mesh), str(mesh), "--part-density", "dense"], "positive")):
+        rc = main(argv)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and word in err[0], err

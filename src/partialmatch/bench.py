@@ -31,8 +31,8 @@ from partialmatch.anchors import AnchorConfig, SpreadConfig
 from partialmatch.errors import CheckpointError, DatasetError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
-from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_REGION_SCALE, NetworkFeatures, OrientationSearch,
-                                   PartialMatcher, WKSFeatures)
+from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY, DEFAULT_REGION_SCALE, NetworkFeatures,
+                                   OrientationSearch, PartialMatcher, WKSFeatures)
 from partialmatch.metrics import geodesic_errors, region_scores
 
 METHODS = ("anchors", "lbo", "lbo-nospread", "lbo-all", "rff", "wks+lbo")
@@ -82,6 +82,7 @@ class BenchConfig:
     orientation: OrientationSearch | None = DEFAULT_ORIENTATION   # the network methods' (bench --orientation-search)
     region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE   # region area / part area: bounds on the
     #                                              field's level set, or one fixed scale (PartialMatcher; --region-scale)
+    part_density: float | None = DEFAULT_PART_DENSITY   # decimate denser parts (PartialMatcher; --part-density)
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -335,7 +336,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
     wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device,
-                         spread=config.spread, region_scale=config.region_scale)
+                         spread=config.spread, region_scale=config.region_scale, part_density=config.part_density)
     rows = [done[n] for n in all_names if n in done]
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
@@ -343,7 +344,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
         if ckpt is not None and ckpt not in matchers:
             matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
                                             field=config.field, device=config.device, spread=config.spread,
-                                            orientation=config.orientation, region_scale=config.region_scale)
+                                            orientation=config.orientation, region_scale=config.region_scale,
+                                            part_density=config.part_density)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
         row["weights"] = weights_id(ckpt, ids) if ckpt else None

@@ -113,7 +113,7 @@ def _spread_from_args(args: argparse.Namespace):
 
 #: flags that only partial-to-full matching uses: (flag, argparse attribute)
 PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
-                         ("--region-scale", "region_scale"))
+                         ("--region-scale", "region_scale"), ("--part-density", "part_density"))
 
 
 def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
@@ -121,6 +121,24 @@ def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
     given = [flag for flag, attr in PARTIAL_TO_FULL_FLAGS if getattr(args, attr, False)]
     if given:
         raise PartialMatchError(f"{', '.join(given)}: partial-to-full only, not with {where}")
+
+
+def _part_density_from_args(args: argparse.Namespace) -> float | None:
+    """--part-density ``X`` or ``off`` (:data:`~partialmatch.matching.DEFAULT_PART_DENSITY` when not given)."""
+    from partialmatch.matching import DEFAULT_PART_DENSITY
+
+    text = getattr(args, "part_density", None)
+    if text is None:
+        return DEFAULT_PART_DENSITY
+    if text.strip().lower() == "off":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        raise PartialMatchError(f"--part-density must be a positive number or off, got {text!r}")
+    return value
 
 
 def _orientation_from_args(args: argparse.Namespace):
@@ -145,7 +163,8 @@ def _matcher_from_args(args: argparse.Namespace):
     spread = None if getattr(args, "no_spread", False) else _spread_from_args(args)
     orientation = _orientation_from_args(args)
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
-                          refine=refine, spread=spread, orientation=orientation, region_scale=_region_scale_from_args(args))
+                          refine=refine, spread=spread, orientation=orientation, region_scale=_region_scale_from_args(args),
+                          part_density=_part_density_from_args(args))
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -302,7 +321,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models,
                          spread=_spread_from_args(args),
                          orientation=_orientation_from_args(args),
-                         region_scale=_region_scale_from_args(args))
+                         region_scale=_region_scale_from_args(args),
+                         part_density=_part_density_from_args(args))
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -413,6 +433,10 @@ def build_parser() -> argparse.ArgumentParser:
                             "field's level set h(f) >= 1/2 held between LOW and HIGH times the part's area (default "
                             "1,1.5, chosen on FAUST validation and CUTS training pairs); S: exactly S times (1: the "
                             "part's area; 1.1: the previous default); docs/fields.md")
+        s.add_argument("--part-density", default=None, metavar="X|off",
+                       help="partial-to-full: decimate a part whose vertex density is above X times the full "
+                            "shape's to that density before matching, the map carried back to its own vertices "
+                            "(dense scans); off: the part as given (default: off)")
         s.add_argument("--orientation-search", nargs="?", const="always", default=None,
                        choices=("gated", "always", "off"), metavar="gated|always|off",   # matching.ORIENTATION_MODES
                        help="partial-to-full, network features: try the part's features in 24 orientations, for a "

@@ -26,12 +26,16 @@ from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, Spre
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import Operators, get_operators
-from partialmatch.mesh import Mesh, normalize_pair, rotated_about_centroid, total_area
+from partialmatch.mesh import Mesh, decimate, normalize_pair, rotated_about_centroid, total_area, vertex_density
 
 
 #: bounds on the region's area / the part's area with the field's area threshold
 #: (:class:`PartialMatcher`'s ``region_scale``): the field's level set, held within them
 DEFAULT_REGION_SCALE = (1.0, 1.5)
+
+#: the part's vertex density above which it is decimated, as a multiple of the full
+#: shape's (:class:`PartialMatcher`'s ``part_density``; ``None``: never)
+DEFAULT_PART_DENSITY: float | None = None
 
 
 def region_bounds(scale: float | str | tuple[float, float] | list[float]) -> tuple[float, float]:
@@ -516,6 +520,13 @@ class PartialMatcher:
             lying down, a scan in its own frame). ``match --orientation-search``.
         field: the neural field's settings (:class:`~partialmatch.fields.FieldConfig`);
             ``None`` skips the field and returns the anchors as the region.
+        part_density: a part whose vertex density (vertices per unit area) is above
+            this multiple of the full shape's is decimated to it (quadric decimation,
+            :func:`~partialmatch.mesh.decimate`; at least 4× ``k_operators`` vertices)
+            before its operators, and the map is carried back to the part's own
+            vertices (each takes the map of its nearest decimated vertex). For scans
+            much denser than the full shape (PFARM: up to 3× the SMPL shape's density).
+            ``None``: the part as given. ``match --part-density``.
         k_operators: eigenpairs computed per shape (at least what the features and
             the field need).
         device: ``"cpu"`` or ``"cuda"`` for the field (features use their own).
@@ -526,8 +537,12 @@ class PartialMatcher:
                  device: str = "cpu", cache=True, consistency: ConsistencyConfig | None = ConsistencyConfig(),
                  refine: ZoomOutConfig | None = None, spread: SpreadConfig | None = SpreadConfig(),
                  orientation: OrientationSearch | None = DEFAULT_ORIENTATION,
-                 region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE):
+                 region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE,
+                 part_density: float | None = DEFAULT_PART_DENSITY):
+        if part_density is not None and not part_density > 0:
+            raise ValueError(f"part_density must be positive or None, got {part_density}")
         self.region_scale = region_bounds(region_scale)
+        self.part_density = part_density
         self.features = features
         self.orientation = orientation
         self.anchor_config = anchors or AnchorConfig()
@@ -561,6 +576,7 @@ class PartialMatcher:
         if normalize:
             full, part, _ = normalize_pair(full, part)
         t = time.perf_counter()
+        source, (part, to_part, notes) = part, self.coarsened(full, part)
         ops_f, ops_p = self.operators(full), self.operators(part)
         sec["operators"] = time.perf_counter() - t
         t = time.perf_counter()
@@ -568,18 +584,39 @@ class PartialMatcher:
         if self.orientation is None or getattr(self.features, "rotation_invariant", False):
             F_p = self.features(part, ops_p)
             sec["features"] = time.perf_counter() - t
-            return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec)
+            return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes, part_source=source, to_part=to_part)
         cfg = self.orientation
         scores, cands = orientation_candidates(self.features, full, part, ops_p, F_f, cfg,
                                                top=cfg.top if cfg.rerank else 1)
         preps = [Prepared(full, part, ops_f, ops_p, F_f, F, sec, similarity=st) for _, F, st in cands]
-        choice, notes = self._pick_orientation(scores, [c[0] for c in cands], preps)
+        choice, orientation_notes = self._pick_orientation(scores, [c[0] for c in cands], preps)
         prep = preps[choice]
         sec["features"] = time.perf_counter() - t
         if cfg.rerank and len(cands) > 1:    # the winner's anchors are memoised: reported with the anchors
             sec["features"] -= prep.anchors(self.anchor_config, self.consistency_config, self.spread_config)[1]
-        prep.notes, prep.orientation = notes, cands[choice][0]
+        prep.notes, prep.orientation = notes + orientation_notes, cands[choice][0]
+        prep.part_source, prep.to_part = source, to_part
         return prep
+
+    def coarsened(self, full: Mesh, part: Mesh) -> tuple[Mesh, np.ndarray | None, list[str]]:
+        """``part`` decimated as ``part_density`` says: the mesh to match, each of the
+        given part's vertices' nearest vertex on it ``(n_part,)`` (``None`` when not
+        decimated) and the note saying so."""
+        if self.part_density is None:
+            return part, None, []
+        ratio = vertex_density(part) / vertex_density(full)
+        n = max(int(round(part.n_verts * self.part_density / ratio)), 4 * self.k_operators)
+        if ratio <= self.part_density or n >= part.n_verts:
+            return part, None, []
+        from scipy.spatial import cKDTree
+
+        coarse = decimate(part, n)
+        if coarse is part:                      # no decimation backend
+            return part, None, []
+        to_part = cKDTree(coarse.vertices).query(part.vertices)[1].astype(np.int64)
+        return coarse, to_part, [f"the part's vertex density is {ratio:.2f}× the full shape's: matched decimated "
+                                 f"from {part.n_verts} to {coarse.n_verts} vertices (part_density "
+                                 f"{self.part_density:g}); the map is carried back by nearest vertex"]
 
     def _pick_orientation(self, scores: np.ndarray, index: list[int], preps: list["Prepared"]
                           ) -> tuple[int, list[str]]:
@@ -642,7 +679,7 @@ class PartialMatcher:
             refined, seconds = prep.refined(anchors or self.anchor_config, rc)
             anchor_mask[refined] = True
             sec["anchors"] += seconds
-        full_area, target = total_area(full), total_area(part)
+        full_area, target = total_area(full), total_area(part if prep.part_source is None else prep.part_source)
         if target > full_area:
             notes.append(f"the part's area is {target / full_area:.2f}× the full shape's: "
                          "the whole full shape is taken as the target")
@@ -668,6 +705,9 @@ class PartialMatcher:
         rest = np.flatnonzero(pmap < 0)
         if len(rest):
             pmap[rest] = restricted_nearest(prep.F_full, prep.F_part[rest], region)
+        if prep.to_part is not None:             # from the decimated part back to the part's own vertices
+            pmap, part = pmap[prep.to_part], prep.part_source
+            refined = None if refined is None else refined[prep.to_part]
         sec["map"] = time.perf_counter() - t
         sec["total"] = sum(sec.values())
         return MatchResult(region=region, probabilities=probs, anchors=anchor_mask, map=pmap, seconds=sec,
@@ -696,6 +736,8 @@ class Prepared:
     notes: list[str] = field(default_factory=list)          # from the feature stage (orientation search)
     similarity: dict | None = None                          # mutual_stats(F_full, F_part), if computed already
     orientation: int = 0          # the orientation search's pick: index into OrientationSearch.matrices()
+    part_source: Mesh | None = None        # the part as given, when ``part`` is its decimated copy
+    to_part: np.ndarray | None = None      # (n_source,) each given vertex's nearest vertex of ``part``
     _memo: dict = field(default_factory=dict, repr=False)   # anchors and refined maps, by setting
 
     def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None,

@@ -289,6 +289,30 @@ def clean(vertices: np.ndarray, faces: np.ndarray, name: str = "", path: str | N
     return Mesh(vertices, faces, name, vertex_map, n_in, tuple(problems + notes), original)
 
 
+# ----------------------------------------------------------------------------- resolution
+
+
+def decimate(mesh: Mesh, n_verts: int) -> Mesh:
+    """A quadric-decimated copy with about ``n_verts`` vertices (the mesh itself if it
+    already has fewer, or if trimesh's decimation backend is not installed)."""
+    if mesh.n_verts <= n_verts:
+        return mesh
+    import trimesh
+
+    t = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    try:
+        d = t.simplify_quadric_decimation(face_count=int(round(mesh.n_faces * n_verts / mesh.n_verts)))
+    except (ImportError, ModuleNotFoundError):
+        warnings.warn("fast-simplification is not installed; the mesh is used at its full resolution (slower)")
+        return mesh
+    return clean(np.asarray(d.vertices), np.asarray(d.faces), name=f"{mesh.name}-dec{n_verts}", warn=False)
+
+
+def vertex_density(mesh: Mesh) -> float:
+    """Vertices per unit area."""
+    return mesh.n_verts / total_area(mesh)
+
+
 # ----------------------------------------------------------------------------- normalisation
 
 

@@ -42,7 +42,7 @@ from scipy.spatial import cKDTree
 from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fmaps import FMapConfig, FMapLayer, gt_fmap, spectral_loss
 from partialmatch.layers import DiffusionNet, DiffusionNetConfig, MeshTensors, input_features
-from partialmatch.mesh import Mesh, mean_edge_length
+from partialmatch.mesh import Mesh, decimate, mean_edge_length
 
 CHECKPOINT_FORMAT = "partialmatch-diffusionnet"
 CHECKPOINT_VERSION = 1
@@ -160,24 +160,6 @@ def trained_on(state: dict, per_class: int | None = None) -> list[str]:
 
 
 # ----------------------------------------------------------------------------- data preparation
-
-
-def decimate(mesh: Mesh, n_verts: int) -> Mesh:
-    """A quadric-decimated copy with about ``n_verts`` vertices (the mesh itself if it
-    already has fewer, or if trimesh's decimation backend is not installed)."""
-    if mesh.n_verts <= n_verts:
-        return mesh
-    import trimesh
-
-    t = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
-    try:
-        d = t.simplify_quadric_decimation(face_count=int(round(mesh.n_faces * n_verts / mesh.n_verts)))
-    except (ImportError, ModuleNotFoundError):
-        warnings.warn("fast-simplification is not installed; training on full-resolution meshes (slower)")
-        return mesh
-    from partialmatch.mesh import clean
-
-    return clean(np.asarray(d.vertices), np.asarray(d.faces), name=f"{mesh.name}-dec{n_verts}", warn=False)
 
 
 @dataclass
