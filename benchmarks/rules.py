@@ -42,3 +42,23 @@ def print_verdict(paths: list[str], default: str, margin: float = 0.005, set_los
     pick = verdict(per_set, default, margin, set_loss)
     print(f"rule (the best by the mean, if {margin} above {default} and no set {set_loss} below): {pick}")
     return pick
+
+
+def report_rows(args, rows: list[dict], labels: list[str], **extra) -> None:
+    """Print each label's mean IoU over a tuning run's ``rows`` (each ``{"iou": {label:
+    IoU}}``) with the pairs it gains or loses more than 0.05 on against the first label,
+    and write the run's JSON (``args.json``: dataset, checkpoint, train_of_fold, ``extra``,
+    ``mean_iou``, pairs) for :func:`print_verdict`."""
+    import numpy as np
+
+    from partialmatch.bench import write_result
+
+    iou = np.array([[r["iou"][k] for k in labels] for r in rows])
+    head = {"dataset": args.dataset, "checkpoint": args.checkpoint, "train_of_fold": args.train_of_fold, **extra}
+    print(set_name({**head, "pairs": rows}))
+    for j, k in enumerate(labels):
+        d = iou[:, j] - iou[:, 0]
+        print(f"{k:<8} IoU {iou[:, j].mean():.3f}  gained > 0.05: {int((d > 0.05).sum())}  "
+              f"lost > 0.05: {int((d < -0.05).sum())}")
+    if args.json:
+        write_result(args.json, {**head, "mean_iou": dict(zip(labels, iou.mean(0).tolist())), "pairs": rows})

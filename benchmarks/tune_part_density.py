@@ -27,8 +27,7 @@ held-out CUTS pairs are run once after the choice, only if the default changes.
 
 from __future__ import annotations
 
-import numpy as np
-from rules import print_verdict
+from rules import print_verdict, report_rows
 
 SETTINGS = {"off": None, "1.5": 1.5, "1": 1.0}
 DEFAULT = "off"
@@ -60,7 +59,7 @@ def main(argv=None) -> int:
     if argv and argv[0] == "--verdict":
         print_verdict(argv[1:], DEFAULT, MARGIN, SET_LOSS)
         return 0
-    from partialmatch.bench import tuning_parser, tuning_rows, write_result
+    from partialmatch.bench import tuning_parser, tuning_rows
     from partialmatch.matching import NetworkFeatures, PartialMatcher
 
     ap = tuning_parser(__doc__)
@@ -70,17 +69,7 @@ def main(argv=None) -> int:
     features = NetworkFeatures(args.checkpoint)
     matchers = {k: PartialMatcher(features, part_density=SETTINGS[k]) for k in args.settings.split(",")}
     rows = tuning_rows(args, None, lambda _, pair: pair_row(matchers, pair, args.variant))
-    iou = np.array([[r["iou"][k] for k in matchers] for r in rows])
-    print(f"{args.dataset}, {args.checkpoint}, parts {args.variant}, {len(rows)} pairs" +
-          (f" (training shapes of fold {args.train_of_fold})" if args.train_of_fold is not None else ""))
-    for j, k in enumerate(matchers):
-        d = iou[:, j] - iou[:, 0]
-        print(f"{k:<6} IoU {iou[:, j].mean():.3f}  gained > 0.05: {int((d > 0.05).sum())}  "
-              f"lost > 0.05: {int((d < -0.05).sum())}")
-    if args.json:
-        write_result(args.json, {"dataset": args.dataset, "checkpoint": args.checkpoint, "variant": args.variant,
-                                 "train_of_fold": args.train_of_fold, "settings": list(matchers),
-                                 "mean_iou": dict(zip(matchers, iou.mean(0).tolist())), "pairs": rows})
+    report_rows(args, rows, list(matchers), variant=args.variant, settings=list(matchers))
     return 0
 
 

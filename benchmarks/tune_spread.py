@@ -27,8 +27,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import numpy as np
-from rules import print_verdict
+from rules import print_verdict, report_rows
 
 #: label -> (landmarks, rounds); "32x2" is the default
 VARIANTS = {"32x2": (32, 2), "16x2": (16, 2), "48x2": (48, 2), "64x2": (64, 2), "32x3": (32, 3), "64x3": (64, 3)}
@@ -57,7 +56,7 @@ def main(argv=None) -> int:
     if argv and argv[0] == "--verdict":
         print_verdict(argv[1:], DEFAULT, MARGIN, SET_LOSS)
         return 0
-    from partialmatch.bench import tuning_parser, tuning_rows, write_result
+    from partialmatch.bench import tuning_parser, tuning_rows
     from partialmatch.matching import PartialMatcher
 
     ap = tuning_parser(__doc__)
@@ -66,17 +65,7 @@ def main(argv=None) -> int:
     variants = {k: VARIANTS[k] for k in args.variants.split(",")}
     matcher = PartialMatcher.from_pretrained(args.checkpoint)        # the default pipeline
     rows = tuning_rows(args, matcher, lambda m, pair: pair_row(m, pair, variants))
-    iou = np.array([[r["iou"][k] for k in variants] for r in rows])
-    print(f"{args.dataset}, {args.checkpoint}, {len(rows)} pairs" +
-          (f" (training shapes of fold {args.train_of_fold})" if args.train_of_fold is not None else ""))
-    for j, k in enumerate(variants):
-        d = iou[:, j] - iou[:, 0]
-        print(f"{k:<8} IoU {iou[:, j].mean():.3f}  gained > 0.05: {int((d > 0.05).sum())}  "
-              f"lost > 0.05: {int((d < -0.05).sum())}")
-    if args.json:
-        write_result(args.json, {"dataset": args.dataset, "checkpoint": args.checkpoint,
-                                 "train_of_fold": args.train_of_fold, "variants": variants,
-                                 "mean_iou": dict(zip(variants, iou.mean(0).tolist())), "pairs": rows})
+    report_rows(args, rows, list(variants), variants=variants)
     return 0
 
 
