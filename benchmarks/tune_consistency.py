@@ -99,7 +99,7 @@ def main(argv=None) -> int:
         for label, (cons, field, zoom, spread) in variants.items():
             res = matcher.match_prepared(prep, field=FieldConfig(**field), refine=ZoomOutConfig() if zoom else None,
                                          consistency=None if cons is None else ConsistencyConfig(**cons),
-                                         spread=None if spread is None else SpreadConfig(**{"rounds": 1, **spread}))
+                                         spread=None if spread is None else SpreadConfig(**{"rounds": 1, "landmarks": 32, **spread})   # the defaults when measured)
             s = region_scores(res.region, gt, areas)
             s["anchors"], s["anchor_precision"] = int(res.anchors.sum()), float(gt[res.anchors].mean())
             row["variants"][label] = s

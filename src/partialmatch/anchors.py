@@ -452,9 +452,10 @@ class SpreadConfig:
 
     Attributes:
         landmarks: anchors (farthest-point sample on the full shape) whose graph
-            distances place the partial vertices. 32 chosen on CUTS training pairs
-            (``benchmarks/tune_consistency.py``, docs/anchors.md: 16 gave 0.837, 32 0.841,
-            no spreading 0.812 mean IoU over 48 pairs).
+            distances place the partial vertices. 32 chosen with the 92–93-epoch fold
+            models on CUTS training pairs (``benchmarks/tune_consistency.py``,
+            docs/anchors.md: 16 gave 0.837, 32 0.841, no spreading 0.812 mean IoU over
+            48 pairs); 64, with three rounds, since stop 27 (below).
         max_residual: a partial vertex joins only if the RMS difference of its distance
             signature and its image's is at most this (units of ``sqrt(full area)``);
             ``None``: every partial vertex (chosen: 0.04 gave 0.827, 0.08 0.836).
@@ -467,15 +468,20 @@ class SpreadConfig:
             every round's image joins the anchors and the last round's map is the map.
             2 raised the mean IoU on the 48 CUTS training pairs from 0.841 to 0.853
             and on the 120 held-out pairs from 0.728 to 0.740 (with the fold models of
-            the time; docs/anchors.md), so 2 is the default for partial-to-full
-            matching (3 rounds: 0.855, not worth the time).
+            the time; docs/anchors.md; 3 rounds: 0.855, then not worth the time).
+            With the fold models of stop 24 (trainable diffusion times), 64
+            landmarks in 3 rounds passed a rule written first on the FAUST validation
+            pairs and the three fold models' CUTS training pairs (mean IoU over the four
+            sets 0.800 → 0.806; ``benchmarks/tune_spread.py``, docs/anchors.md), so the
+            partial-to-full default is 64 × 3 since stop 27. Partial-to-partial keeps
+            its own, 32 × 2 (:data:`partialmatch.p2p.P2P_SPREAD`).
     """
 
-    landmarks: int = 32
+    landmarks: int = 64
     max_residual: float | None = None
     min_landmarks: int = 3
     seed: int = 0
-    rounds: int = 2
+    rounds: int = 3
 
 
 def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,

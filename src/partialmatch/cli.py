@@ -105,7 +105,8 @@ def _spread_from_args(args: argparse.Namespace):
     """The partial-to-full SpreadConfig of --spread-rounds (at least 1)."""
     from partialmatch.anchors import SpreadConfig
 
-    rounds = getattr(args, "spread_rounds", SpreadConfig.rounds)
+    rounds = getattr(args, "spread_rounds", None)
+    rounds = SpreadConfig.rounds if rounds is None else rounds
     if rounds < 1:
         raise PartialMatchError(f"--spread-rounds must be at least 1, got {rounds}")
     return SpreadConfig(rounds=rounds)
@@ -425,9 +426,10 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--device", default="cpu", help="cpu (default) or cuda")
 
     def _partial_to_full_args(s):
-        s.add_argument("--spread-rounds", type=int, default=2,
-                       help="partial-to-full: rounds of spreading the anchors (default 2; 1: CUTS 0.728 against "
-                            "0.740 with the previous fold models, docs/anchors.md)")
+        s.add_argument("--spread-rounds", type=int, default=None,
+                       help="partial-to-full: rounds of spreading the anchors, from 64 landmarks (default 3, "
+                            "chosen on training pairs in stop 27; 1: CUTS 0.728 against 0.740 for 2 with the "
+                            "fold models of that time, docs/anchors.md)")
         s.add_argument("--region-scale", default=None, metavar="S|LOW,HIGH",
                        help="partial-to-full: the region's area as a multiple of the part's: LOW,HIGH takes the "
                             "field's level set h(f) >= 1/2 held between LOW and HIGH times the part's area (default "

@@ -287,6 +287,11 @@ class OrientationSearch:
     #: exactly those of the search without the screen.
     screen_keep: int | None = None
     seed: int = 0                   # the screening subsets
+    #: with ``rerank="distortion"``: the spreading whose map's distortion ranks the
+    #: candidates (when the matcher spreads at all). 32 landmarks in two rounds, the
+    #: spreading the search was chosen with; the matcher's own (64 in three rounds
+    #: since stop 27) then spreads the winner's anchors (benchmarks/tune_spread.py).
+    spread: SpreadConfig = SpreadConfig(landmarks=32, rounds=2)
 
     def __post_init__(self):
         if self.score not in ("mutual", "consistent"):
@@ -592,8 +597,10 @@ class PartialMatcher:
         choice, orientation_notes = self._pick_orientation(scores, [c[0] for c in cands], preps)
         prep = preps[choice]
         sec["features"] = time.perf_counter() - t
-        if cfg.rerank and len(cands) > 1:    # the winner's anchors are memoised: reported with the anchors
-            sec["features"] -= prep.anchors(self.anchor_config, self.consistency_config, self.spread_config)[1]
+        if cfg.rerank and len(cands) > 1:    # the winner's memoised anchors are reported with the anchors
+            same = self._search_spread() == self.spread_config     # else only the filtered ones are shared
+            sec["features"] -= prep.anchors(self.anchor_config, self.consistency_config,
+                                            self.spread_config if same else None)[1]
         prep.notes, prep.orientation = notes + orientation_notes, cands[choice][0]
         prep.part_source, prep.to_part = source, to_part
         return prep
@@ -652,9 +659,16 @@ class PartialMatcher:
         """:func:`~partialmatch.anchors.map_distortion` of the map this matcher's anchors
         give on ``prep``: the spreading's multilateration map, else each partial vertex's
         most similar full vertex. The anchors are memoised in ``prep``."""
-        anc, _ = prep.anchors(self.anchor_config, self.consistency_config, self.spread_config)
+        anc, _ = prep.anchors(self.anchor_config, self.consistency_config, self._search_spread())
         pmap = anc.spread_map if anc.spread_map is not None else anc.nearest_full
         return map_distortion(prep.full, prep.part, pmap)
+
+    def _search_spread(self) -> SpreadConfig | None:
+        """The spreading whose map ranks the orientation candidates: the search's own
+        (:attr:`OrientationSearch.spread`), or none when this matcher does not spread."""
+        if self.spread_config is None or self.orientation is None:
+            return None
+        return self.orientation.spread
 
     def match_prepared(self, prep: "Prepared", anchors: AnchorConfig | None = None,
                        field: FieldConfig | None | str = "default",

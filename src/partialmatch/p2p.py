@@ -177,6 +177,12 @@ def write_default_lists(out_dir: str | os.PathLike = SPLITS_DIR, data_dir=None, 
 # ----------------------------------------------------------------------------- anchors
 
 
+#: partial-to-partial spreading (:func:`spread_p2p_anchors`): 32 landmarks, residual ≤ 0.08,
+#: two rounds (docs/p2p.md, tables F and H); partial-to-full spreads with 64 in three
+#: rounds since stop 27 (:class:`~partialmatch.anchors.SpreadConfig`), not retuned here
+P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.08, rounds=2)
+
+
 @dataclass(frozen=True)
 class P2PAnchorConfig:
     """The anchor rule on ``P = F1 F2ᵀ`` (see the module docstring).
@@ -212,7 +218,7 @@ class P2PAnchorConfig:
     chunk_bytes: int = 256 * 2 ** 20
     # alone, every filter lowered the IoU on training pairs (table E); with spreading σ 0.1 / slack 1 is best (table F)
     consistency: ConsistencyConfig | None = ConsistencyConfig(sigma=0.1, slack=1.0)
-    spread: SpreadConfig | None = SpreadConfig(max_residual=0.08, rounds=2)   # docs/p2p.md, tables F and H
+    spread: SpreadConfig | None = P2P_SPREAD   # docs/p2p.md, tables F and H
 
     def every_mutual_pair(self) -> "P2PAnchorConfig":
         """This rule with every mutual pair's ends as the anchors, neither filtered nor
@@ -885,7 +891,7 @@ def parse_spread(text: str) -> SpreadConfig | None:
         return None
     residual, x, rounds = text.strip().lower().partition("x")
     try:
-        config = SpreadConfig(max_residual=float(residual), rounds=int(rounds) if x else 1)
+        config = replace(P2P_SPREAD, max_residual=float(residual), rounds=int(rounds) if x else 1)
     except ValueError:
         raise PartialMatchError(f"bad spreading {text!r}: use 'none', a residual, e.g. 0.08, "
                                 "or a residual and rounds, e.g. 0.08x2") from None
