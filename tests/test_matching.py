@@ -204,6 +204,29 @@ def test_rerank_by_distortion_undoes_a_rotation_and_says_so():
         OrientationSearch(rerank="area")
 
 
+def test_the_search_ranks_with_its_own_spreading_and_the_winner_is_spread_as_the_matcher_says():
+    """The candidates' maps come from ``OrientationSearch.spread`` (32 landmarks, two
+    rounds, as the search was chosen); the winner's anchors then from the matcher's own
+    spreading (64 in three rounds): both are in the winner's memo, and the result's."""
+    from dataclasses import replace
+
+    from partialmatch.anchors import SpreadConfig
+
+    full, cap = _lumpy_sphere_and_cap()
+    cfg = OrientationSearch(rerank="distortion", top=3)
+    assert cfg.spread == SpreadConfig(landmarks=32, rounds=2) and SpreadConfig() == SpreadConfig(landmarks=64, rounds=3)
+    own = SpreadConfig(landmarks=16, rounds=1)
+    matcher = PartialMatcher(_XYZ(), field=None, orientation=cfg, cache=False, spread=own)
+    prep = matcher.prepare(full, rotated_about_centroid(cap, octahedral_rotations()[11]), normalize=False)
+    spreads = {key[2] for key in prep._memo}
+    assert cfg.spread in spreads and own not in spreads
+    matcher.match_prepared(prep)
+    assert own in {key[2] for key in prep._memo}
+    unspread = PartialMatcher(_XYZ(), field=None, orientation=replace(cfg), cache=False, spread=None)
+    prep = unspread.prepare(full, rotated_about_centroid(cap, octahedral_rotations()[11]), normalize=False)
+    assert {key[2] for key in prep._memo} == {None}            # no spreading anywhere without the matcher's
+
+
 @pytest.mark.parametrize("rerank", [None, "distortion"])
 def test_a_margin_keeps_the_part_as_given_unless_another_orientation_is_that_much_better(rerank):
     """The inverse rotation is better than the rotated cap as given by a finite factor:
