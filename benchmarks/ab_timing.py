@@ -25,7 +25,10 @@ alike. Variants:
   until stop 25, where ``cached`` runs them in numpy (OpenBLAS; stop 26);
 * ``stop25``: as ``torch``, and the orientation search's feature passes one at a time
   between its similarity passes, as until stop 25, where ``cached`` groups them
-  (``matching._rotated_features``): stop 25's code path, on the same operators.
+  (``matching._rotated_features``): stop 25's code path, on the same operators
+  (but for the spreading, this stop's; see ``stop26``);
+* ``stop26``: cached operators, partial-to-full spreading with 32 landmarks in two
+  rounds, the default until stop 26 (stop 27: 64 in three rounds).
 
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
@@ -131,6 +134,7 @@ def main() -> None:
     import torch
     from tqdm import tqdm
 
+    from partialmatch.anchors import SpreadConfig
     from partialmatch.bench import (BenchConfig, append_row, checkpoint_for_pair, finished_rows, run_pair,
                                     write_result)
     from partialmatch.datasets import list_pairs, load_pairs, read_name_lines
@@ -145,7 +149,7 @@ def main() -> None:
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
-                    help="of cached, computed, unscreened, torch, stop25 (cached always runs)")
+                    help="of cached, computed, unscreened, torch, stop25, stop26 (cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -155,12 +159,14 @@ def main() -> None:
     names = read_name_lines(args.pairs, 1, "pair-name list") if args.pairs else list_pairs("shrec16-cuts",
                                                                                           args.data_dir)
     empty = tempfile.mkdtemp(prefix="partialmatch-ab-cache-")
-    every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext),
-             "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext),
+    spread = SpreadConfig()
+    every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread),
+             "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext, spread),
              "unscreened": (replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None), None,
-                            contextlib.nullcontext),
-             "torch": (DEFAULT_ORIENTATION, None, torch_similarity),
-             "stop25": (DEFAULT_ORIENTATION, None, stop25_code)}
+                            contextlib.nullcontext, spread),
+             "torch": (DEFAULT_ORIENTATION, None, torch_similarity, spread),
+             "stop25": (DEFAULT_ORIENTATION, None, stop25_code, spread),
+             "stop26": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, SpreadConfig(landmarks=32, rounds=2))}
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:
@@ -180,9 +186,9 @@ def main() -> None:
         row = {"name": pair.name, "searched": bool(is_searched.get(pair.name, False))}
         todo = [v for v in variants if v != "unscreened" or row["searched"]]
         for v in todo[n % len(todo):] + todo[:n % len(todo)]:
-            orientation, root, context = variants[v]
+            orientation, root, context, spread = variants[v]
             if (ckpt, v) not in matchers:
-                matchers[ckpt, v] = PartialMatcher(NetworkFeatures(ckpt), orientation=orientation)
+                matchers[ckpt, v] = PartialMatcher(NetworkFeatures(ckpt), orientation=orientation, spread=spread)
             with cache_at(root), context():
                 res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
             row[v] = {k: res[k] for k in ("seconds", "stage_seconds", "iou")}
