@@ -492,9 +492,10 @@ class PartialMatcher:
             (:class:`~partialmatch.anchors.ConsistencyConfig`; ``None``: keep all).
         spread: spreading the (filtered) anchors over the part by geodesic
             multilateration (:class:`~partialmatch.anchors.SpreadConfig`; ``None``: the
-            rule's anchors only). On by default, in two rounds: it raised the mean IoU on
-            48 CUTS training pairs from 0.812 to 0.841 (one round) and 0.853 (two;
-            docs/anchors.md). ``match --no-spread``, ``--spread-rounds``.
+            rule's anchors only). On by default: it raised the mean IoU on 48 CUTS
+            training pairs from 0.812 to 0.841 (one round) and 0.853 (two; docs/anchors.md);
+            64 landmarks in three rounds since stop 27 (:class:`SpreadConfig`).
+            ``match --no-spread``, ``--spread-rounds``.
         refine: spectral refinement of the anchors
             (:class:`~partialmatch.fmaps.ZoomOutConfig`; ``None``: the rule's anchors
             only). Each partial vertex's most similar full vertex is refined by ZoomOut
