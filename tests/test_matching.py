@@ -423,7 +423,7 @@ def test_a_part_no_denser_than_the_bound_is_matched_as_given():
         PartialMatcher(_XYZ(), part_density=0)
 
 
-def test_cli_part_density_is_partial_to_full_and_positive(capsys, tmp_path):
+def test_cli_part_density_and_spreading_are_partial_to_full_and_checked(capsys, tmp_path):
     from partialmatch.cli import main
     from partialmatch.io import write_mesh
 
@@ -431,7 +431,21 @@ def test_cli_part_density_is_partial_to_full_and_positive(capsys, tmp_path):
     write_mesh(mesh, icosphere(1))
     for argv, word in ((["match", str(mesh), str(mesh), "--p2p", "--part-density", "1.5"], "--part-density"),
                        (["match", str(mesh), str(mesh), "--part-density", "0"], "positive"),
-                       (["match", str(mesh), str(mesh), "--part-density", "dense"], "positive")):
+                       (["match", str(mesh), str(mesh), "--part-density", "dense"], "positive"),
+                       (["match", str(mesh), str(mesh), "--p2p", "--spread-landmarks", "32"], "--spread-landmarks"),
+                       (["match", str(mesh), str(mesh), "--spread-landmarks", "2"], "at least 3"),
+                       (["match", str(mesh), str(mesh), "--spread-rounds", "0"], "at least 1")):
         rc = main(argv)
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 2 and len(err) == 1 and word in err[0], err
+
+
+def test_cli_spreading_flags_make_the_spread_config():
+    from partialmatch.anchors import SpreadConfig
+    from partialmatch.cli import _spread_from_args, build_parser
+
+    def spread(*flags):
+        return _spread_from_args(build_parser().parse_args(["match", "a.off", "b.off", *flags]))
+
+    assert spread() == SpreadConfig()
+    assert spread("--spread-rounds", "2", "--spread-landmarks", "32") == SpreadConfig(landmarks=32, rounds=2)

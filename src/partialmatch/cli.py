@@ -102,19 +102,25 @@ def _region_scale_from_args(args: argparse.Namespace) -> tuple[float, float]:
 
 
 def _spread_from_args(args: argparse.Namespace):
-    """The partial-to-full SpreadConfig of --spread-rounds (at least 1)."""
+    """The partial-to-full SpreadConfig of --spread-rounds and --spread-landmarks (SpreadConfig's
+    defaults where not given)."""
     from partialmatch.anchors import SpreadConfig
 
     rounds = getattr(args, "spread_rounds", None)
     rounds = SpreadConfig.rounds if rounds is None else rounds
+    landmarks = getattr(args, "spread_landmarks", None)
+    landmarks = SpreadConfig.landmarks if landmarks is None else landmarks
     if rounds < 1:
         raise PartialMatchError(f"--spread-rounds must be at least 1, got {rounds}")
-    return SpreadConfig(rounds=rounds)
+    if landmarks < SpreadConfig.min_landmarks:
+        raise PartialMatchError(f"--spread-landmarks must be at least {SpreadConfig.min_landmarks}, got {landmarks}")
+    return SpreadConfig(landmarks=landmarks, rounds=rounds)
 
 
 #: flags that only partial-to-full matching uses: (flag, argparse attribute)
 PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
-                         ("--region-scale", "region_scale"), ("--part-density", "part_density"))
+                         ("--region-scale", "region_scale"), ("--part-density", "part_density"),
+                         ("--spread-rounds", "spread_rounds"), ("--spread-landmarks", "spread_landmarks"))
 
 
 def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
@@ -430,6 +436,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="partial-to-full: rounds of spreading the anchors, from 64 landmarks (default 3, "
                             "chosen on training pairs in stop 27; 1: CUTS 0.728 against 0.740 for 2 with the "
                             "fold models of that time, docs/anchors.md)")
+        s.add_argument("--spread-landmarks", type=int, default=None,
+                       help="partial-to-full: landmarks of each round of spreading (default 64; 32 with "
+                            "--spread-rounds 2 is the default until stop 26, about 0.5 s per CUTS pair faster)")
         s.add_argument("--region-scale", default=None, metavar="S|LOW,HIGH",
                        help="partial-to-full: the region's area as a multiple of the part's: LOW,HIGH takes the "
                             "field's level set h(f) >= 1/2 held between LOW and HIGH times the part's area (default "

@@ -658,17 +658,19 @@ class PartialMatcher:
 
     def map_distortion(self, prep: "Prepared") -> float:
         """:func:`~partialmatch.anchors.map_distortion` of the map this matcher's anchors
-        give on ``prep``: the spreading's multilateration map, else each partial vertex's
-        most similar full vertex. The anchors are memoised in ``prep``."""
+        give on ``prep`` (spread as the orientation search ranks its candidates,
+        :attr:`OrientationSearch.spread`): the spreading's multilateration map, else each
+        partial vertex's most similar full vertex. The anchors are memoised in ``prep``."""
         anc, _ = prep.anchors(self.anchor_config, self.consistency_config, self._search_spread())
         pmap = anc.spread_map if anc.spread_map is not None else anc.nearest_full
         return map_distortion(prep.full, prep.part, pmap)
 
     def _search_spread(self) -> SpreadConfig | None:
         """The spreading whose map ranks the orientation candidates: the search's own
-        (:attr:`OrientationSearch.spread`), or none when this matcher does not spread."""
+        (:attr:`OrientationSearch.spread`), none when this matcher does not spread, and
+        the matcher's own when it has no search."""
         if self.spread_config is None or self.orientation is None:
-            return None
+            return self.spread_config
         return self.orientation.spread
 
     def match_prepared(self, prep: "Prepared", anchors: AnchorConfig | None = None,
