@@ -62,3 +62,15 @@ def report_rows(args, rows: list[dict], labels: list[str], **extra) -> None:
               f"lost > 0.05: {int((d < -0.05).sum())}")
     if args.json:
         write_result(args.json, {**head, "mean_iou": dict(zip(labels, iou.mean(0).tolist())), "pairs": rows})
+
+
+def verdict_requested(argv: list[str] | None, default: str, margin: float = 0.005, set_loss: float = 0.01) -> bool:
+    """A tuning script's ``--verdict FILE ...`` (``argv``: its arguments, ``None`` for
+    the command line's): print the :func:`print_verdict` of those runs and say so."""
+    import sys
+
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--verdict":
+        print_verdict(argv[1:], default, margin, set_loss)
+        return True
+    return False

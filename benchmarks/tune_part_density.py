@@ -27,7 +27,7 @@ held-out CUTS pairs are run once after the choice, only if the default changes.
 
 from __future__ import annotations
 
-from rules import print_verdict, report_rows
+from rules import report_rows, verdict_requested
 
 SETTINGS = {"off": None, "1.5": 1.5, "1": 1.0}
 DEFAULT = "off"
@@ -53,11 +53,7 @@ def pair_row(matchers: dict, pair, variant: str) -> dict:
 
 
 def main(argv=None) -> int:
-    import sys
-
-    argv = sys.argv[1:] if argv is None else argv
-    if argv and argv[0] == "--verdict":
-        print_verdict(argv[1:], DEFAULT, MARGIN, SET_LOSS)
+    if verdict_requested(argv, DEFAULT, MARGIN, SET_LOSS):
         return 0
     from partialmatch.bench import tuning_parser, tuning_rows
     from partialmatch.matching import NetworkFeatures, PartialMatcher

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from rules import print_verdict, report_rows
+from rules import report_rows, verdict_requested
 
 #: label -> (landmarks, rounds); "32x2" is the default
 VARIANTS = {"32x2": (32, 2), "16x2": (16, 2), "48x2": (48, 2), "64x2": (64, 2), "32x3": (32, 3), "64x3": (64, 3)}
@@ -50,11 +50,7 @@ def pair_row(matcher, pair, variants: dict[str, tuple[int, int]]) -> dict:
 
 
 def main(argv=None) -> int:
-    import sys
-
-    argv = sys.argv[1:] if argv is None else argv
-    if argv and argv[0] == "--verdict":
-        print_verdict(argv[1:], DEFAULT, MARGIN, SET_LOSS)
+    if verdict_requested(argv, DEFAULT, MARGIN, SET_LOSS):
         return 0
     from partialmatch.bench import tuning_parser, tuning_rows
     from partialmatch.matching import PartialMatcher

@@ -129,9 +129,12 @@ def test_cli_region_scale_is_partial_to_full_and_positive(capsys, tmp_path):
                        (["match", str(mesh), str(mesh), "--region-scale", "0"], "positive"),
                        (["match", str(mesh), str(mesh), "--region-scale", "1.5,1"], "LOW <= HIGH"),
                        (["match", str(mesh), str(mesh), "--region-scale", "a"], "positive")):
-        rc = main(argv)
-        err = capsys.readouterr().err.strip().splitlines()
-        assert rc == 2 and len(err) == 1 and word in err[0], err
+        _assert_one_line_error(capsys, main(argv), word)
+
+
+def _assert_one_line_error(capsys, rc: int, word: str) -> None:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and word in err[0], err
 
 
 def test_region_bounds_read_one_scale_or_two_bounds():
@@ -435,9 +438,7 @@ def test_cli_part_density_and_spreading_are_partial_to_full_and_checked(capsys, 
                        (["match", str(mesh), str(mesh), "--p2p", "--spread-landmarks", "32"], "--spread-landmarks"),
                        (["match", str(mesh), str(mesh), "--spread-landmarks", "2"], "at least 3"),
                        (["match", str(mesh), str(mesh), "--spread-rounds", "0"], "at least 1")):
-        rc = main(argv)
-        err = capsys.readouterr().err.strip().splitlines()
-        assert rc == 2 and len(err) == 1 and word in err[0], err
+        _assert_one_line_error(capsys, main(argv), word)
 
 
 def test_cli_spreading_flags_make_the_spread_config():
