@@ -21,6 +21,13 @@ highest mean over the three folds of each fold's mean IoU replaces the default (
 no more than 0.01 on any fold; otherwise the default stays. Ties go to the default. The
 60 test pairs are run once after the choice, only if the default changes.
 
+**A second rule**, committed after the first one's rows and before any of its own: the
+first picked the grid's corner (the tightest filter and bound tried), so tighter ones
+are tried around it, on the same pairs (``--filters 0.02/1,0.03/1,0.05/1 --spreads
+0.04x2,0.05x2,0.06x2``, JSON ``cp2p_tune_anchors2_cutsfoldF.json``), against the new
+default ``0.05/1 0.06x2`` (``--default``), with the same margin and fold loss. The test
+pairs are run again only if the default changes.
+
 Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
 """
 
@@ -46,7 +53,9 @@ def rule_label(filt: dict | None, spread: dict | None) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("results", nargs=3, help="the three tune JSON files, folds 0, 1, 2 in any order")
+    ap.add_argument("--default", default=DEFAULT, help=f"the default rule's label (default {DEFAULT!r})")
     a = ap.parse_args()
+    default = a.default
     runs = {}
     for path in a.results:
         d = json.loads(open(path).read())
@@ -63,13 +72,13 @@ def main() -> None:
         for filt, spread, iou, prec in zip(d["filters"], d["spreads"], d["iou"], d["anchor_precision"]):
             per_fold.setdefault(rule_label(filt, spread), []).append(iou)
             precision.setdefault(rule_label(filt, spread), []).append(prec)
-    if DEFAULT not in per_fold or any(len(v) != 3 for v in per_fold.values()):
+    if default not in per_fold or any(len(v) != 3 for v in per_fold.values()):
         raise SystemExit("the three runs must tune the same rules, the default among them")
     print(f"{'filter spread':<16} {'fold 0':>7} {'fold 1':>7} {'fold 2':>7} {'mean':>7} {'anchor prec':>11}")
     for k, v in per_fold.items():
         print(f"{k:<16} {v[0]:7.3f} {v[1]:7.3f} {v[2]:7.3f} {sum(v) / 3:7.3f} {sum(precision[k]) / 3:11.3f}")
-    print(f"rule (the best by the mean, if {MARGIN} above {DEFAULT!r} and no fold {FOLD_LOSS} below): "
-          f"{verdict(per_fold, DEFAULT, MARGIN, FOLD_LOSS)}")
+    print(f"rule (the best by the mean, if {MARGIN} above {default!r} and no fold {FOLD_LOSS} below): "
+          f"{verdict(per_fold, default, MARGIN, FOLD_LOSS)}")
 
 
 if __name__ == "__main__":
