@@ -235,8 +235,8 @@ def test_end_to_end_overlap_of_two_caps():
     pc = PairConfig()
     m = P2PMatcher(_ParentFeatures(null.n_verts), anchors=P2PAnchorConfig(threshold=0.9), pair=pc)
     res = m.match(p1, p2)
-    np.testing.assert_array_equal(res.anchors[0], o1)   # exact features: the anchors are the overlap
-    np.testing.assert_array_equal(res.anchors[1], o2)
+    for a, o in zip(res.anchors, (o1, o2)):  # exact features: the anchors lie in the overlap and nearly cover it
+        assert not (a & ~o).any() and a.sum() >= 0.9 * o.sum(), (a.sum(), o.sum())   # (σ 0.02 drops a few at the cut)
     for k, (o, shape) in enumerate(((o1, res.shapes[0]), (o2, res.shapes[1]))):
         from partialmatch.mesh import vertex_areas
 

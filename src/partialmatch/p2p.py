@@ -15,9 +15,9 @@ Two partial shapes ``X1``, ``X2`` of one class; the task is the overlap: the par
    are kept instead (then, if there are not
    even that many, the most similar one-sided nearest neighbours are added), and the
    result says so in ``notes``. Then partial-to-full's geometric-consistency filter
-   of the pairs (``P2PAnchorConfig.consistency``, σ 0.05 / slack 1) and spreading of
+   of the pairs (``P2PAnchorConfig.consistency``, σ 0.02 / slack 1) and spreading of
    each shape's anchors by geodesic multilateration from them
-   (``P2PAnchorConfig.spread``, residual ≤ 0.06; :func:`spread_p2p_anchors`); alone
+   (``P2PAnchorConfig.spread``, residual ≤ 0.04; :func:`spread_p2p_anchors`); alone
    the filter lowered the IoU on training pairs, with spreading both raised it
    (docs/p2p.md, tables E and F);
 3. two intrinsic (LBO) neural fields fitted jointly,
@@ -178,10 +178,10 @@ def write_default_lists(out_dir: str | os.PathLike = SPLITS_DIR, data_dir=None, 
 
 
 #: partial-to-partial spreading (:func:`spread_p2p_anchors`): 32 landmarks, two rounds
-#: (docs/p2p.md, tables F and H), residual ≤ 0.06 since stop 27 (table J; 0.08 before);
+#: (docs/p2p.md, tables F and H), residual ≤ 0.04 since stop 27 (table J; 0.08 before);
 #: partial-to-full spreads with 64 in three rounds since stop 27
 #: (:class:`~partialmatch.anchors.SpreadConfig`), not retuned here
-P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.06, rounds=2)
+P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.04, rounds=2)
 
 
 @dataclass(frozen=True)
@@ -205,7 +205,7 @@ class P2PAnchorConfig:
             the IoU on CP2P-style training pairs (it raises the anchors' precision but
             thins them; docs/p2p.md, table E); before spreading, σ 0.1 / slack 1 raised
             it (table F; ``python -m partialmatch.p2p tune --filters --spreads``), and
-            with the CUTS fold models σ 0.05 / slack 1 (table J, stop 27).
+            with the CUTS fold models σ 0.02 / slack 1 (table J, stop 27).
         spread: spread the anchors of each shape by geodesic multilateration from the
             mutual pairs (:func:`spread_p2p_anchors`; ``None``: the pairs' own ends only).
             ``max_residual`` must be set: it is what keeps a vertex outside the overlap
@@ -214,8 +214,9 @@ class P2PAnchorConfig:
             IoU 0.661 → 0.666 on 71 training pairs), both with the fine-tuned
             ``cp2p-fold*`` models; retuned with the CUTS fold models, the defaults of
             ``bench cp2p`` since stop 25, by a rule written first
-            (``benchmarks/p2p_anchor_rule.py``): σ 0.05 / slack 1 and residual ≤ 0.06
-            (mean IoU over the three folds' 71 training pairs 0.691 → 0.718; table J).
+            (``benchmarks/p2p_anchor_rule.py``, two rules): σ 0.05 / slack 1 and
+            residual ≤ 0.06 (mean IoU over the three folds' 71 training pairs 0.691 →
+            0.718), then σ 0.02 and residual ≤ 0.04 (0.718 → 0.726; table J).
     """
 
     threshold: float | None = None  # no threshold beat none on training pairs (docs/p2p.md, table C)
@@ -223,8 +224,8 @@ class P2PAnchorConfig:
     min_anchors: int = 10
     chunk_bytes: int = 256 * 2 ** 20
     # alone, every filter lowered the IoU on training pairs (table E); with spreading σ 0.1 / slack 1 was best with
-    # the fine-tuned models (table F), σ 0.05 / slack 1 with the CUTS fold models (table J)
-    consistency: ConsistencyConfig | None = ConsistencyConfig(sigma=0.05, slack=1.0)
+    # the fine-tuned models (table F), σ 0.02 / slack 1 with the CUTS fold models (table J)
+    consistency: ConsistencyConfig | None = ConsistencyConfig(sigma=0.02, slack=1.0)
     spread: SpreadConfig | None = P2P_SPREAD   # docs/p2p.md, tables F and H
 
     def every_mutual_pair(self) -> "P2PAnchorConfig":
