@@ -583,6 +583,7 @@ class PartialMatcher:
             full, part, _ = normalize_pair(full, part)
         t = time.perf_counter()
         source, (part, to_part, notes) = part, self.coarsened(full, part)
+        source = source if to_part is not None else None         # kept only when ``part`` is its decimated copy
         ops_f, ops_p = self.operators(full), self.operators(part)
         sec["operators"] = time.perf_counter() - t
         t = time.perf_counter()
