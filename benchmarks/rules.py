@@ -6,13 +6,25 @@ default."""
 from __future__ import annotations
 
 
-def verdict(per_set: dict[str, list[float]], default: str, margin: float = 0.005, set_loss: float = 0.01) -> str:
-    """The label picked from ``{label: [mean IoU on each set]}`` (which must hold ``default``)."""
+def verdict(per_set: dict[str, list[float]], default: str, margin: float = 0.005, set_loss: float = 0.01,
+            cheapest_first: list[str] | None = None, tolerance: float = 0.0) -> str:
+    """The label picked from ``{label: [mean IoU on each set]}`` (which must hold ``default``).
+    With ``cheapest_first`` (labels ordered by cost) the pick, if it is not the default,
+    gives way to the cheapest label that is within ``tolerance`` of its mean and itself
+    passes the margin and the set loss."""
     mean = {k: sum(v) / len(v) for k, v in per_set.items()}
+
+    def passes(k: str) -> bool:
+        return (mean[k] >= mean[default] + margin
+                and all(b >= d - set_loss for b, d in zip(per_set[k], per_set[default])))
+
     best = max(sorted(mean), key=mean.get)
-    ok = (mean[best] >= mean[default] + margin
-          and all(b >= d - set_loss for b, d in zip(per_set[best], per_set[default])))
-    return best if ok else default
+    if not passes(best):
+        return default
+    for k in cheapest_first or []:
+        if k != default and mean[k] >= mean[best] - tolerance and passes(k):
+            return k
+    return best
 
 
 def set_name(d: dict) -> str:
@@ -23,7 +35,8 @@ def set_name(d: dict) -> str:
             + f", {len(d['pairs'])} pairs")
 
 
-def print_verdict(paths: list[str], default: str, margin: float = 0.005, set_loss: float = 0.01) -> str:
+def print_verdict(paths: list[str], default: str, margin: float = 0.005, set_loss: float = 0.01,
+                  cheapest_first: list[str] | None = None, tolerance: float = 0.0) -> str:
     """Read tuning runs (JSON with ``mean_iou``: ``{label: mean IoU}``, one set each), print
     each label's mean IoU per set and over the sets, and the :func:`verdict`; return it."""
     import json
@@ -39,8 +52,9 @@ def print_verdict(paths: list[str], default: str, margin: float = 0.005, set_los
     print(f"{'setting':<8} " + " ".join(f"{'set ' + str(i):>7}" for i in range(len(paths))) + f" {'mean':>7}")
     for k, v in per_set.items():
         print(f"{k:<8} " + " ".join(f"{x:7.3f}" for x in v) + f" {sum(v) / len(v):7.3f}")
-    pick = verdict(per_set, default, margin, set_loss)
-    print(f"rule (the best by the mean, if {margin} above {default} and no set {set_loss} below): {pick}")
+    pick = verdict(per_set, default, margin, set_loss, cheapest_first, tolerance)
+    cheaper = "" if not cheapest_first else f"; the cheapest within {tolerance} of it that passes too"
+    print(f"rule (the best by the mean, if {margin} above {default} and no set {set_loss} below{cheaper}): {pick}")
     return pick
 
 
@@ -64,13 +78,14 @@ def report_rows(args, rows: list[dict], labels: list[str], **extra) -> None:
         write_result(args.json, {**head, "mean_iou": dict(zip(labels, iou.mean(0).tolist())), "pairs": rows})
 
 
-def verdict_requested(argv: list[str] | None, default: str, margin: float = 0.005, set_loss: float = 0.01) -> bool:
+def verdict_requested(argv: list[str] | None, default: str, margin: float = 0.005, set_loss: float = 0.01,
+                      cheapest_first: list[str] | None = None, tolerance: float = 0.0) -> bool:
     """A tuning script's ``--verdict FILE ...`` (``argv``: its arguments, ``None`` for
     the command line's): print the :func:`print_verdict` of those runs and say so."""
     import sys
 
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--verdict":
-        print_verdict(argv[1:], default, margin, set_loss)
+        print_verdict(argv[1:], default, margin, set_loss, cheapest_first, tolerance)
         return True
     return False

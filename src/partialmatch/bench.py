@@ -31,8 +31,8 @@ from partialmatch.anchors import AnchorConfig, SpreadConfig
 from partialmatch.errors import CheckpointError, DatasetError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
-from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY, DEFAULT_REGION_SCALE, NetworkFeatures,
-                                   OrientationSearch, PartialMatcher, WKSFeatures)
+from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY, DEFAULT_REGION_SCALE, DEFAULT_REPOSE,
+                                   NetworkFeatures, OrientationSearch, PartialMatcher, RePose, WKSFeatures)
 from partialmatch.metrics import geodesic_errors, region_scores
 
 METHODS = ("anchors", "lbo", "lbo-nospread", "lbo-all", "rff", "wks+lbo")
@@ -83,6 +83,7 @@ class BenchConfig:
     region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE   # region area / part area: bounds on the
     #                                              field's level set, or one fixed scale (PartialMatcher; --region-scale)
     part_density: float | None = DEFAULT_PART_DENSITY   # decimate denser parts (PartialMatcher; --part-density)
+    repose: RePose | None = DEFAULT_REPOSE   # the network methods' re-posing (PartialMatcher; --repose)
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -345,7 +346,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
             matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
                                             field=config.field, device=config.device, spread=config.spread,
                                             orientation=config.orientation, region_scale=config.region_scale,
-                                            part_density=config.part_density)
+                                            part_density=config.part_density, repose=config.repose)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
         row["weights"] = weights_id(ckpt, ids) if ckpt else None

@@ -120,7 +120,8 @@ def _spread_from_args(args: argparse.Namespace):
 #: flags that only partial-to-full matching uses: (flag, argparse attribute)
 PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
                          ("--region-scale", "region_scale"), ("--part-density", "part_density"),
-                         ("--spread-rounds", "spread_rounds"), ("--spread-landmarks", "spread_landmarks"))
+                         ("--spread-rounds", "spread_rounds"), ("--spread-landmarks", "spread_landmarks"),
+                         ("--repose", "repose"))
 
 
 def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
@@ -148,6 +149,17 @@ def _part_density_from_args(args: argparse.Namespace) -> float | None:
     return value
 
 
+def _repose_from_args(args: argparse.Namespace):
+    """--repose ``K``, ``KxR`` (R rounds) or ``off`` (:data:`~partialmatch.matching.DEFAULT_REPOSE`
+    when not given)."""
+    from partialmatch.matching import repose_option
+
+    try:
+        return repose_option(getattr(args, "repose", None))
+    except ValueError as e:
+        raise PartialMatchError(f"--repose: {e}") from None
+
+
 def _orientation_from_args(args: argparse.Namespace):
     """The OrientationSearch of --orientation-search: ``gated`` (the default,
     DEFAULT_ORIENTATION), ``always`` (the flag alone) or ``off`` (None)."""
@@ -171,7 +183,7 @@ def _matcher_from_args(args: argparse.Namespace):
     orientation = _orientation_from_args(args)
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
                           refine=refine, spread=spread, orientation=orientation, region_scale=_region_scale_from_args(args),
-                          part_density=_part_density_from_args(args))
+                          part_density=_part_density_from_args(args), repose=_repose_from_args(args))
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -329,7 +341,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                          spread=_spread_from_args(args),
                          orientation=_orientation_from_args(args),
                          region_scale=_region_scale_from_args(args),
-                         part_density=_part_density_from_args(args))
+                         part_density=_part_density_from_args(args),
+                         repose=_repose_from_args(args))
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -448,6 +461,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="partial-to-full: decimate a part whose vertex density is above X times the full "
                             "shape's to that density before matching, the map carried back to its own vertices "
                             "(dense scans); off: the part as given (default: off)")
+        s.add_argument("--repose", default=None, metavar="K|KxR|off",
+                       help="partial-to-full, network features: after a first match, move the part's input "
+                            "coordinates along the map (the displacement low-passed on K eigenvectors), extract its "
+                            "features again and match again; KxR: R rounds; off: one pass (default: off)")
         s.add_argument("--orientation-search", nargs="?", const="always", default=None,
                        choices=("gated", "always", "off"), metavar="gated|always|off",   # matching.ORIENTATION_MODES
                        help="partial-to-full, network features: try the part's features in 24 orientations, for a "

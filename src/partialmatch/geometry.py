@@ -156,6 +156,21 @@ class Operators:
         return Operators(self.mass, self.L, self.evals[:k], self.evecs[:, :k], self.boundary)
 
 
+def low_pass(values: np.ndarray, evecs: np.ndarray, mass: np.ndarray, k: int,
+             weights: np.ndarray | None = None) -> np.ndarray:
+    """``values (n_verts, d)`` projected onto the first ``k`` eigenvectors ``evecs (n_verts,
+    ≥k)``: the mass-weighted least-squares fit ``Φ c`` over the vertices with nonzero
+    ``weights (n_verts,)`` (default all, for which it is ``Φ Φᵀ M values``). Vertices of
+    weight zero take the fit of their neighbours. ``(n_verts, d)``."""
+    phi = np.asarray(evecs[:, :k], dtype=np.float64)
+    w = np.asarray(mass, dtype=np.float64).reshape(-1)
+    if weights is not None:
+        w = w * np.asarray(weights, dtype=np.float64)
+    gram = phi.T @ (w[:, None] * phi)               # (k, k); the identity when every weight is 1
+    gram += 1e-8 * np.trace(gram) * np.eye(len(gram))
+    return phi @ np.linalg.solve(gram, phi.T @ (w[:, None] * np.asarray(values, dtype=np.float64)))
+
+
 def compute_operators(mesh: Mesh, k: int = 128, boundary: Boundary = "neumann",
                       laplacian_kind: LaplacianKind = "cotan") -> Operators:
     """Laplacian, mass and the first ``k`` eigenpairs of ``mesh`` (no cache).

@@ -25,7 +25,7 @@ from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, Spre
                                   spread_anchors)
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
-from partialmatch.geometry import Operators, get_operators
+from partialmatch.geometry import Operators, get_operators, low_pass
 from partialmatch.mesh import Mesh, decimate, normalize_pair, rotated_about_centroid, total_area, vertex_density
 
 
@@ -352,6 +352,84 @@ def orientation_option(mode: str | None) -> OrientationSearch | None:
     return {None: DEFAULT_ORIENTATION, "gated": DEFAULT_ORIENTATION, "always": always, "off": None}[mode]
 
 
+@dataclass(frozen=True)
+class RePose:
+    """Test-time re-posing (not in the paper; stop 28): after a first match, the part's
+    input coordinates are moved towards their images on the full shape under the map,
+    the displacement low-passed onto the part's first ``k`` Laplace–Beltrami
+    eigenvectors (:func:`~partialmatch.geometry.low_pass`), and the part's features are
+    extracted again from the moved coordinates; the anchors, field, region and map are
+    then found afresh. The xyz-input network fails on parts in poses it has not seen
+    (CUTS IoU 0.870 within 20° of the full shape's pose, 0.459 at 40° or more,
+    docs/status.md); a part moved into about the full shape's pose and frame is what it
+    was trained on. Only the network's input changes: the operators, the anchors' graph
+    distances and the field stay the part's own. It is the test-time form of training's
+    synthetic poses (``train --pose-blend``, :func:`~partialmatch.training.blend_pose`).
+
+    Attributes:
+        k: eigenvectors the displacement is low-passed onto (a coarse, smooth
+            deformation: a wrong image moves its neighbourhood only a little).
+        strength: the fraction of the low-passed displacement applied (``1``: about
+            the full shape's pose).
+        rounds: how many times (each round starts from the previous round's map).
+        first_field: whether the passes before the last fit the field. Their map is
+            the spreading's where it places a partial vertex (on CUTS nearly all), so
+            the field only decides where the rest go: the most similar full vertex
+            inside the region with it, among the anchors without. ``False`` (the
+            default) saves a field fit per round; on 9 CUTS training pairs where both
+            were tried the IoUs were equal.
+        first_spread: the spreading of the passes before the last: ``"matcher"``, the
+            matcher's own; or a :class:`~partialmatch.anchors.SpreadConfig`, e.g. the
+            orientation search's (32 landmarks, two rounds), whose anchors a searched
+            pair has already computed. Only where the matcher spreads at all.
+    """
+
+    k: int = 10
+    strength: float = 1.0
+    rounds: int = 1
+    first_field: bool = False
+    first_spread: SpreadConfig | str = "matcher"
+
+    def __post_init__(self):
+        if self.k < 1:
+            raise ValueError(f"RePose.k must be at least 1, not {self.k}")
+        if self.rounds < 1:
+            raise ValueError(f"RePose.rounds must be at least 1, not {self.rounds}")
+        if not isinstance(self.first_spread, SpreadConfig) and self.first_spread != "matcher":
+            raise ValueError(f"RePose.first_spread must be 'matcher' or a SpreadConfig, not {self.first_spread!r}")
+
+    def moved(self, part: Mesh, full: Mesh, part_map: np.ndarray, ops_part: Operators) -> Mesh:
+        """``part`` with its vertices moved by ``strength`` × the low-passed displacement
+        to their images ``full.vertices[part_map]`` (``part_map (n_part,)``, -1: no image,
+        such a vertex moves with its neighbours); faces unchanged."""
+        known = part_map >= 0
+        disp = full.vertices[np.where(known, part_map, 0)] - part.vertices
+        low = low_pass(disp, ops_part.evecs, ops_part.mass, min(self.k, ops_part.k),
+                       weights=None if known.all() else known)
+        return Mesh(part.vertices + self.strength * low, part.faces, name=part.name)
+
+
+#: the default pipeline's re-posing (:class:`PartialMatcher`'s ``repose``; ``None``: none)
+DEFAULT_REPOSE: RePose | None = None
+
+
+def repose_option(text: str | None) -> RePose | None:
+    """The re-posing of ``--repose``: ``"K"`` (``K`` eigenvectors, one round), ``"KxR"``
+    (``R`` rounds) or ``"off"``; ``None``: :data:`DEFAULT_REPOSE`. The other settings are
+    the default's (or :class:`RePose`'s). Raises ``ValueError`` on anything else."""
+    if text is None:
+        return DEFAULT_REPOSE
+    text = text.strip().lower()
+    if text == "off":
+        return None
+    k, _, rounds = text.partition("x")
+    try:
+        k, rounds = int(k), int(rounds or 1)
+    except ValueError:
+        raise ValueError(f"expected K, KxR or off, got {text!r}") from None
+    return replace(DEFAULT_REPOSE or RePose(), k=k, rounds=rounds)
+
+
 def mutual_stats(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> dict:
     """:func:`~partialmatch.anchors.similarity_stats` in cosine similarity without the
     softmax mass: what :func:`mutual_fraction` and the default anchor rule (mutual
@@ -533,6 +611,10 @@ class PartialMatcher:
             vertices (each takes the map of its nearest decimated vertex). For scans
             much denser than the full shape (PFARM: up to 3× the SMPL shape's density).
             ``None``: the part as given. ``match --part-density``.
+        repose: test-time re-posing (:class:`RePose`; ``None``: one pass): the part's
+            features are extracted again with its coordinates moved along the first
+            map, and the pair matched again. Not for rotation-invariant features.
+            ``match --repose``.
         k_operators: eigenpairs computed per shape (at least what the features and
             the field need).
         device: ``"cpu"`` or ``"cuda"`` for the field (features use their own).
@@ -544,11 +626,12 @@ class PartialMatcher:
                  refine: ZoomOutConfig | None = None, spread: SpreadConfig | None = SpreadConfig(),
                  orientation: OrientationSearch | None = DEFAULT_ORIENTATION,
                  region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE,
-                 part_density: float | None = DEFAULT_PART_DENSITY):
+                 part_density: float | None = DEFAULT_PART_DENSITY, repose: RePose | None = DEFAULT_REPOSE):
         if part_density is not None and not part_density > 0:
             raise ValueError(f"part_density must be positive or None, got {part_density}")
         self.region_scale = region_bounds(region_scale)
         self.part_density = part_density
+        self.repose = repose
         self.features = features
         self.orientation = orientation
         self.anchor_config = anchors or AnchorConfig()
@@ -678,10 +761,12 @@ class PartialMatcher:
                        field: FieldConfig | None | str = "default",
                        refine: ZoomOutConfig | None | str = "default",
                        consistency: ConsistencyConfig | None | str = "default",
-                       spread: SpreadConfig | None | str = "default") -> MatchResult:
-        """Anchors, field, region and map of a prepared pair. ``anchors``, ``field``,
-        ``refine``, ``consistency`` and ``spread`` override the matcher's settings for
-        this call (``None``: that stage off)."""
+                       spread: SpreadConfig | None | str = "default",
+                       repose: RePose | None | str = "default") -> MatchResult:
+        """Anchors, field, region and map of a prepared pair, then as many re-posed
+        passes as ``repose`` says. ``anchors``, ``field``, ``refine``, ``consistency``,
+        ``spread`` and ``repose`` override the matcher's settings for this call
+        (``None``: that stage off)."""
         sec = dict(prep.seconds)
         notes: list[str] = list(prep.notes)
         full, part = prep.full, prep.part
@@ -689,19 +774,58 @@ class PartialMatcher:
         rc = self.refine_config if isinstance(refine, str) else refine
         cc = self.consistency_config if isinstance(consistency, str) else consistency
         sc = self.spread_config if isinstance(spread, str) else spread
-        anc, sec["anchors"] = prep.anchors(anchors or self.anchor_config, cc, sc)
-        notes.extend(anc.notes)
-        anchor_mask = anc.mask.copy()              # the result's own; anc is shared by other calls
-        refined = None
-        if rc is not None:
-            refined, seconds = prep.refined(anchors or self.anchor_config, rc)
-            anchor_mask[refined] = True
-            sec["anchors"] += seconds
+        rp = self.repose if isinstance(repose, str) else repose
+        if getattr(self.features, "rotation_invariant", False):
+            rp = None                              # its features do not see the coordinates
         full_area, target = total_area(full), total_area(part if prep.part_source is None else prep.part_source)
         if target > full_area:
             notes.append(f"the part's area is {target / full_area:.2f}× the full shape's: "
                          "the whole full shape is taken as the target")
             target = full_area
+        rule, source, to_part = anchors or self.anchor_config, prep.part_source, prep.to_part
+        passes = 1 + (rp.rounds if rp is not None else 0)
+        for i in range(passes):
+            if i > 0:                              # features of the part moved along the last map
+                t = time.perf_counter()
+                moved = rp.moved(part, full, out.map, prep.ops_part)
+                prep = Prepared(full, part, prep.ops_full, prep.ops_part, prep.F_full,
+                                self.features(moved, prep.ops_part), {})
+                sec["repose"] = sec.get("repose", 0.0) + time.perf_counter() - t
+            last = i == passes - 1
+            early = not last and rp.first_spread != "matcher" and sc is not None
+            out = self._one_pass(prep, rule, fc if last or rp.first_field else None, rc, cc,
+                                 rp.first_spread if early else sc, target)
+            for k, v in out.seconds.items():
+                sec[k] = sec.get(k, 0.0) + v
+        notes.extend(out.notes)
+        if rp is not None:
+            notes.append(f"re-posed {rp.rounds}×: the part's features extracted again with its coordinates moved "
+                         f"{rp.strength:g}× along the map (low-passed on {rp.k} eigenvectors)")
+        pmap, refined = out.map, out.refined
+        if to_part is not None:                  # from the decimated part back to the part's own vertices
+            t = time.perf_counter()
+            pmap, part = pmap[to_part], source
+            refined = None if refined is None else refined[to_part]
+            sec["map"] += time.perf_counter() - t
+        sec["total"] = sum(sec.values())
+        return MatchResult(region=out.region, probabilities=out.probabilities, anchors=out.anchors, map=pmap,
+                           seconds=sec, target_area=target / full_area, notes=notes, full=full, part=part,
+                           refined_map=refined)
+
+    def _one_pass(self, prep: "Prepared", rule: AnchorConfig, fc: FieldConfig | None, rc: ZoomOutConfig | None,
+                  cc: ConsistencyConfig | None, sc: SpreadConfig | None, target: float) -> "_Pass":
+        """Anchors, field, region and map on ``prep.part``'s own vertices, for the field's
+        target area ``target``."""
+        full, part = prep.full, prep.part
+        sec: dict[str, float] = {}
+        anc, sec["anchors"] = prep.anchors(rule, cc, sc)
+        notes = list(anc.notes)
+        anchor_mask = anc.mask.copy()              # the result's own; anc is shared by other calls
+        refined = None
+        if rc is not None:
+            refined, seconds = prep.refined(rule, rc)
+            anchor_mask[refined] = True
+            sec["anchors"] += seconds
         t = time.perf_counter()
         if fc is None:
             probs = anchor_mask.astype(np.float64)
@@ -723,18 +847,27 @@ class PartialMatcher:
         rest = np.flatnonzero(pmap < 0)
         if len(rest):
             pmap[rest] = restricted_nearest(prep.F_full, prep.F_part[rest], region)
-        if prep.to_part is not None:             # from the decimated part back to the part's own vertices
-            pmap, part = pmap[prep.to_part], prep.part_source
-            refined = None if refined is None else refined[prep.to_part]
         sec["map"] = time.perf_counter() - t
-        sec["total"] = sum(sec.values())
-        return MatchResult(region=region, probabilities=probs, anchors=anchor_mask, map=pmap, seconds=sec,
-                           target_area=target / full_area, notes=notes, full=full, part=part,
-                           refined_map=refined)
+        return _Pass(region, probs, anchor_mask, pmap, refined, sec, notes)
 
     def match(self, full: Mesh, part: Mesh, normalize: bool = True) -> MatchResult:
         """Match ``part`` onto ``full``: :meth:`prepare` then :meth:`match_prepared`."""
         return self.match_prepared(self.prepare(full, part, normalize))
+
+
+@dataclass
+class _Pass:
+    """One pass of :meth:`PartialMatcher._one_pass`: region, probabilities and anchors
+    ``(n_full,)``, map and refined map ``(n_part,)`` on the matched part's vertices, its
+    seconds by stage and its notes."""
+
+    region: np.ndarray
+    probabilities: np.ndarray
+    anchors: np.ndarray
+    map: np.ndarray
+    refined: np.ndarray | None
+    seconds: dict[str, float]
+    notes: list[str]
 
 
 @dataclass
