@@ -28,7 +28,8 @@ alike. Variants:
   (``matching._rotated_features``): stop 25's code path, on the same operators
   (but for the spreading, this stop's; see ``stop26``);
 * ``stop26``: cached operators, partial-to-full spreading with 32 landmarks in two
-  rounds, the default until stop 26 (stop 27: 64 in three rounds).
+  rounds, the default until stop 26 (stop 27: 64 in three rounds), without re-posing;
+* ``stop27``: cached operators, without test-time re-posing (``RePose``, stop 28).
 
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
@@ -138,7 +139,7 @@ def main() -> None:
     from partialmatch.bench import (BenchConfig, append_row, checkpoint_for_pair, finished_rows, run_pair,
                                     write_result)
     from partialmatch.datasets import list_pairs, load_pairs, read_name_lines
-    from partialmatch.matching import DEFAULT_ORIENTATION, NetworkFeatures, PartialMatcher
+    from partialmatch.matching import DEFAULT_ORIENTATION, DEFAULT_REPOSE, NetworkFeatures, PartialMatcher
     from partialmatch.training import default_split_path, read_split
 
     from timing_compare import searched
@@ -149,7 +150,7 @@ def main() -> None:
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
-                    help="of cached, computed, unscreened, torch, stop25, stop26 (cached always runs)")
+                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27 (cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -160,13 +161,15 @@ def main() -> None:
                                                                                           args.data_dir)
     empty = tempfile.mkdtemp(prefix="partialmatch-ab-cache-")
     spread = SpreadConfig()
-    every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread),
-             "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext, spread),
+    # variant -> (orientation search, cache root, context, spreading, re-posing)
+    every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
+             "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "unscreened": (replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None), None,
-                            contextlib.nullcontext, spread),
-             "torch": (DEFAULT_ORIENTATION, None, torch_similarity, spread),
-             "stop25": (DEFAULT_ORIENTATION, None, stop25_code, spread),
-             "stop26": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, SpreadConfig(landmarks=32, rounds=2))}
+                            contextlib.nullcontext, spread, DEFAULT_REPOSE),
+             "torch": (DEFAULT_ORIENTATION, None, torch_similarity, spread, DEFAULT_REPOSE),
+             "stop25": (DEFAULT_ORIENTATION, None, stop25_code, spread, DEFAULT_REPOSE),
+             "stop26": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, SpreadConfig(landmarks=32, rounds=2), None),
+             "stop27": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, None)}
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:
@@ -186,9 +189,10 @@ def main() -> None:
         row = {"name": pair.name, "searched": bool(is_searched.get(pair.name, False))}
         todo = [v for v in variants if v != "unscreened" or row["searched"]]
         for v in todo[n % len(todo):] + todo[:n % len(todo)]:
-            orientation, root, context, spread = variants[v]
+            orientation, root, context, spread, repose = variants[v]
             if (ckpt, v) not in matchers:
-                matchers[ckpt, v] = PartialMatcher(NetworkFeatures(ckpt), orientation=orientation, spread=spread)
+                matchers[ckpt, v] = PartialMatcher(NetworkFeatures(ckpt), orientation=orientation, spread=spread,
+                                                   repose=repose)
             with cache_at(root), context():
                 res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
             row[v] = {k: res[k] for k in ("seconds", "stage_seconds", "iou")}

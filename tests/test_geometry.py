@@ -127,3 +127,18 @@ def test_graph_distances_are_the_shortest_paths_of_the_undirected_edge_graph():
     D = graph_distances(s, src)
     np.testing.assert_array_equal(D, shortest_path(edge_graph(s), method="D", directed=False, indices=src))
     np.testing.assert_allclose(D[:, src], D[:, src].T, rtol=1e-12)
+
+
+def test_low_pass_keeps_what_lies_in_the_span_and_drops_the_rest(sphere_ops):
+    from partialmatch.geometry import low_pass
+
+    phi, mass = sphere_ops.evecs, sphere_ops.mass
+    rng = np.random.default_rng(0)
+    inside = phi[:, :4] @ rng.normal(size=(4, 3))              # l = 0, 1: the first 4 eigenvectors
+    np.testing.assert_allclose(low_pass(inside, phi, mass, 4), inside, atol=1e-6)
+    outside = phi[:, 9:12] @ rng.normal(size=(3, 3))           # l = 3
+    assert np.abs(low_pass(outside, phi, mass, 4)).max() < 1e-6
+    # with weights: the vertices of weight zero take the fit of the others, exactly for the span
+    known = rng.random(len(mass)) > 0.5
+    np.testing.assert_allclose(low_pass(inside, phi, mass, 4, weights=known), inside, atol=1e-6)
+    assert low_pass(inside[:, :1], phi, mass, 4).shape == (len(mass), 1)

@@ -450,3 +450,61 @@ def test_cli_spreading_flags_make_the_spread_config():
 
     assert spread() == SpreadConfig()
     assert spread("--spread-rounds", "2", "--spread-landmarks", "32") == SpreadConfig(landmarks=32, rounds=2)
+
+
+def test_repose_moves_a_part_into_the_pose_its_map_gives():
+    """A translated, gently bent copy of a cap whose map is exact: one step moves it
+    back, the translation exactly (the constant eigenvector) and the bend nearly."""
+    from partialmatch.geometry import compute_operators
+    from partialmatch.matching import RePose
+    from partialmatch.mesh import Mesh
+
+    full, cap = _sphere_and_cap()
+    idx = np.array([np.argmin(np.linalg.norm(full.vertices - v, axis=1)) for v in cap.vertices])
+    ops = compute_operators(cap, k=10)
+    shifted = Mesh(cap.vertices + [0.3, -0.2, 0.1], cap.faces)
+    np.testing.assert_allclose(RePose(k=10).moved(shifted, full, idx, ops).vertices, cap.vertices, atol=1e-6)
+    half = RePose(k=10, strength=0.5).moved(shifted, full, idx, ops).vertices
+    np.testing.assert_allclose(half, cap.vertices + [0.15, -0.1, 0.05], atol=1e-6)
+    bent = Mesh(cap.vertices + 0.1 * cap.vertices[:, [0]] ** 2, cap.faces)       # a smooth bend
+    err = np.linalg.norm(RePose(k=10).moved(bent, full, idx, ops).vertices - cap.vertices, axis=1)
+    assert err.max() < 0.25 * np.linalg.norm(bent.vertices - cap.vertices, axis=1).max()
+    unknown = idx.copy()
+    unknown[::3] = -1                                          # no image: moves with its neighbours
+    np.testing.assert_allclose(RePose(k=10).moved(shifted, full, unknown, ops).vertices, cap.vertices, atol=1e-6)
+
+
+def test_a_reposed_match_says_so_and_keeps_a_right_match():
+    from partialmatch.matching import RePose, WKSFeatures
+
+    full, cap = _sphere_and_cap()
+    plain = PartialMatcher(_XYZ(), orientation=None, cache=False).match(full, cap, normalize=False)
+    res = PartialMatcher(_XYZ(), orientation=None, cache=False, repose=RePose(rounds=2)).match(full, cap,
+                                                                                              normalize=False)
+    assert any(n.startswith("re-posed 2×") for n in res.notes) and res.seconds["repose"] > 0
+    np.testing.assert_array_equal(res.map, plain.map)          # the map was exact: nothing moves
+    np.testing.assert_array_equal(res.region, plain.region)
+    wks = PartialMatcher(WKSFeatures(k=20, n_descr=10), orientation=None, cache=False, repose=RePose(), field=None)
+    res = wks.match(full, cap, normalize=False)                # invariant features: nothing to re-pose
+    assert "repose" not in res.seconds and not any("re-posed" in n for n in res.notes)
+
+
+def test_repose_option_and_its_cli_errors(capsys, tmp_path):
+    from partialmatch.anchors import SpreadConfig
+    from partialmatch.cli import main
+    from partialmatch.io import write_mesh
+    from partialmatch.matching import DEFAULT_REPOSE, RePose, repose_option
+
+    assert repose_option(None) == DEFAULT_REPOSE and repose_option("off") is None
+    assert repose_option("10") == RePose(k=10) and repose_option("15x2") == RePose(k=15, rounds=2)
+    for bad in ("ten", "10x", "0", "10x0"):
+        with pytest.raises(ValueError):
+            repose_option(bad)
+    with pytest.raises(ValueError, match="first_spread"):
+        RePose(first_spread="fast")
+    RePose(first_spread=SpreadConfig(landmarks=32, rounds=2))
+    mesh = tmp_path / "s.off"
+    write_mesh(mesh, icosphere(1))
+    for argv, word in ((["match", str(mesh), str(mesh), "--repose", "ten"], "--repose"),
+                       (["match", str(mesh), str(mesh), "--p2p", "--repose", "10"], "--repose")):
+        _assert_one_line_error(capsys, main(argv), word)

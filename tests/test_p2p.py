@@ -398,3 +398,16 @@ def test_p2p_anchor_rule_labels_its_rules_as_the_tune_writes_them():
     rule = load_benchmark("p2p_anchor_rule")
     assert rule.rule_label({"sigma": 0.1, "slack": 1.0}, {"max_residual": 0.08, "rounds": 2}) == rule.DEFAULT
     assert rule.rule_label(None, None) == "none none"
+
+
+def test_a_rule_with_costs_takes_the_cheapest_label_near_the_best_that_passes():
+    rules = load_benchmark("rules")
+    d = "off"
+    runs = {d: [0.80, 0.80], "dear": [0.82, 0.82], "cheap": [0.819, 0.819], "cheaper": [0.81, 0.81]}
+    order = [d, "cheaper", "cheap", "dear"]
+    assert rules.verdict(runs, d) == "dear"
+    assert rules.verdict(runs, d, cheapest_first=order, tolerance=0.002) == "cheap"     # 0.001 below the best
+    assert rules.verdict(runs, d, cheapest_first=order, tolerance=0.015) == "cheaper"
+    runs["cheaper"] = [0.84, 0.785]                                                     # near, but a set 0.015 below
+    assert rules.verdict(runs, d, cheapest_first=order, tolerance=0.5) == "cheap"
+    assert rules.verdict({d: [0.8], "a": [0.803]}, d, cheapest_first=[d, "a"], tolerance=0.01) == d

@@ -464,7 +464,8 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--repose", default=None, metavar="K|KxR|off",
                        help="partial-to-full, network features: after a first match, move the part's input "
                             "coordinates along the map (the displacement low-passed on K eigenvectors), extract its "
-                            "features again and match again; KxR: R rounds; off: one pass (default: off)")
+                            "features again and match again; KxR: R rounds; off: one pass, as until stop 27 "
+                            "(default 10: one round, chosen on training pairs in stop 28; docs/anchors.md)")
         s.add_argument("--orientation-search", nargs="?", const="always", default=None,
                        choices=("gated", "always", "off"), metavar="gated|always|off",   # matching.ORIENTATION_MODES
                        help="partial-to-full, network features: try the part's features in 24 orientations, for a "

@@ -409,8 +409,13 @@ class RePose:
         return Mesh(part.vertices + self.strength * low, part.faces, name=part.name)
 
 
-#: the default pipeline's re-posing (:class:`PartialMatcher`'s ``repose``; ``None``: none)
-DEFAULT_REPOSE: RePose | None = None
+#: the default pipeline's re-posing (:class:`PartialMatcher`'s ``repose``; ``None``: none):
+#: one round on 10 eigenvectors, both passes spread as the matcher. Chosen in stop 28 by a
+#: rule written before its rows, on the 40 FAUST validation pairs and 40 CUTS training
+#: pairs of each fold model (``benchmarks/tune_repose.py``, docs/anchors.md): mean IoU over
+#: the four sets 0.806 → 0.818, every set higher; the cheaper variants, the first pass
+#: or both spread from 32 landmarks in two rounds, gave 0.813 and 0.810.
+DEFAULT_REPOSE: RePose | None = RePose()
 
 
 def repose_option(text: str | None) -> RePose | None:
@@ -422,9 +427,9 @@ def repose_option(text: str | None) -> RePose | None:
     text = text.strip().lower()
     if text == "off":
         return None
-    k, _, rounds = text.partition("x")
+    k, x, rounds = text.partition("x")
     try:
-        k, rounds = int(k), int(rounds or 1)
+        k, rounds = int(k), int(rounds if x else 1)
     except ValueError:
         raise ValueError(f"expected K, KxR or off, got {text!r}") from None
     return replace(DEFAULT_REPOSE or RePose(), k=k, rounds=rounds)
