@@ -508,3 +508,39 @@ def test_repose_option_and_its_cli_errors(capsys, tmp_path):
     for argv, word in ((["match", str(mesh), str(mesh), "--repose", "ten"], "--repose"),
                        (["match", str(mesh), str(mesh), "--p2p", "--repose", "10"], "--repose")):
         _assert_one_line_error(capsys, main(argv), word)
+
+
+def test_repose_rule_rows_are_the_matchers_own_results():
+    """``tune_repose``'s variants are what its docstring says: ``off`` one pass, ``k10``
+    the default re-posing, ``k10-32x2`` both passes spread from 32 landmarks in two rounds."""
+    from dataclasses import replace as dc_replace
+
+    from partialmatch.anchors import SpreadConfig
+    from partialmatch.matching import RePose
+    from partialmatch.mesh import Mesh, vertex_areas
+    from partialmatch.metrics import region_scores
+
+    tune = load_benchmark("tune_repose")
+    full, cap = _sphere_and_cap()
+    keep = full.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3
+    part = Mesh(cap.vertices + [0.05, 0.0, 0.0], cap.faces)
+
+    class _Pair:
+        name, norm, full_areas = "cap", "given", vertex_areas(full.vertices, full.faces)
+        def __init__(self):
+            self.full, self.part = full, part
+        def gt_region(self):
+            return keep
+
+    matcher = PartialMatcher(_XYZ(), orientation=None, cache=False, repose=None)
+    row = tune.pair_row(matcher, _Pair(), tune.VARIANTS)
+    assert list(row["iou"]) == list(tune.VARIANTS) and tune.DEFAULT == "off"
+
+    def iou(**kw):
+        res = PartialMatcher(_XYZ(), orientation=None, cache=False, **kw).match(full, part, normalize=False)
+        return region_scores(res.region, keep, _Pair.full_areas)["iou"]
+
+    assert row["iou"]["off"] == iou(repose=None)
+    assert row["iou"]["k10"] == iou(repose=RePose(k=10))
+    s32 = dc_replace(SpreadConfig(), landmarks=32, rounds=2)
+    assert row["iou"]["k10-32x2"] == iou(repose=RePose(k=10, first_spread=s32), spread=s32)

@@ -89,7 +89,8 @@ class BenchConfig:
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
     """All methods on one pair: ``{method: {precision, recall, iou, seconds, stage_seconds,
     ...}}`` plus the pair's info (``stage_seconds``: ``MatchResult.seconds`` by stage,
-    operators, features, anchors, field, map; they add up to ``seconds``)."""
+    operators, features, anchors, field, map and, with re-posing, repose; they add up to
+    ``seconds``)."""
     gt = pair.gt_region()
     areas = pair.full_areas
     out = {"name": pair.name, "n_full": pair.full.n_verts, "n_part": pair.part.n_verts, "methods": {}}

@@ -161,7 +161,9 @@ def low_pass(values: np.ndarray, evecs: np.ndarray, mass: np.ndarray, k: int,
     """``values (n_verts, d)`` projected onto the first ``k`` eigenvectors ``evecs (n_verts,
     ≥k)``: the mass-weighted least-squares fit ``Φ c`` over the vertices with nonzero
     ``weights (n_verts,)`` (default all, for which it is ``Φ Φᵀ M values``). Vertices of
-    weight zero take the fit of their neighbours. ``(n_verts, d)``."""
+    weight zero take the fit of their neighbours. ``(n_verts, d)``. (Training's
+    ``blend_pose`` does the same fit in torch, in the input's precision, as the shipped
+    ``cuts-poses`` checkpoints were trained with it.)"""
     phi = np.asarray(evecs[:, :k], dtype=np.float64)
     w = np.asarray(mass, dtype=np.float64).reshape(-1)
     if weights is not None:

@@ -153,7 +153,9 @@ class MatchResult:
             docs/status.md), else its most similar full vertex inside the region.
         refined_map: ``(n_part,)`` int, the ZoomOut-refined feature map (``None``
             without refinement); its image is part of ``anchors``.
-        seconds: seconds per stage (operators, features, anchors, field, map, total).
+        seconds: seconds per stage (operators, features, anchors, field, map, total;
+            with re-posing also ``repose``, the moved part's feature passes, and the
+            anchors, field and map of every pass added up).
         target_area: the part's area relative to the full shape's (after normalisation).
         notes: fallbacks and warnings worth telling the user.
     """

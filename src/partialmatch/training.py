@@ -41,7 +41,6 @@ from scipy.spatial import cKDTree
 
 from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fmaps import FMapConfig, FMapLayer, gt_fmap, spectral_loss
-from partialmatch.geometry import low_pass
 from partialmatch.layers import DiffusionNet, DiffusionNetConfig, MeshTensors, input_features
 from partialmatch.mesh import Mesh, decimate, mean_edge_length
 
@@ -303,9 +302,13 @@ def blend_pose(x_part: torch.Tensor, x_full: torch.Tensor, gt_idx: torch.Tensor,
     unmatched vertices move with their neighbours. ``s = 0`` is the part's own pose,
     ``s = 1`` about the full shape's, ``s < 0`` the part's deformation exaggerated.
     The operators are the part's own (only the input coordinates change). ``(n_p, 3)``."""
-    d = (x_full[gt_idx.clamp(min=0)] - x_part).detach().cpu().numpy()
-    low = low_pass(d, part.evecs.cpu().numpy(), part.mass.cpu().numpy(), k, weights=(gt_idx >= 0).cpu().numpy())
-    return x_part + s * torch.as_tensor(low, dtype=x_part.dtype, device=x_part.device)
+    w = (gt_idx >= 0).to(x_part.dtype) * part.mass.to(x_part.dtype)
+    d = x_full[gt_idx.clamp(min=0)] - x_part
+    phi = part.evecs[:, :k].to(x_part.dtype)
+    gram = phi.T @ (w[:, None] * phi)                       # (k, k); the identity when all are matched
+    gram = gram + 1e-8 * torch.trace(gram) * torch.eye(len(gram), dtype=gram.dtype)
+    coeff = torch.linalg.solve(gram, phi.T @ (w[:, None] * d))
+    return x_part + s * (phi @ coeff)
 
 
 def pair_loss(net: DiffusionNet, fmap: FMapLayer, p: PreparedPair, train_cfg: TrainConfig,
