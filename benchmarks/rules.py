@@ -89,3 +89,27 @@ def verdict_requested(argv: list[str] | None, default: str, margin: float = 0.00
         print_verdict(argv[1:], default, margin, set_loss, cheapest_first, tolerance)
         return True
     return False
+
+
+def variants_main(argv: list[str] | None, doc: str, variants: dict, pair_row, default: str, margin: float,
+                  set_loss: float, matcher_kw: dict | None = None, **verdict_kw) -> int:
+    """The command of a tuning script that compares ``variants`` (label -> setting) on
+    pairs each prepared once: ``--verdict FILE ...`` prints the verdict
+    (:func:`print_verdict`; ``verdict_kw``: its ``cheapest_first`` and ``tolerance``),
+    else the pairs of :func:`partialmatch.bench.tuning_parser`'s arguments (and
+    ``--variants``, a comma-separated subset) go through ``pair_row(matcher, pair,
+    variants)`` with the default matcher of ``--checkpoint`` (``matcher_kw`` passed to
+    it) and :func:`report_rows` prints and saves them."""
+    if verdict_requested(argv, default, margin, set_loss, **verdict_kw):
+        return 0
+    from partialmatch.bench import tuning_parser, tuning_rows
+    from partialmatch.matching import PartialMatcher
+
+    ap = tuning_parser(doc)
+    ap.add_argument("--variants", default=",".join(variants))
+    args = ap.parse_args(argv)
+    asked = {k: variants[k] for k in args.variants.split(",")}
+    matcher = PartialMatcher.from_pretrained(args.checkpoint, **(matcher_kw or {}))
+    rows = tuning_rows(args, matcher, lambda m, pair: pair_row(m, pair, asked))
+    report_rows(args, rows, list(asked), variants=asked)
+    return 0

@@ -45,7 +45,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from rules import report_rows, verdict_requested
+from rules import variants_main
 
 #: label -> (first pass's spreading, second's): "matcher" or (landmarks, rounds); None: no re-posing
 VARIANTS = {"off": None, "k10": ("matcher", "matcher"), "k10-fast": ((32, 2), "matcher"),
@@ -76,19 +76,8 @@ def pair_row(matcher, pair, variants: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    if verdict_requested(argv, DEFAULT, MARGIN, SET_LOSS, CHEAPEST_FIRST, TOLERANCE):
-        return 0
-    from partialmatch.bench import tuning_parser, tuning_rows
-    from partialmatch.matching import PartialMatcher
-
-    ap = tuning_parser(__doc__)
-    ap.add_argument("--variants", default=",".join(VARIANTS))
-    args = ap.parse_args(argv)
-    variants = {k: VARIANTS[k] for k in args.variants.split(",")}
-    matcher = PartialMatcher.from_pretrained(args.checkpoint, repose=None)      # the default pipeline
-    rows = tuning_rows(args, matcher, lambda m, pair: pair_row(m, pair, variants))
-    report_rows(args, rows, list(variants), variants={k: v and list(v) for k, v in variants.items()})
-    return 0
+    return variants_main(argv, __doc__, VARIANTS, pair_row, DEFAULT, MARGIN, SET_LOSS, {"repose": None},
+                         cheapest_first=CHEAPEST_FIRST, tolerance=TOLERANCE)     # one pass: the variants re-pose
 
 
 if __name__ == "__main__":

@@ -5,8 +5,9 @@ written before its rows (stop 27).
 Spreading (:class:`partialmatch.anchors.SpreadConfig`) places every partial vertex by
 its graph distances to 32 landmark pairs, in two rounds. Both were chosen with the
 92–93-epoch fold models (16 landmarks 0.837, 32 0.841; three rounds 0.855 against 0.853;
-docs/anchors.md). Each pair is prepared once with the default pipeline (its orientation
-chosen as shipped); every variant then spreads, fits the field and cuts the region:
+docs/anchors.md). Each pair is prepared once with the default pipeline of stop 27 (its
+orientation chosen as shipped; no re-posing, which stop 28 added); every variant then
+spreads, fits the field and cuts the region:
 
     for F in 0 1 2; do
         OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_spread.py --dataset shrec16-cuts \\
@@ -27,7 +28,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from rules import report_rows, verdict_requested
+from rules import variants_main
 
 #: label -> (landmarks, rounds); "32x2" is the default
 VARIANTS = {"32x2": (32, 2), "16x2": (16, 2), "48x2": (48, 2), "64x2": (64, 2), "32x3": (32, 3), "64x3": (64, 3)}
@@ -50,19 +51,8 @@ def pair_row(matcher, pair, variants: dict[str, tuple[int, int]]) -> dict:
 
 
 def main(argv=None) -> int:
-    if verdict_requested(argv, DEFAULT, MARGIN, SET_LOSS):
-        return 0
-    from partialmatch.bench import tuning_parser, tuning_rows
-    from partialmatch.matching import PartialMatcher
-
-    ap = tuning_parser(__doc__)
-    ap.add_argument("--variants", default=",".join(VARIANTS))
-    args = ap.parse_args(argv)
-    variants = {k: VARIANTS[k] for k in args.variants.split(",")}
-    matcher = PartialMatcher.from_pretrained(args.checkpoint)        # the default pipeline
-    rows = tuning_rows(args, matcher, lambda m, pair: pair_row(m, pair, variants))
-    report_rows(args, rows, list(variants), variants=variants)
-    return 0
+    # without re-posing (stop 28), as the committed rows were made
+    return variants_main(argv, __doc__, VARIANTS, pair_row, DEFAULT, MARGIN, SET_LOSS, {"repose": None})
 
 
 if __name__ == "__main__":
