@@ -544,3 +544,28 @@ def test_repose_rule_rows_are_the_matchers_own_results():
     assert row["iou"]["k10"] == iou(repose=RePose(k=10))
     s32 = dc_replace(SpreadConfig(), landmarks=32, rounds=2)
     assert row["iou"]["k10-32x2"] == iou(repose=RePose(k=10, first_spread=s32), spread=s32)
+
+
+def test_calls_that_share_a_first_pass_share_its_reposed_pass():
+    """The bench's LBO and RFF methods differ only in the field, which the first pass
+    does not fit: the second call re-poses nothing new, and its results are its own."""
+    from partialmatch.fields import FieldConfig
+    from partialmatch.matching import RePose
+
+    class Counting(_XYZ):
+        calls = 0
+
+        def __call__(self, mesh, ops):
+            Counting.calls += 1
+            return super().__call__(mesh, ops)
+
+    full, cap = _sphere_and_cap()
+    m = PartialMatcher(Counting(), orientation=None, cache=False, repose=RePose())
+    prep = m.prepare(full, cap, normalize=False)
+    before = Counting.calls
+    lbo = m.match_prepared(prep)
+    assert Counting.calls == before + 1
+    rff = m.match_prepared(prep, field=FieldConfig(embedding="rff"))
+    assert Counting.calls == before + 1 and rff.seconds["repose"] == lbo.seconds["repose"]
+    m.match_prepared(prep, spread=None)                 # another first map: re-posed afresh
+    assert Counting.calls == before + 2

@@ -361,7 +361,11 @@ class RePose:
     the displacement low-passed onto the part's first ``k`` Laplace–Beltrami
     eigenvectors (:func:`~partialmatch.geometry.low_pass`), and the part's features are
     extracted again from the moved coordinates; the anchors, field, region and map are
-    then found afresh. The xyz-input network fails on parts in poses it has not seen
+    then found afresh. The passes before the last fit no field: their map is the
+    spreading's where it places a partial vertex (on CUTS nearly all), and the field
+    would only decide where the rest go (the most similar full vertex inside its region,
+    here among the anchors); on 9 CUTS training pairs where both were tried the IoUs were
+    equal, and a field fit per round is saved. The xyz-input network fails on parts in poses it has not seen
     (CUTS IoU 0.870 within 20° of the full shape's pose, 0.459 at 40° or more,
     docs/status.md); a part moved into about the full shape's pose and frame is what it
     was trained on. Only the network's input changes: the operators, the anchors' graph
@@ -374,12 +378,6 @@ class RePose:
         strength: the fraction of the low-passed displacement applied (``1``: about
             the full shape's pose).
         rounds: how many times (each round starts from the previous round's map).
-        first_field: whether the passes before the last fit the field. Their map is
-            the spreading's where it places a partial vertex (on CUTS nearly all), so
-            the field only decides where the rest go: the most similar full vertex
-            inside the region with it, among the anchors without. ``False`` (the
-            default) saves a field fit per round; on 9 CUTS training pairs where both
-            were tried the IoUs were equal.
         first_spread: the spreading of the passes before the last: ``"matcher"``, the
             matcher's own; or a :class:`~partialmatch.anchors.SpreadConfig`, e.g. the
             orientation search's (32 landmarks, two rounds), whose anchors a searched
@@ -389,7 +387,6 @@ class RePose:
     k: int = 10
     strength: float = 1.0
     rounds: int = 1
-    first_field: bool = False
     first_spread: SpreadConfig | str = "matcher"
 
     def __post_init__(self):
@@ -792,16 +789,12 @@ class PartialMatcher:
         rule, source, to_part = anchors or self.anchor_config, prep.part_source, prep.to_part
         passes = 1 + (rp.rounds if rp is not None else 0)
         for i in range(passes):
-            if i > 0:                              # features of the part moved along the last map
-                t = time.perf_counter()
-                moved = rp.moved(part, full, out.map, prep.ops_part)
-                prep = Prepared(full, part, prep.ops_full, prep.ops_part, prep.F_full,
-                                self.features(moved, prep.ops_part), {})
-                sec["repose"] = sec.get("repose", 0.0) + time.perf_counter() - t
+            if i > 0:                # the part moved along the last pass's map (made with spread_i, no field)
+                prep, seconds = prep.reposed((rule, cc, spread_i, rc), out.map, rp, self.features)
+                sec["repose"] = sec.get("repose", 0.0) + seconds
             last = i == passes - 1
-            early = not last and rp.first_spread != "matcher" and sc is not None
-            out = self._one_pass(prep, rule, fc if last or rp.first_field else None, rc, cc,
-                                 rp.first_spread if early else sc, target)
+            spread_i = rp.first_spread if not last and rp.first_spread != "matcher" and sc is not None else sc
+            out = self._one_pass(prep, rule, fc if last else None, rc, cc, spread_i, target)
             for k, v in out.seconds.items():
                 sec[k] = sec.get(k, 0.0) + v
         notes.extend(out.notes)
@@ -920,6 +913,22 @@ class Prepared:
                 t = time.perf_counter()
                 filtered = consistent_anchors(self.full, self.part, raw, consistency)
                 self._memo[key] = (filtered, seconds + time.perf_counter() - t)
+        return self._memo[key]
+
+    def reposed(self, key: tuple, part_map: np.ndarray, repose: RePose,
+                features: FeatureExtractor) -> tuple["Prepared", float]:
+        """This pair with the part's features extracted again from its coordinates moved
+        along ``part_map`` ``(n_part,)`` (:meth:`RePose.moved`), and the seconds that took.
+        ``key`` names the settings that made ``part_map`` (a pass without the field is
+        fixed by them); each is re-posed once per pair, so the calls whose first passes
+        agree (the bench's LBO and RFF methods) share the re-posed pass and its anchors."""
+        key = ("repose", key, repose.k, repose.strength)
+        if key not in self._memo:
+            t = time.perf_counter()
+            moved = repose.moved(self.part, self.full, part_map, self.ops_part)
+            child = Prepared(self.full, self.part, self.ops_full, self.ops_part, self.F_full,
+                             features(moved, self.ops_part), {})
+            self._memo[key] = (child, time.perf_counter() - t)
         return self._memo[key]
 
     def refined(self, rule: AnchorConfig, refine: ZoomOutConfig) -> tuple[np.ndarray, float]:
