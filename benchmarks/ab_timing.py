@@ -29,7 +29,11 @@ alike. Variants:
   (but for the spreading, this stop's; see ``stop26``);
 * ``stop26``: cached operators, partial-to-full spreading with 32 landmarks in two
   rounds, the default until stop 26 (stop 27: 64 in three rounds), without re-posing;
-* ``stop27``: cached operators, without test-time re-posing (``RePose``, stop 28).
+* ``stop27``: cached operators, without test-time re-posing (``RePose``, stop 28);
+* ``stop28``: cached operators, each graph-distance row computed by every call that
+  asks for it, and the nearest-signature search's arg-min by torch, as until stop 28,
+  where ``cached`` computes each row once per pair (``geometry.GraphDistances``) and
+  takes numpy's arg-min (``fmaps.nearest_rows``; stop 29).
 
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
@@ -97,6 +101,31 @@ def stop25_code():
 
 
 @contextlib.contextmanager
+def stop28_code():
+    """Inside the block ``geometry.GraphDistances`` keeps no rows, so each call computes
+    every row it asks for (the edge graph is still built once per pair and mesh, a few
+    milliseconds), and ``fmaps.nearest_rows`` takes torch's arg-min: stop 28's code."""
+    import partialmatch.fmaps as fmaps
+    import partialmatch.matching as matching
+    from partialmatch.geometry import GraphDistances
+
+    from timing_compare import torch_argmin_nearest
+
+    saved = GraphDistances.__init__, fmaps.nearest_rows, matching.nearest_rows
+
+    def keeping_none(self, *a, **kw):
+        saved[0](self, *a, **kw)
+        self.max_rows = 0
+
+    GraphDistances.__init__ = keeping_none
+    fmaps.nearest_rows = matching.nearest_rows = torch_argmin_nearest
+    try:
+        yield
+    finally:
+        GraphDistances.__init__, fmaps.nearest_rows, matching.nearest_rows = saved
+
+
+@contextlib.contextmanager
 def cache_at(root: str | None):
     """``$PARTIALMATCH_CACHE`` set to ``root`` inside the block (unchanged for ``None``)."""
     old = os.environ.get("PARTIALMATCH_CACHE")
@@ -150,7 +179,7 @@ def main() -> None:
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
-                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27 (cached always runs)")
+                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27, stop28 (cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -169,7 +198,8 @@ def main() -> None:
              "torch": (DEFAULT_ORIENTATION, None, torch_similarity, spread, DEFAULT_REPOSE),
              "stop25": (DEFAULT_ORIENTATION, None, stop25_code, spread, DEFAULT_REPOSE),
              "stop26": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, SpreadConfig(landmarks=32, rounds=2), None),
-             "stop27": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, None)}
+             "stop27": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, None),
+             "stop28": (DEFAULT_ORIENTATION, None, stop28_code, spread, DEFAULT_REPOSE)}
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:

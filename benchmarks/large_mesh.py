@@ -15,7 +15,8 @@ Then, with ``--match``, the real command in a child process::
 
     partialmatch match full.ply part.ply --features wks --json
 
-where ``part.ply`` is the cap ``z >= z_cut`` of the full shape holding
+(``--match-features network``: the default pipeline instead, the shipped network's
+features, the orientation search, which a pair this size skips, and re-posing), where ``part.ply`` is the cap ``z >= z_cut`` of the full shape holding
 ``--part-fraction`` of its vertices; the child's wall and CPU time, its own
 per-stage (wall) seconds from its JSON and its peak RSS (``RUSAGE_CHILDREN``) are
 recorded. Each in-process stage records wall and CPU (``process_time``) seconds:
@@ -27,6 +28,8 @@ Usage (one thread, as in docs/robustness.md)::
         python benchmarks/large_mesh.py --n-verts 200000 --json docs/results/robustness_large.json
     ... python benchmarks/large_mesh.py --n-verts 200000 --no-operators --match \\
         --json docs/results/robustness_large_match.json
+    ... python benchmarks/large_mesh.py --n-verts 200000 --no-operators --no-field --match \\
+        --match-features network --match-timeout 3000 --json docs/results/robustness_large_match_network.json
 """
 
 from __future__ import annotations
@@ -93,6 +96,8 @@ def main(argv=None) -> int:
     p.add_argument("--no-operators", action="store_true",
                    help="skip the in-process operator, WKS and field stages (e.g. to time only --match)")
     p.add_argument("--match", action="store_true", help="also run `partialmatch match --features wks` on it")
+    p.add_argument("--match-features", choices=("wks", "network"), default="wks",
+                   help="the match's features (network: the default pipeline, re-posing included)")
     p.add_argument("--part-fraction", type=float, default=0.25, help="the part's share of the full vertices")
     p.add_argument("--match-timeout", type=float, default=900.0, help="seconds before the match is stopped")
     p.add_argument("--json", default=None, help="also write the numbers here")
@@ -155,7 +160,7 @@ def main(argv=None) -> int:
             pply = Path(tmp) / "part.ply"
             write_mesh(pply, part)
             cmd = [str(Path(sys.executable).with_name("partialmatch")), "match", str(ply), str(pply),
-                   "--features", "wks", "--json"]
+                   "--features", args.match_features, "--json"]
             env = dict(os.environ, PARTIALMATCH_CACHE="")  # no cache: every eigenpair is computed
             print(f"match: full {m.n_verts} vertices, part {part.n_verts} vertices: {' '.join(cmd[1:4])} ...",
                   flush=True)
@@ -166,7 +171,7 @@ def main(argv=None) -> int:
                 ch = resource.getrusage(resource.RUSAGE_CHILDREN)
                 out = json.loads(r.stdout) if r.returncode == 0 else None
                 result["match"] = {
-                    "command": "partialmatch match full.ply part.ply --features wks --json",
+                    "command": f"partialmatch match full.ply part.ply --features {args.match_features} --json",
                     "n_full": m.n_verts, "n_part": part.n_verts, "returncode": r.returncode,
                     "wall_s": round(wall, 1), "cpu_s": round(ch.ru_utime + ch.ru_stime, 1),
                     "peak_rss_mib": round(_peak_mib(resource.RUSAGE_CHILDREN)),

@@ -21,6 +21,26 @@ import time
 import numpy as np
 
 
+def torch_argmin_nearest(queries, points, chunk=None, chunk_bytes: int = 16 * 2 ** 20, dtype=None):
+    """``partialmatch.fmaps.nearest_rows`` as until stop 28: each block's arg-min by
+    torch rather than numpy (the same results; the benchmarks time the two)."""
+    import torch
+
+    dtype = dtype or torch.float32
+    X = torch.as_tensor(np.asarray(points), dtype=dtype)
+    Q = torch.as_tensor(np.asarray(queries), dtype=dtype)
+    if chunk is None:
+        chunk = max(32, min(4096, int(chunk_bytes // (2 * X.element_size() * max(len(X), 1)))))
+    xx, Xt = (X * X).sum(dim=1), X.T.contiguous()
+    out = np.empty(len(Q), dtype=np.int64)
+    with torch.no_grad():
+        for s in range(0, len(Q), chunk):
+            q = Q[s:s + chunk]
+            d = torch.addmm(xx[None, :].expand(len(q), -1), q, Xt, beta=1.0, alpha=-2.0)
+            out[s:s + chunk] = d.argmin(dim=1).numpy()
+    return out
+
+
 def timed(fn) -> tuple[float, object]:
     """The wall time of one call of ``fn`` and its result (the benchmarks' timer)."""
     t = time.perf_counter()

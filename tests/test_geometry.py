@@ -129,6 +129,35 @@ def test_graph_distances_are_the_shortest_paths_of_the_undirected_edge_graph():
     np.testing.assert_allclose(D[:, src], D[:, src].T, rtol=1e-12)
 
 
+def test_graph_distance_rows_are_computed_once_and_are_the_same_numbers():
+    """GraphDistances gives graph_distances' numbers bit for bit, in the order asked
+    (repeats included), computes a row only the first time it is asked for, keeps at
+    most max_bytes of rows (the least recently used go first) and hands out copies."""
+    from partialmatch.geometry import GraphDistances, graph_distances
+
+    g = grid(10, size=1.0)
+    two = merge(g, g.with_vertices(g.vertices + [3.0, 0, 0]))
+    dist = GraphDistances(two)
+    first = dist([5, 0, 5, 130], unreachable=9.0)
+    np.testing.assert_array_equal(first, graph_distances(two, [5, 0, 5, 130], unreachable=9.0))
+    assert (dist.computed, dist.asked) == (3, 4)
+    first[:] = -1.0                                          # the caller's copy
+    again = dist([130, 7, 0])
+    np.testing.assert_array_equal(again, graph_distances(two, [130, 7, 0]))
+    assert np.isinf(again[0, :g.n_verts]).all()              # unreachable: as graph_distances, by default
+    assert dist.computed == 4
+    np.testing.assert_array_equal(dist.components, np.r_[np.zeros(g.n_verts), np.ones(g.n_verts)])
+    assert len(dist([])) == 0
+    with pytest.raises(IndexError):
+        dist([two.n_verts])
+    small = GraphDistances(two, max_bytes=2 * 8 * two.n_verts)    # room for two rows
+    small([1, 2])
+    small([1])                                               # 1 used last: 2 goes first
+    small([3])
+    small([1, 2])
+    assert small.computed == 4 and len(small._rows) == 2
+
+
 def test_low_pass_keeps_what_lies_in_the_span_and_drops_the_rest(sphere_ops):
     from partialmatch.geometry import low_pass
 

@@ -569,3 +569,30 @@ def test_calls_that_share_a_first_pass_share_its_reposed_pass():
     assert Counting.calls == before + 1 and rff.seconds["repose"] == lbo.seconds["repose"]
     m.match_prepared(prep, spread=None)                 # another first map: re-posed afresh
     assert Counting.calls == before + 2
+
+
+def test_the_passes_on_one_pair_share_its_graph_distances():
+    """The filter, the spreading's rounds and the re-posed pass ask for many of the same
+    sources: each is computed once per pair, and the result is that of fresh distances
+    for every call (the re-posed pass uses the first pass's rows)."""
+    import partialmatch.matching as matching
+    from partialmatch.anchors import pair_distances
+    from partialmatch.matching import RePose
+
+    full, cap = _sphere_and_cap()
+    m = PartialMatcher(_XYZ(), orientation=None, cache=False, repose=RePose())
+    prep = m.prepare(full, cap, normalize=False)
+    shared = m.match_prepared(prep)
+    dist_full, dist_part = prep.distances
+    assert dist_full.computed < dist_full.asked and dist_part.computed < dist_part.asked
+    child = next(v[0] for k, v in prep._memo.items() if k[0] == "repose")
+    assert child.distances is prep.distances
+
+    class Fresh(matching.Prepared):                       # a new GraphDistances for every call
+        def pair_distances(self):
+            return pair_distances(self.full, self.part)
+
+    alone = m.match_prepared(Fresh(**{k: getattr(prep, k) for k in ("full", "part", "ops_full", "ops_part",
+                                                                     "F_full", "F_part", "seconds")}))
+    np.testing.assert_array_equal(shared.region, alone.region)
+    np.testing.assert_array_equal(shared.map, alone.map)

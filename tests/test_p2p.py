@@ -366,6 +366,26 @@ def test_prepared_anchors_are_computed_once_per_rule_and_stage():
     assert anc.mask1.any()
 
 
+def test_the_filter_and_both_spreadings_share_the_pairs_graph_distances():
+    """Each shape's graph-distance rows are computed once for the pair, and the anchors
+    are those of fresh distances for every call."""
+    from partialmatch.p2p import consistent_p2p_anchors, spread_p2p_anchors
+
+    null, p1, _, p2, _ = _two_caps()
+    m = P2PMatcher(_ParentFeatures(null.n_verts))
+    prep = m.prepare(p1, p2)
+    rule = m.anchor_config
+    shared = prep.anchors(rule)[0]
+    d1, d2 = prep.distances
+    assert d1.computed < d1.asked and d2.computed < d2.asked
+    mutual = prep.anchors(rule.every_mutual_pair())[0]
+    alone = spread_p2p_anchors(prep.shape1, prep.shape2,
+                               consistent_p2p_anchors(prep.shape1, prep.shape2, mutual, rule.consistency),
+                               rule.spread)
+    np.testing.assert_array_equal(shared.mask1, alone.mask1)
+    np.testing.assert_array_equal(shared.mask2, alone.mask2)
+
+
 def test_equal_area_regions_give_both_shapes_one_area_by_largest_field_values():
     from partialmatch.p2p import equal_area_regions
 

@@ -25,6 +25,11 @@ distinctive; :func:`spread_anchors` spreads them over the whole part by geodesic
 multilateration: each partial vertex goes to the full vertex whose graph distances to
 landmark anchors best agree with its own distances to their partners, and that map's
 image joins the anchors. Measured in docs/anchors.md.
+
+The functions here that need graph distances take ``distances``, a pair's
+:func:`pair_distances`: calls on one pair that share it compute each source's
+distances once (the filter and every round of the spreading ask for many of the same
+sources). Without it each call makes its own.
 """
 
 from __future__ import annotations
@@ -35,7 +40,19 @@ from typing import Literal
 import numpy as np
 import torch
 
+from partialmatch.geometry import GraphDistances
+
 AnchorRule = Literal["softmax", "mnn"]
+
+#: graph distances on a pair's (full, part) meshes, shared by the calls on that pair
+Distances = tuple[GraphDistances, GraphDistances]
+
+
+def pair_distances(full, part) -> Distances:
+    """Fresh :class:`~partialmatch.geometry.GraphDistances` for ``full`` and ``part``:
+    pass them to this module's functions that take ``distances`` so that calls on one
+    pair compute each source's distances once."""
+    return GraphDistances(full), GraphDistances(part)
 
 
 @dataclass(frozen=True)
@@ -327,35 +344,33 @@ def farthest_points(points: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
     return np.sort(np.asarray(sel, dtype=np.int64))
 
 
-def landmark_distances(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray, n: int, seed: int = 0
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def landmark_distances(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray, n: int, seed: int = 0,
+                       distances: Distances | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Graph distances from ``n`` landmark pairs on both shapes.
 
     The landmarks are a farthest-point sample (on the full shape, from ``seed``) of the
     pairs ``pairs_full`` ``(k,)`` / ``pairs_part`` ``(k,)``. Returns ``s`` ``(m,)`` their
     indices into the pairs, ``Df`` ``(m, n_full)`` and ``Dp`` ``(m, n_part)`` the distances
     from them on each shape (a large finite value across components), and ``comp``
-    ``(n_part,)`` each partial vertex's connected component.
+    ``(n_part,)`` each partial vertex's connected component. ``distances``: the pair's
+    :func:`pair_distances`, to share rows with other calls on it.
     """
-    from scipy.sparse.csgraph import connected_components
-
-    from partialmatch.geometry import edge_graph, graph_distances
-
+    dist_full, dist_part = distances or pair_distances(full, part)
     s = farthest_points(full.vertices[pairs_full], n, seed)
     far = 10.0 * float(np.ptp(full.vertices, axis=0).max())
-    Df = graph_distances(full, pairs_full[s], unreachable=far)
-    part_graph = edge_graph(part)                                # one graph: distances and components
-    Dp = graph_distances(part, pairs_part[s], unreachable=far, graph=part_graph)
-    return s, Df, Dp, connected_components(part_graph, directed=False)[1]
+    return s, dist_full(pairs_full[s], unreachable=far), dist_part(pairs_part[s], unreachable=far), \
+        dist_part.components
 
 
 def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
-                     config: ConsistencyConfig = ConsistencyConfig()) -> tuple[np.ndarray, np.ndarray]:
+                     config: ConsistencyConfig = ConsistencyConfig(), distances: Distances | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """How well each correspondence pair agrees with the dominant near-isometric set.
 
     Args:
         full, part: the two meshes (:class:`partialmatch.mesh.Mesh`, the pair normalised).
         pairs_full: ``(n,)`` full vertices; pairs_part: ``(n,)`` their partial partners.
+        distances: the pair's :func:`pair_distances`, to share rows with other calls.
     Returns:
         ``score`` ``(n,)``: each pair's weighted mean of ``exp(-r² / 2t²)``, with
         ``r = d_p(s', j) − d_f(s, i)`` and ``t = σ`` (``slack · σ`` where ``r > 0``), over
@@ -367,7 +382,7 @@ def pair_consistency(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
         samples cannot be judged: their score equals their reference.
     """
     pf, pp = np.asarray(pairs_full, np.int64), np.asarray(pairs_part, np.int64)
-    s, Df, Dp, comp = landmark_distances(full, part, pf, pp, config.samples, config.seed)
+    s, Df, Dp, comp = landmark_distances(full, part, pf, pp, config.samples, config.seed, distances)
     comp = comp[pp]                                              # (n,) component of each partner
     score, ref = np.ones(len(pf)), np.ones(len(pf))
     for c in np.unique(comp):
@@ -410,7 +425,8 @@ def _dominant_vector(K: np.ndarray, active: np.ndarray, iterations: int) -> np.n
 
 
 def consistent_subset(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
-                      config: ConsistencyConfig = ConsistencyConfig()) -> tuple[np.ndarray, str | None]:
+                      config: ConsistencyConfig = ConsistencyConfig(), distances: Distances | None = None
+                      ) -> tuple[np.ndarray, str | None]:
     """Which correspondence pairs (``(n,)`` full vertices and their ``(n,)`` partial
     partners) agree with the dominant near-isometric set (:func:`pair_consistency`).
 
@@ -420,7 +436,7 @@ def consistent_subset(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray
     n = len(pairs_full)
     if n <= config.min_anchors:
         return np.ones(n, dtype=bool), None
-    score, ref = pair_consistency(full, part, pairs_full, pairs_part, config)
+    score, ref = pair_consistency(full, part, pairs_full, pairs_part, config, distances)
     keep = score >= config.keep * ref
     if keep.sum() >= config.min_anchors:
         return keep, None
@@ -431,14 +447,15 @@ def consistent_subset(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray
     return keep, note
 
 
-def consistent_anchors(full, part, anchors: Anchors, config: ConsistencyConfig = ConsistencyConfig()) -> Anchors:
+def consistent_anchors(full, part, anchors: Anchors, config: ConsistencyConfig = ConsistencyConfig(),
+                       distances: Distances | None = None) -> Anchors:
     """``anchors`` less those whose pair (anchor, partner) disagrees with the dominant
     near-isometric set (:func:`consistent_subset`); at least ``config.min_anchors`` stay
     (``notes`` says when that floor was used)."""
     if anchors.partner is None:
         return anchors
     idx = np.flatnonzero(anchors.mask)
-    keep, note = consistent_subset(full, part, idx, anchors.partner[idx], config)
+    keep, note = consistent_subset(full, part, idx, anchors.partner[idx], config, distances)
     mask = np.zeros_like(anchors.mask)
     mask[idx[keep]] = True
     return replace(anchors, mask=mask, notes=anchors.notes + ((note,) if note else ()))
@@ -485,7 +502,8 @@ class SpreadConfig:
 
 
 def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
-                        config: SpreadConfig = SpreadConfig()) -> tuple[np.ndarray, np.ndarray]:
+                        config: SpreadConfig = SpreadConfig(), distances: Distances | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """A point map part → full from correspondence pairs by geodesic multilateration.
 
     ``config.landmarks`` of the pairs (farthest-point sample of ``pairs_full`` ``(n,)``)
@@ -505,7 +523,7 @@ def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarr
     out, residual = np.full(part.n_verts, -1, dtype=np.int64), np.full(part.n_verts, np.inf)
     if len(pf) < config.min_landmarks:
         return out, residual
-    s, Df, Dp, comp = landmark_distances(full, part, pf, pp, config.landmarks, config.seed)
+    s, Df, Dp, comp = landmark_distances(full, part, pf, pp, config.landmarks, config.seed, distances)
     for c in np.unique(comp):
         rows = np.flatnonzero(comp[pp[s]] == c)
         if len(rows) < config.min_landmarks:
@@ -569,21 +587,22 @@ def map_reversal(full, part, pmap: np.ndarray, n: int = 32, neighbours: int = 3,
     return float(np.mean(np.sign(sp[ok]) != np.sign(sf[ok]))) if ok.any() else float("nan")
 
 
-def map_distortion(full, part, pmap: np.ndarray, n: int = 64, seed: int = 0) -> float:
+def map_distortion(full, part, pmap: np.ndarray, n: int = 64, seed: int = 0,
+                   distances: Distances | None = None) -> float:
     """How far a point map part → full is from an isometry: the mean ``|d_part − d_full|``
     over the pairs of ``n`` farthest-point samples of the mapped partial vertices (graph
     distances between the samples on the part, and between their images under ``pmap``
     ``(n_part,)`` on the full shape; pairs in one connected component of each), over
     the mean ``d_part``. 0 for an isometry; a part placed on the wrong limb or turned
     inside out scores high (a symmetric placement, an isometry too, does not). ``inf``
-    when fewer than three partial vertices are mapped (``pmap < 0``: not mapped)."""
-    from partialmatch.geometry import graph_distances
-
+    when fewer than three partial vertices are mapped (``pmap < 0``: not mapped).
+    ``distances``: the pair's :func:`pair_distances`, to share rows with other calls."""
     s = _mapped_samples(part, pmap, n, seed)
     if s is None:
         return float("inf")
-    Dp = graph_distances(part, s)[:, s]
-    Df = graph_distances(full, pmap[s])[:, pmap[s]]
+    dist_full, dist_part = distances or pair_distances(full, part)
+    Dp = dist_part(s)[:, s]
+    Df = dist_full(pmap[s])[:, pmap[s]]
     ok = np.isfinite(Dp) & np.isfinite(Df) & ~np.eye(len(s), dtype=bool)
     if ok.sum() < 3 or Dp[ok].mean() <= 0:
         return float("inf")
@@ -591,7 +610,8 @@ def map_distortion(full, part, pmap: np.ndarray, n: int = 64, seed: int = 0) -> 
 
 
 def spread_image(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
-                 config: SpreadConfig = SpreadConfig()) -> tuple[np.ndarray, np.ndarray]:
+                 config: SpreadConfig = SpreadConfig(), distances: Distances | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """The part placed on the full shape by :func:`multilateration_map` from the pairs
     ``pairs_full`` ``(k,)`` / ``pairs_part`` ``(k,)``, in ``config.rounds`` rounds (each
     later round takes the previous round's placed vertices and their images as its
@@ -604,8 +624,9 @@ def spread_image(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
     image = np.zeros(full.n_verts, dtype=bool)
     out = np.full(part.n_verts, -1, dtype=np.int64)
     pf, pp = np.asarray(pairs_full, np.int64), np.asarray(pairs_part, np.int64)
+    distances = distances or pair_distances(full, part)          # the rounds share their rows
     for _ in range(max(int(config.rounds), 1)):
-        T, residual = multilateration_map(full, part, pf, pp, config)
+        T, residual = multilateration_map(full, part, pf, pp, config, distances)
         ok = T >= 0
         if config.max_residual is not None:
             ok &= residual <= config.max_residual
@@ -618,7 +639,8 @@ def spread_image(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
     return out, image
 
 
-def spread_anchors(full, part, anchors: Anchors, config: SpreadConfig = SpreadConfig()) -> Anchors:
+def spread_anchors(full, part, anchors: Anchors, config: SpreadConfig = SpreadConfig(),
+                   distances: Distances | None = None) -> Anchors:
     """``anchors`` plus the image of the part under :func:`spread_image` from the
     anchors and their partners. Sparse clustered anchors become a cover of the region
     that the field then smooths. With fewer than ``config.min_landmarks`` anchors
@@ -626,7 +648,7 @@ def spread_anchors(full, part, anchors: Anchors, config: SpreadConfig = SpreadCo
     if anchors.partner is None:
         return anchors
     idx = np.flatnonzero(anchors.mask)
-    T, image = spread_image(full, part, idx, anchors.partner[idx], config)
+    T, image = spread_image(full, part, idx, anchors.partner[idx], config, distances)
     if not image.any():
         return replace(anchors, notes=anchors.notes + (
             f"the anchors were not spread: no partial vertex could be placed from {len(idx)} anchors",))

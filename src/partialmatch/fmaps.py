@@ -190,7 +190,10 @@ def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int | None = No
     the processor's cache between the product and the arg-min: on two CUTS pairs'
     32-dimensional float64 signatures (5,202 and 3,799 × 10,000) a call took 0.12–0.23 s
     against 0.22–0.35 s with 256 MiB, with the same result
-    (``benchmarks/anchor_steps_speed.py``; docs/status.md, "New in stop 25")."""
+    (``benchmarks/anchor_steps_speed.py``; docs/status.md, "New in stop 25"). The arg-min
+    is numpy's (the first of equal minima, as torch's): the 38 calls recorded on three
+    CUTS pairs took 6.27 s against 7.09 s with torch's, with the same results
+    (``anchor_steps_speed_stop29.json``, stop 29)."""
     X = torch.as_tensor(np.asarray(points), dtype=dtype)
     Q = torch.as_tensor(np.asarray(queries), dtype=dtype)
     if chunk is None:
@@ -203,7 +206,7 @@ def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int | None = No
             q = Q[s:s + chunk]
             # |x|² − 2 q·x in one fused product (half the memory traffic of two steps)
             d = torch.addmm(xx[None, :].expand(len(q), -1), q, Xt, beta=1.0, alpha=-2.0)
-            out[s:s + chunk] = d.argmin(dim=1).numpy()
+            out[s:s + chunk] = d.numpy().argmin(axis=1)   # numpy's: about 3× as fast as torch's here
     return out
 
 

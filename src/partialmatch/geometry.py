@@ -384,3 +384,59 @@ def graph_distances(mesh: Mesh, sources: np.ndarray, unreachable: float = np.inf
     if np.isfinite(unreachable):
         D[~np.isfinite(D)] = unreachable
     return D
+
+
+class GraphDistances:
+    """:func:`graph_distances` on one mesh, each source's row computed once and kept for
+    later calls (up to ``max_bytes`` of rows, the least recently used dropped first),
+    with the mesh's edge graph and connected components built once.
+
+    For the calls on one pair that ask again for sources they asked for before: the
+    consistency filter, each round of the spreading, the orientation search's candidates
+    and the re-posed pass. On three CUTS pairs 20–40 % of the rows asked for repeat
+    (``benchmarks/anchor_steps_speed.py``; docs/status.md, "New in stop 29"). Dijkstra
+    finds each source's row on its own, so a row is the same whichever other sources it
+    was computed with, and the distances are those of :func:`graph_distances`, bit for
+    bit. Memory: up to ``max_bytes`` per mesh (128 MiB: about 1,700 rows of a 10,000-vertex
+    shape, 80 of a 200,000-vertex one).
+
+    ``computed`` counts the rows computed, ``asked`` those asked for."""
+
+    def __init__(self, mesh: Mesh, max_bytes: int = 128 * 2 ** 20):
+        self.mesh = mesh
+        self.graph = edge_graph(mesh)
+        self.max_rows = max(1, int(max_bytes // (8 * max(mesh.n_verts, 1))))
+        self._rows: dict[int, np.ndarray] = {}          # insertion order = least recently used first
+        self._components: np.ndarray | None = None
+        self.computed = 0
+        self.asked = 0
+
+    @property
+    def components(self) -> np.ndarray:
+        """Each vertex's connected component ``(n_verts,)``."""
+        if self._components is None:
+            from scipy.sparse.csgraph import connected_components
+
+            self._components = connected_components(self.graph, directed=False)[1]
+        return self._components
+
+    def __call__(self, sources: np.ndarray, unreachable: float = np.inf) -> np.ndarray:
+        """Distances ``(s, n_verts)`` from ``sources`` ``(s,)``, as
+        :func:`graph_distances` gives them (a new array, the caller's to change)."""
+        src = np.asarray(sources, dtype=np.int64).ravel()
+        n = self.mesh.n_verts
+        if len(src) and (src.min() < 0 or src.max() >= n):
+            raise IndexError(f"graph distance sources must lie in [0, {n}), got {src.min()}..{src.max()}")
+        missing = np.unique(src[[int(v) not in self._rows for v in src]]) if len(src) else src
+        new = dict(zip(missing.tolist(), graph_distances(self.mesh, missing, graph=self.graph))) if len(missing) \
+            else {}
+        got = {v: new[v] if v in new else self._rows.pop(v) for v in dict.fromkeys(src.tolist())}
+        D = np.array([got[v] for v in src.tolist()]).reshape(len(src), n)
+        self._rows.update(got)                              # most recently used last
+        for v in list(self._rows)[:max(0, len(self._rows) - self.max_rows)]:
+            del self._rows[v]
+        self.computed += len(missing)
+        self.asked += len(src)
+        if np.isfinite(unreachable):
+            D[~np.isfinite(D)] = unreachable
+        return D

@@ -20,9 +20,9 @@ from typing import Protocol
 
 import numpy as np
 
-from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, SpreadConfig, consistent_anchors,
-                                  consistent_subset, find_anchors, map_distortion, similarity_stats,
-                                  spread_anchors)
+from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, Distances, SpreadConfig,
+                                  consistent_anchors, consistent_subset, find_anchors, map_distortion,
+                                  pair_distances, similarity_stats, spread_anchors)
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import Operators, get_operators, low_pass
@@ -682,7 +682,9 @@ class PartialMatcher:
         cfg = self.orientation
         scores, cands = orientation_candidates(self.features, full, part, ops_p, F_f, cfg,
                                                top=cfg.top if cfg.rerank else 1)
-        preps = [Prepared(full, part, ops_f, ops_p, F_f, F, sec, similarity=st) for _, F, st in cands]
+        dist = pair_distances(full, part)             # the candidates share the pair's graph distances
+        preps = [Prepared(full, part, ops_f, ops_p, F_f, F, sec, similarity=st, distances=dist)
+                 for _, F, st in cands]
         choice, orientation_notes = self._pick_orientation(scores, [c[0] for c in cands], preps)
         prep = preps[choice]
         sec["features"] = time.perf_counter() - t
@@ -751,7 +753,7 @@ class PartialMatcher:
         partial vertex's most similar full vertex. The anchors are memoised in ``prep``."""
         anc, _ = prep.anchors(self.anchor_config, self.consistency_config, self._search_spread())
         pmap = anc.spread_map if anc.spread_map is not None else anc.nearest_full
-        return map_distortion(prep.full, prep.part, pmap)
+        return map_distortion(prep.full, prep.part, pmap, distances=prep.pair_distances())
 
     def _search_spread(self) -> SpreadConfig | None:
         """The spreading whose map ranks the orientation candidates: the search's own
@@ -889,7 +891,17 @@ class Prepared:
     orientation: int = 0          # the orientation search's pick: index into OrientationSearch.matrices()
     part_source: Mesh | None = None        # the part as given, when ``part`` is its decimated copy
     to_part: np.ndarray | None = None      # (n_source,) each given vertex's nearest vertex of ``part``
+    #: the pair's graph distances (:func:`~partialmatch.anchors.pair_distances`), made when
+    #: first needed and shared with the prepared pairs of the same meshes (the orientation
+    #: search's candidates, the re-posed pass), so each source's Dijkstra runs once per pair
+    distances: Distances | None = field(default=None, repr=False)
     _memo: dict = field(default_factory=dict, repr=False)   # anchors and refined maps, by setting
+
+    def pair_distances(self) -> Distances:
+        """:attr:`distances`, made on the first call."""
+        if self.distances is None:
+            self.distances = pair_distances(self.full, self.part)
+        return self.distances
 
     def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None,
                 spread: SpreadConfig | None = None) -> tuple[Anchors, float]:
@@ -901,7 +913,7 @@ class Prepared:
             if spread is not None:
                 base, seconds = self.anchors(rule, consistency)
                 t = time.perf_counter()
-                self._memo[key] = (spread_anchors(self.full, self.part, base, spread),
+                self._memo[key] = (spread_anchors(self.full, self.part, base, spread, self.pair_distances()),
                                    seconds + time.perf_counter() - t)
             elif consistency is None:
                 t = time.perf_counter()
@@ -911,7 +923,7 @@ class Prepared:
             else:
                 raw, seconds = self.anchors(rule, None)
                 t = time.perf_counter()
-                filtered = consistent_anchors(self.full, self.part, raw, consistency)
+                filtered = consistent_anchors(self.full, self.part, raw, consistency, self.pair_distances())
                 self._memo[key] = (filtered, seconds + time.perf_counter() - t)
         return self._memo[key]
 
@@ -927,7 +939,7 @@ class Prepared:
             t = time.perf_counter()
             moved = repose.moved(self.part, self.full, part_map, self.ops_part)
             child = Prepared(self.full, self.part, self.ops_full, self.ops_part, self.F_full,
-                             features(moved, self.ops_part), {})
+                             features(moved, self.ops_part), {}, distances=self.pair_distances())
             self._memo[key] = (child, time.perf_counter() - t)
         return self._memo[key]
 

@@ -55,7 +55,8 @@ from typing import Callable, Iterable, Literal
 
 import numpy as np
 
-from partialmatch.anchors import ConsistencyConfig, SpreadConfig, consistent_subset, similarity_stats, spread_image
+from partialmatch.anchors import (ConsistencyConfig, Distances, SpreadConfig, consistent_subset, pair_distances,
+                                  similarity_stats, spread_image)
 from partialmatch.correspondence import overlap_masks, transfer_region  # noqa: F401 (transfer_region re-exported)
 from partialmatch.datasets.cp2p import (SPLITS_DIR, default_pair_list, read_pair_list,  # noqa: F401 (re-exported)
                                         write_pair_list)
@@ -306,28 +307,31 @@ def _anchors_of_pairs(pairs: np.ndarray, sim: np.ndarray, n1: int, n2: int, note
 
 
 def consistent_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors,
-                           config: ConsistencyConfig) -> P2PAnchors:
+                           config: ConsistencyConfig, distances: Distances | None = None) -> P2PAnchors:
     """``anchors`` less the mutual pairs that disagree with the dominant near-isometric
     set of pairs (:func:`partialmatch.anchors.consistent_subset`; the pair normalised
-    by :func:`normalize_two`)."""
-    keep, note = consistent_subset(shape1, shape2, anchors.pairs[:, 0], anchors.pairs[:, 1], config)
+    by :func:`normalize_two`). ``distances``: the pair's
+    :func:`~partialmatch.anchors.pair_distances` ``(shape1, shape2)``, to share rows."""
+    keep, note = consistent_subset(shape1, shape2, anchors.pairs[:, 0], anchors.pairs[:, 1], config, distances)
     return _anchors_of_pairs(anchors.pairs[keep], anchors.similarity[keep], len(anchors.mask1),
                              len(anchors.mask2), anchors.notes + ((note,) if note else ()))
 
 
-def spread_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors, config: SpreadConfig) -> P2PAnchors:
+def spread_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors, config: SpreadConfig,
+                       distances: Distances | None = None) -> P2PAnchors:
     """``anchors`` with each shape's mask grown by the image of the other shape under
     :func:`partialmatch.anchors.spread_image` from the mutual pairs (shape 1 in the role
     of the full shape for ``mask1``, shape 2 for ``mask2``), which keeps only the
     vertices whose residual is at most ``config.max_residual``; ``notes`` says when a
-    shape could not be spread."""
+    shape could not be spread. ``distances``: as :func:`consistent_p2p_anchors`'."""
     if config.max_residual is None:
         raise ValueError("partial-to-partial spreading needs SpreadConfig.max_residual")
     masks, notes = [], list(anchors.notes)
     P = anchors.pairs
-    for k, (onto, src, a, b, mask) in enumerate(((shape1, shape2, P[:, 0], P[:, 1], anchors.mask1),
-                                                  (shape2, shape1, P[:, 1], P[:, 0], anchors.mask2))):
-        _, image = spread_image(onto, src, a, b, config)
+    d1, d2 = distances or pair_distances(shape1, shape2)
+    for k, (onto, src, a, b, mask, dist) in enumerate(((shape1, shape2, P[:, 0], P[:, 1], anchors.mask1, (d1, d2)),
+                                                        (shape2, shape1, P[:, 1], P[:, 0], anchors.mask2, (d2, d1)))):
+        _, image = spread_image(onto, src, a, b, config, dist)
         if not image.any():
             notes.append(f"the anchors of shape {k + 1} were not spread ({len(P)} pairs)")
         masks.append(mask | image)
@@ -469,6 +473,15 @@ class P2PPrepared:
     F2: np.ndarray
     seconds: dict[str, float]
     _memo: dict = field(default_factory=dict, repr=False)   # anchors by rule
+    #: the pair's graph distances ``(shape1, shape2)``, made when first needed and
+    #: shared by the filter and the spreading of every rule
+    distances: Distances | None = field(default=None, repr=False)
+
+    def pair_distances(self) -> Distances:
+        """:attr:`distances`, made on the first call."""
+        if self.distances is None:
+            self.distances = pair_distances(self.shape1, self.shape2)
+        return self.distances
 
     def anchors(self, rule: "P2PAnchorConfig") -> tuple["P2PAnchors", float]:
         """The anchors under ``rule``: the mutual pairs (:func:`p2p_anchors`), filtered
@@ -480,11 +493,12 @@ class P2PPrepared:
             if rule.spread is not None:
                 base, seconds = self.anchors(replace(rule, spread=None))
                 t = time.perf_counter()
-                anc = spread_p2p_anchors(self.shape1, self.shape2, base, rule.spread)
+                anc = spread_p2p_anchors(self.shape1, self.shape2, base, rule.spread, self.pair_distances())
             elif rule.consistency is not None:
                 base, seconds = self.anchors(replace(rule, consistency=None))
                 t = time.perf_counter()
-                anc = consistent_p2p_anchors(self.shape1, self.shape2, base, rule.consistency)
+                anc = consistent_p2p_anchors(self.shape1, self.shape2, base, rule.consistency,
+                                             self.pair_distances())
             else:
                 seconds, t = 0.0, time.perf_counter()
                 anc = p2p_anchors(self.F1, self.F2, rule)
