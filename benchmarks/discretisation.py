@@ -39,7 +39,7 @@ within 0.05 of CUTS; aim for the variants: a drop of at most 0.05 IoU each).
 
 Usage (one thread)::
 
-    OMP_NUM_THREADS=1 python benchmarks/discretisation.py [--limit N] [--features network|wks]
+    OMP_NUM_THREADS=1 python benchmarks/discretisation.py [--limit N] [--stride K] [--features network|wks]
         [--checkpoint CKPT] [--pfarm] [--json docs/results/robustness_discretisation.json]
 
 Finished pairs are appended to ``<json>.partial.jsonl`` and skipped when the same
@@ -436,6 +436,9 @@ def run_pfarm(features: str, checkpoint: str | None, data_dir, limit: int | None
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--limit", type=int, default=None, help="the first N CUTS pairs in the fixed order (default all 120)")
+    p.add_argument("--stride", type=int, default=1,
+                   help="every STRIDE-th CUTS pair in the fixed order, after --offset and before --limit "
+                        "(5: 24 pairs, shapes 1, 6 and 11 of each class)")
     p.add_argument("--offset", type=int, default=0,
                    help="skip the first N pairs (before --limit): to split a run over processes, whose resume "
                         "files then join into one")
@@ -470,7 +473,7 @@ def main(argv=None) -> int:
     from partialmatch.datasets import list_pairs, load_pairs
     from partialmatch.errors import PartialMatchError
     from partialmatch.io import atomic_path
-    from partialmatch.matching import orientation_option
+    from partialmatch.matching import DEFAULT_REPOSE, orientation_option
     from partialmatch.training import default_split_path, read_split
 
     torch.set_num_threads(args.threads)
@@ -486,10 +489,10 @@ def main(argv=None) -> int:
                             geodesic_samples=args.geodesic_samples, remesh=RemeshConfig(),
                             anchor_filter="none" if args.all_anchors else "consistency, spread",
                             spread=None if args.all_anchors else SpreadConfig(), region_scale=args.region_scale,
-                            orientation=orientation_option(args.orientation_search))
+                            orientation=orientation_option(args.orientation_search), repose=DEFAULT_REPOSE)
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
-        names = list_pairs("shrec16-cuts", args.data_dir)[max(args.offset, 0):]
+        names = list_pairs("shrec16-cuts", args.data_dir)[max(args.offset, 0)::max(args.stride, 1)]
         names = names[:args.limit]
         split = read_split(default_split_path()) if default_split_path().exists() else None
         partial, done = finished_rows(args.json, not args.no_resume, lambda s: print(s, file=sys.stderr), settings)
