@@ -16,8 +16,9 @@ Then, with ``--match``, the real command in a child process::
     partialmatch match full.ply part.ply --features wks --json
 
 (``--match-features network``: the default pipeline instead, the shipped network's
-features, the orientation search, which a pair this size skips, and re-posing), where ``part.ply`` is the cap ``z >= z_cut`` of the full shape holding
-``--part-fraction`` of its vertices; the child's wall and CPU time, its own
+features, the orientation search, which a pair this size skips, and re-posing), where
+``part.ply`` is the cap ``z >= z_cut`` of the full shape holding ``--part-fraction`` of
+its vertices; the child's wall and CPU time, its own
 per-stage (wall) seconds from its JSON and its peak RSS (``RUSAGE_CHILDREN``) are
 recorded. Each in-process stage records wall and CPU (``process_time``) seconds:
 on a shared machine the CPU seconds are the comparable number.

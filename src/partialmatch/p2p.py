@@ -323,14 +323,15 @@ def spread_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors, config: 
     :func:`partialmatch.anchors.spread_image` from the mutual pairs (shape 1 in the role
     of the full shape for ``mask1``, shape 2 for ``mask2``), which keeps only the
     vertices whose residual is at most ``config.max_residual``; ``notes`` says when a
-    shape could not be spread. ``distances``: as :func:`consistent_p2p_anchors`'."""
+    shape could not be spread. ``distances``: as in :func:`consistent_p2p_anchors`."""
     if config.max_residual is None:
         raise ValueError("partial-to-partial spreading needs SpreadConfig.max_residual")
     masks, notes = [], list(anchors.notes)
     P = anchors.pairs
     d1, d2 = distances or pair_distances(shape1, shape2)
-    for k, (onto, src, a, b, mask, dist) in enumerate(((shape1, shape2, P[:, 0], P[:, 1], anchors.mask1, (d1, d2)),
-                                                        (shape2, shape1, P[:, 1], P[:, 0], anchors.mask2, (d2, d1)))):
+    roles = ((shape1, shape2, P[:, 0], P[:, 1], anchors.mask1, (d1, d2)),
+             (shape2, shape1, P[:, 1], P[:, 0], anchors.mask2, (d2, d1)))
+    for k, (onto, src, a, b, mask, dist) in enumerate(roles):
         _, image = spread_image(onto, src, a, b, config, dist)
         if not image.any():
             notes.append(f"the anchors of shape {k + 1} were not spread ({len(P)} pairs)")
