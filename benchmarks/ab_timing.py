@@ -113,9 +113,8 @@ def stop28_code():
 
     saved = GraphDistances.__init__, fmaps.nearest_rows, matching.nearest_rows
 
-    def keeping_none(self, *a, **kw):
-        saved[0](self, *a, **kw)
-        self.max_rows = 0
+    def keeping_none(self, mesh, **_):
+        saved[0](self, mesh, max_bytes=0)
 
     GraphDistances.__init__ = keeping_none
     fmaps.nearest_rows = matching.nearest_rows = torch_argmin_nearest

@@ -575,9 +575,8 @@ def test_the_passes_on_one_pair_share_its_graph_distances():
     """The filter, the spreading's rounds and the re-posed pass ask for many of the same
     sources: each is computed once per pair, and the result is that of fresh distances
     for every call (the re-posed pass uses the first pass's rows)."""
-    import partialmatch.matching as matching
-    from partialmatch.anchors import pair_distances
-    from partialmatch.matching import RePose
+    from partialmatch.geometry import GraphDistances
+    from partialmatch.matching import Prepared, RePose
 
     full, cap = _sphere_and_cap()
     m = PartialMatcher(_XYZ(), orientation=None, cache=False, repose=RePose())
@@ -588,11 +587,8 @@ def test_the_passes_on_one_pair_share_its_graph_distances():
     child = next(v[0] for k, v in prep._memo.items() if k[0] == "repose")
     assert child.distances is prep.distances
 
-    class Fresh(matching.Prepared):                       # a new GraphDistances for every call
-        def pair_distances(self):
-            return pair_distances(self.full, self.part)
-
-    alone = m.match_prepared(Fresh(**{k: getattr(prep, k) for k in ("full", "part", "ops_full", "ops_part",
-                                                                     "F_full", "F_part", "seconds")}))
+    keeping_none = (GraphDistances(full, max_bytes=0), GraphDistances(cap, max_bytes=0))   # every call: every row
+    alone = m.match_prepared(Prepared(prep.full, prep.part, prep.ops_full, prep.ops_part, prep.F_full, prep.F_part,
+                                      prep.seconds, distances=keeping_none))
     np.testing.assert_array_equal(shared.region, alone.region)
     np.testing.assert_array_equal(shared.map, alone.map)

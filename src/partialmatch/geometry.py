@@ -389,7 +389,8 @@ def graph_distances(mesh: Mesh, sources: np.ndarray, unreachable: float = np.inf
 class GraphDistances:
     """:func:`graph_distances` on one mesh, each source's row computed once and kept for
     later calls (up to ``max_bytes`` of rows, the least recently used dropped first),
-    with the mesh's edge graph and connected components built once.
+    with the mesh's edge graph and connected components built once, when first needed
+    (so making one costs nothing until it is asked for distances).
 
     For the calls on one pair that ask again for sources they asked for before: the
     consistency filter, each round of the spreading, the orientation search's candidates
@@ -404,12 +405,19 @@ class GraphDistances:
 
     def __init__(self, mesh: Mesh, max_bytes: int = 128 * 2 ** 20):
         self.mesh = mesh
-        self.graph = edge_graph(mesh)
-        self.max_rows = max(1, int(max_bytes // (8 * max(mesh.n_verts, 1))))
+        self._graph: sp.csr_matrix | None = None
+        self.max_rows = max(0, int(max_bytes // (8 * max(mesh.n_verts, 1))))   # 0: none kept
         self._rows: dict[int, np.ndarray] = {}          # insertion order = least recently used first
         self._components: np.ndarray | None = None
         self.computed = 0
         self.asked = 0
+
+    @property
+    def graph(self) -> sp.csr_matrix:
+        """The mesh's :func:`edge_graph`."""
+        if self._graph is None:
+            self._graph = edge_graph(self.mesh)
+        return self._graph
 
     @property
     def components(self) -> np.ndarray:

@@ -753,7 +753,7 @@ class PartialMatcher:
         partial vertex's most similar full vertex. The anchors are memoised in ``prep``."""
         anc, _ = prep.anchors(self.anchor_config, self.consistency_config, self._search_spread())
         pmap = anc.spread_map if anc.spread_map is not None else anc.nearest_full
-        return map_distortion(prep.full, prep.part, pmap, distances=prep.pair_distances())
+        return map_distortion(prep.full, prep.part, pmap, distances=prep.distances)
 
     def _search_spread(self) -> SpreadConfig | None:
         """The spreading whose map ranks the orientation candidates: the search's own
@@ -891,17 +891,15 @@ class Prepared:
     orientation: int = 0          # the orientation search's pick: index into OrientationSearch.matrices()
     part_source: Mesh | None = None        # the part as given, when ``part`` is its decimated copy
     to_part: np.ndarray | None = None      # (n_source,) each given vertex's nearest vertex of ``part``
-    #: the pair's graph distances (:func:`~partialmatch.anchors.pair_distances`), made when
-    #: first needed and shared with the prepared pairs of the same meshes (the orientation
+    #: the pair's graph distances (:func:`~partialmatch.anchors.pair_distances`; new ones
+    #: when not given), shared with the prepared pairs of the same meshes (the orientation
     #: search's candidates, the re-posed pass), so each source's Dijkstra runs once per pair
     distances: Distances | None = field(default=None, repr=False)
     _memo: dict = field(default_factory=dict, repr=False)   # anchors and refined maps, by setting
 
-    def pair_distances(self) -> Distances:
-        """:attr:`distances`, made on the first call."""
+    def __post_init__(self):
         if self.distances is None:
             self.distances = pair_distances(self.full, self.part)
-        return self.distances
 
     def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None,
                 spread: SpreadConfig | None = None) -> tuple[Anchors, float]:
@@ -913,7 +911,7 @@ class Prepared:
             if spread is not None:
                 base, seconds = self.anchors(rule, consistency)
                 t = time.perf_counter()
-                self._memo[key] = (spread_anchors(self.full, self.part, base, spread, self.pair_distances()),
+                self._memo[key] = (spread_anchors(self.full, self.part, base, spread, self.distances),
                                    seconds + time.perf_counter() - t)
             elif consistency is None:
                 t = time.perf_counter()
@@ -923,7 +921,7 @@ class Prepared:
             else:
                 raw, seconds = self.anchors(rule, None)
                 t = time.perf_counter()
-                filtered = consistent_anchors(self.full, self.part, raw, consistency, self.pair_distances())
+                filtered = consistent_anchors(self.full, self.part, raw, consistency, self.distances)
                 self._memo[key] = (filtered, seconds + time.perf_counter() - t)
         return self._memo[key]
 
@@ -939,7 +937,7 @@ class Prepared:
             t = time.perf_counter()
             moved = repose.moved(self.part, self.full, part_map, self.ops_part)
             child = Prepared(self.full, self.part, self.ops_full, self.ops_part, self.F_full,
-                             features(moved, self.ops_part), {}, distances=self.pair_distances())
+                             features(moved, self.ops_part), {}, distances=self.distances)
             self._memo[key] = (child, time.perf_counter() - t)
         return self._memo[key]
 

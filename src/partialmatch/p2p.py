@@ -474,15 +474,13 @@ class P2PPrepared:
     F2: np.ndarray
     seconds: dict[str, float]
     _memo: dict = field(default_factory=dict, repr=False)   # anchors by rule
-    #: the pair's graph distances ``(shape1, shape2)``, made when first needed and
-    #: shared by the filter and the spreading of every rule
+    #: the pair's graph distances ``(shape1, shape2)`` (new ones when not given), shared
+    #: by the filter and the spreading of every rule
     distances: Distances | None = field(default=None, repr=False)
 
-    def pair_distances(self) -> Distances:
-        """:attr:`distances`, made on the first call."""
+    def __post_init__(self):
         if self.distances is None:
             self.distances = pair_distances(self.shape1, self.shape2)
-        return self.distances
 
     def anchors(self, rule: "P2PAnchorConfig") -> tuple["P2PAnchors", float]:
         """The anchors under ``rule``: the mutual pairs (:func:`p2p_anchors`), filtered
@@ -494,12 +492,11 @@ class P2PPrepared:
             if rule.spread is not None:
                 base, seconds = self.anchors(replace(rule, spread=None))
                 t = time.perf_counter()
-                anc = spread_p2p_anchors(self.shape1, self.shape2, base, rule.spread, self.pair_distances())
+                anc = spread_p2p_anchors(self.shape1, self.shape2, base, rule.spread, self.distances)
             elif rule.consistency is not None:
                 base, seconds = self.anchors(replace(rule, consistency=None))
                 t = time.perf_counter()
-                anc = consistent_p2p_anchors(self.shape1, self.shape2, base, rule.consistency,
-                                             self.pair_distances())
+                anc = consistent_p2p_anchors(self.shape1, self.shape2, base, rule.consistency, self.distances)
             else:
                 seconds, t = 0.0, time.perf_counter()
                 anc = p2p_anchors(self.F1, self.F2, rule)
