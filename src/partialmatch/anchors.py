@@ -492,6 +492,12 @@ class SpreadConfig:
             sets 0.800 → 0.806; ``benchmarks/tune_spread.py``, docs/anchors.md), so the
             partial-to-full default is 64 × 3 since stop 27. Partial-to-partial keeps
             its own, 32 × 2 (:data:`partialmatch.p2p.P2P_SPREAD`).
+        precision: the nearest-signature search's arithmetic: ``"float64"``, or
+            ``"float32"`` (about half the time of the search, the largest step of the
+            anchor stage; the signatures are centred on the full shape's mean first, so
+            less of float32's precision is lost to the common offset). float32 moves
+            some partial vertices to a neighbour of their float64 image, so it is a
+            different result, put to a rule in stop 30 (``benchmarks/tune_rounds.py``).
     """
 
     landmarks: int = 64
@@ -499,6 +505,11 @@ class SpreadConfig:
     min_landmarks: int = 3
     seed: int = 0
     rounds: int = 3
+    precision: str = "float64"
+
+    def __post_init__(self):
+        if self.precision not in ("float64", "float32"):
+            raise ValueError(f"SpreadConfig.precision must be 'float64' or 'float32', not {self.precision!r}")
 
 
 def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarray,
@@ -533,7 +544,11 @@ def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarr
         # from every full one, and a 32-dimensional k-d tree then searched for minutes on
         # a 200k-vertex mesh (docs/robustness.md)
         sig_full, sig_part = Df[rows].T, Dp[rows][:, members].T
-        j = nearest_rows(sig_part, sig_full, dtype=torch.float64)
+        if config.precision == "float32":
+            centre = sig_full.mean(axis=0)
+            j = nearest_rows(sig_part - centre, sig_full - centre, dtype=torch.float32)
+        else:
+            j = nearest_rows(sig_part, sig_full, dtype=torch.float64)
         out[members] = j
         residual[members] = np.linalg.norm(sig_full[j] - sig_part, axis=1) / np.sqrt(len(rows))
     return out, residual
