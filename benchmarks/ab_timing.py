@@ -33,7 +33,11 @@ alike. Variants:
 * ``stop28``: cached operators, each graph-distance row computed by every call that
   asks for it, and the nearest-signature search's arg-min by torch, as until stop 28,
   where ``cached`` computes each row once per pair (``geometry.GraphDistances``) and
-  takes numpy's arg-min (``fmaps.nearest_rows``; stop 29).
+  takes numpy's arg-min (``fmaps.nearest_rows``; stop 29);
+* ``stop29``: cached operators, the spreading's nearest-signature search in float64, as
+  until stop 29, where ``cached`` does it in float32 (``SpreadConfig.precision``, stop 30).
+
+The variants of stops 26 to 29 spread in float64, as those stops did.
 
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
@@ -178,7 +182,8 @@ def main() -> None:
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
-                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27, stop28 (cached always runs)")
+                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27, stop28, stop29 "
+                         "(cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -188,7 +193,7 @@ def main() -> None:
     names = read_name_lines(args.pairs, 1, "pair-name list") if args.pairs else list_pairs("shrec16-cuts",
                                                                                           args.data_dir)
     empty = tempfile.mkdtemp(prefix="partialmatch-ab-cache-")
-    spread = SpreadConfig()
+    spread, spread64 = SpreadConfig(), SpreadConfig(precision="float64")
     # variant -> (orientation search, cache root, context, spreading, re-posing)
     every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext, spread, DEFAULT_REPOSE),
@@ -196,9 +201,11 @@ def main() -> None:
                             contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "torch": (DEFAULT_ORIENTATION, None, torch_similarity, spread, DEFAULT_REPOSE),
              "stop25": (DEFAULT_ORIENTATION, None, stop25_code, spread, DEFAULT_REPOSE),
-             "stop26": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, SpreadConfig(landmarks=32, rounds=2), None),
-             "stop27": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, None),
-             "stop28": (DEFAULT_ORIENTATION, None, stop28_code, spread, DEFAULT_REPOSE)}
+             "stop26": (DEFAULT_ORIENTATION, None, contextlib.nullcontext,
+                        SpreadConfig(landmarks=32, rounds=2, precision="float64"), None),
+             "stop27": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread64, None),
+             "stop28": (DEFAULT_ORIENTATION, None, stop28_code, spread64, DEFAULT_REPOSE),
+             "stop29": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread64, DEFAULT_REPOSE)}
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:

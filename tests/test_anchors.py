@@ -140,6 +140,23 @@ def test_multilateration_recovers_a_bent_cut_from_clustered_pairs():
     assert _geodesic_error(full, T[far], part.vertex_map[far]) < 0.05
 
 
+def test_multilateration_in_float32_places_the_part_as_float64_does():
+    """The single-precision signature search (centred signatures) gives float64's image
+    to nearly every partial vertex and the same mean error; a precision that is neither
+    is refused."""
+    from partialmatch.anchors import SpreadConfig, multilateration_map
+
+    full, part = _cut_pair()
+    cluster = np.arange(0, part.n_verts, 5)
+    T64, r64 = multilateration_map(full, part, part.vertex_map[cluster], cluster, SpreadConfig(precision="float64"))
+    T32, r32 = multilateration_map(full, part, part.vertex_map[cluster], cluster, SpreadConfig(precision="float32"))
+    assert (T32 == T64).mean() > 0.95
+    assert abs(_geodesic_error(full, T32, part.vertex_map) - _geodesic_error(full, T64, part.vertex_map)) < 1e-3
+    assert np.allclose(r32[T32 == T64], r64[T32 == T64])      # residuals in float64 either way
+    with pytest.raises(ValueError, match="precision"):
+        SpreadConfig(precision="half")
+
+
 def test_spread_anchors_cover_the_part_and_only_add():
     from partialmatch.anchors import SpreadConfig, spread_anchors
 

@@ -217,7 +217,8 @@ def test_the_search_ranks_with_its_own_spreading_and_the_winner_is_spread_as_the
 
     full, cap = _lumpy_sphere_and_cap()
     cfg = OrientationSearch(rerank="distortion", top=3)
-    assert cfg.spread == SpreadConfig(landmarks=32, rounds=2) and SpreadConfig() == SpreadConfig(landmarks=64, rounds=3)
+    assert cfg.spread == SpreadConfig(landmarks=32, rounds=2, precision="float64")
+    assert SpreadConfig() == SpreadConfig(landmarks=64, rounds=3, precision="float32")
     own = SpreadConfig(landmarks=16, rounds=1)
     matcher = PartialMatcher(_XYZ(), field=None, orientation=cfg, cache=False, spread=own)
     prep = matcher.prepare(full, rotated_about_centroid(cap, octahedral_rotations()[11]), normalize=False)
@@ -450,6 +451,7 @@ def test_cli_spreading_flags_make_the_spread_config():
 
     assert spread() == SpreadConfig()
     assert spread("--spread-rounds", "2", "--spread-landmarks", "32") == SpreadConfig(landmarks=32, rounds=2)
+    assert spread("--spread-precision", "float64") == SpreadConfig(precision="float64")
 
 
 def test_repose_moves_a_part_into_the_pose_its_map_gives():
@@ -510,6 +512,19 @@ def test_repose_option_and_its_cli_errors(capsys, tmp_path):
         _assert_one_line_error(capsys, main(argv), word)
 
 
+def _tuning_pair():
+    """A sphere and its cap, moved a little, as the tuning scripts' pairs (``name``,
+    ``norm``, ``full_areas``, ``full``, ``part``, ``gt_region()``)."""
+    from types import SimpleNamespace
+
+    from partialmatch.mesh import Mesh, vertex_areas
+
+    full, cap = _sphere_and_cap()
+    keep = full.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3
+    return SimpleNamespace(name="cap", norm="given", full_areas=vertex_areas(full.vertices, full.faces), full=full,
+                           part=Mesh(cap.vertices + [0.05, 0.0, 0.0], cap.faces), gt_region=lambda: keep)
+
+
 def test_repose_rule_rows_are_the_matchers_own_results():
     """``tune_repose``'s variants are what its docstring says: ``off`` one pass, ``k10``
     the default re-posing, ``k10-32x2`` both passes spread from 32 landmarks in two rounds."""
@@ -517,33 +532,47 @@ def test_repose_rule_rows_are_the_matchers_own_results():
 
     from partialmatch.anchors import SpreadConfig
     from partialmatch.matching import RePose
-    from partialmatch.mesh import Mesh, vertex_areas
     from partialmatch.metrics import region_scores
 
     tune = load_benchmark("tune_repose")
-    full, cap = _sphere_and_cap()
-    keep = full.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3
-    part = Mesh(cap.vertices + [0.05, 0.0, 0.0], cap.faces)
-
-    class _Pair:
-        name, norm, full_areas = "cap", "given", vertex_areas(full.vertices, full.faces)
-        def __init__(self):
-            self.full, self.part = full, part
-        def gt_region(self):
-            return keep
-
+    pair = _tuning_pair()
+    full, part, keep = pair.full, pair.part, pair.gt_region()
     matcher = PartialMatcher(_XYZ(), orientation=None, cache=False, repose=None)
-    row = tune.pair_row(matcher, _Pair(), tune.VARIANTS)
+    row = tune.pair_row(matcher, pair, tune.VARIANTS)
     assert list(row["iou"]) == list(tune.VARIANTS) and tune.DEFAULT == "off"
 
     def iou(**kw):
         res = PartialMatcher(_XYZ(), orientation=None, cache=False, **kw).match(full, part, normalize=False)
-        return region_scores(res.region, keep, _Pair.full_areas)["iou"]
+        return region_scores(res.region, keep, pair.full_areas)["iou"]
 
     assert row["iou"]["off"] == iou(repose=None)
     assert row["iou"]["k10"] == iou(repose=RePose(k=10))
     s32 = dc_replace(SpreadConfig(), landmarks=32, rounds=2)
     assert row["iou"]["k10-32x2"] == iou(repose=RePose(k=10, first_spread=s32), spread=s32)
+
+
+def test_rounds_rule_rows_and_its_speed_step():
+    """``tune_rounds``' variants are what its docstring says (``k10`` one re-posed round
+    in float64, ``k10x2-f32`` two rounds in float32), and its second step takes float32
+    only when it costs at most 0.001 on the mean and 0.005 on any set."""
+    from partialmatch.anchors import SpreadConfig
+    from partialmatch.matching import RePose
+    from partialmatch.metrics import region_scores
+
+    tune = load_benchmark("tune_rounds")
+    pair = _tuning_pair()
+    row = tune.pair_row(PartialMatcher(_XYZ(), orientation=None, cache=False), pair, tune.VARIANTS)
+    assert list(row["iou"]) == list(tune.VARIANTS) == list(row["seconds"]) and tune.DEFAULT == "k10"
+
+    def iou(rounds, precision):
+        res = PartialMatcher(_XYZ(), orientation=None, cache=False, repose=RePose(k=10, rounds=rounds),
+                             spread=SpreadConfig(precision=precision)).match(pair.full, pair.part, normalize=False)
+        return region_scores(res.region, pair.gt_region(), pair.full_areas)["iou"]
+
+    assert row["iou"]["k10"] == iou(1, "float64") and row["iou"]["k10x2-f32"] == iou(2, "float32")
+    assert tune.speed_step({"k10": [0.80, 0.90], "k10-f32": [0.7995, 0.8995]}) == "k10-f32"
+    assert tune.speed_step({"k10": [0.80, 0.90], "k10-f32": [0.7985, 0.8995]}) == "k10"        # mean 0.001 below
+    assert tune.speed_step({"k10": [0.80, 0.90], "k10-f32": [0.794, 0.910]}) == "k10"          # a set 0.006 below
 
 
 def test_calls_that_share_a_first_pass_share_its_reposed_pass():

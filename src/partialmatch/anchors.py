@@ -492,12 +492,18 @@ class SpreadConfig:
             sets 0.800 → 0.806; ``benchmarks/tune_spread.py``, docs/anchors.md), so the
             partial-to-full default is 64 × 3 since stop 27. Partial-to-partial keeps
             its own, 32 × 2 (:data:`partialmatch.p2p.P2P_SPREAD`).
-        precision: the nearest-signature search's arithmetic: ``"float64"``, or
-            ``"float32"`` (about half the time of the search, the largest step of the
-            anchor stage; the signatures are centred on the full shape's mean first, so
-            less of float32's precision is lost to the common offset). float32 moves
-            some partial vertices to a neighbour of their float64 image, so it is a
-            different result, put to a rule in stop 30 (``benchmarks/tune_rounds.py``).
+        precision: the nearest-signature search's arithmetic: ``"float32"`` (the
+            partial-to-full default since stop 30) or ``"float64"`` (until then; the
+            orientation search's spreading and partial-to-partial keep it, not being in
+            the rule below). float32 takes about half the time of the search, the
+            largest step of the anchor stage; the signatures are centred on the full
+            shape's mean first, so less of float32's precision is lost to the common
+            offset. It moves some partial vertices to a neighbour of their float64
+            image, so it was put to a rule written before its rows
+            (``benchmarks/tune_rounds.py``, docs/anchors.md): on the 40 FAUST validation
+            pairs and 40 CUTS training pairs of each fold model the mean IoU over the
+            four sets stayed 0.818 (0.8178 → 0.8180), no set more than 0.001 lower, and
+            a CUTS training pair took 5.5 s against 6.3 s on one thread.
     """
 
     landmarks: int = 64
@@ -505,7 +511,7 @@ class SpreadConfig:
     min_landmarks: int = 3
     seed: int = 0
     rounds: int = 3
-    precision: str = "float64"
+    precision: str = "float32"
 
     def __post_init__(self):
         if self.precision not in ("float64", "float32"):

@@ -102,8 +102,8 @@ def _region_scale_from_args(args: argparse.Namespace) -> tuple[float, float]:
 
 
 def _spread_from_args(args: argparse.Namespace):
-    """The partial-to-full SpreadConfig of --spread-rounds and --spread-landmarks (SpreadConfig's
-    defaults where not given)."""
+    """The partial-to-full SpreadConfig of --spread-rounds, --spread-landmarks and
+    --spread-precision (SpreadConfig's defaults where not given)."""
     from partialmatch.anchors import SpreadConfig
 
     rounds = getattr(args, "spread_rounds", None)
@@ -114,13 +114,15 @@ def _spread_from_args(args: argparse.Namespace):
         raise PartialMatchError(f"--spread-rounds must be at least 1, got {rounds}")
     if landmarks < SpreadConfig.min_landmarks:
         raise PartialMatchError(f"--spread-landmarks must be at least {SpreadConfig.min_landmarks}, got {landmarks}")
-    return SpreadConfig(landmarks=landmarks, rounds=rounds)
+    precision = getattr(args, "spread_precision", None) or SpreadConfig.precision
+    return SpreadConfig(landmarks=landmarks, rounds=rounds, precision=precision)
 
 
 #: flags that only partial-to-full matching uses: (flag, argparse attribute)
 PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
                          ("--region-scale", "region_scale"), ("--part-density", "part_density"),
                          ("--spread-rounds", "spread_rounds"), ("--spread-landmarks", "spread_landmarks"),
+                         ("--spread-precision", "spread_precision"),
                          ("--repose", "repose"))
 
 
@@ -452,6 +454,10 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--spread-landmarks", type=int, default=None,
                        help="partial-to-full: landmarks of each round of spreading (default 64; 32 with "
                             "--spread-rounds 2 is the default until stop 26, about 0.5 s per CUTS pair faster)")
+        s.add_argument("--spread-precision", default=None, choices=("float32", "float64"),
+                       help="partial-to-full: the spreading's nearest-signature search in float32 (default since "
+                            "stop 30, chosen on training pairs: the same mean IoU, about 0.8 s per CUTS pair faster "
+                            "on one thread) or float64 (until stop 29; docs/anchors.md)")
         s.add_argument("--region-scale", default=None, metavar="S|LOW,HIGH",
                        help="partial-to-full: the region's area as a multiple of the part's: LOW,HIGH takes the "
                             "field's level set h(f) >= 1/2 held between LOW and HIGH times the part's area (default "

@@ -293,7 +293,8 @@ class OrientationSearch:
     #: candidates (when the matcher spreads at all). 32 landmarks in two rounds, the
     #: spreading the search was chosen with; the matcher's own (64 in three rounds
     #: since stop 27) then spreads the winner's anchors (benchmarks/tune_spread.py).
-    spread: SpreadConfig = SpreadConfig(landmarks=32, rounds=2)
+    #: Its signature search stays in float64 (stop 30's rule did not cover it).
+    spread: SpreadConfig = SpreadConfig(landmarks=32, rounds=2, precision="float64")
 
     def __post_init__(self):
         if self.score not in ("mutual", "consistent"):

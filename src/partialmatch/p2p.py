@@ -181,8 +181,9 @@ def write_default_lists(out_dir: str | os.PathLike = SPLITS_DIR, data_dir=None, 
 #: partial-to-partial spreading (:func:`spread_p2p_anchors`): 32 landmarks, two rounds
 #: (docs/p2p.md, tables F and H), residual ≤ 0.04 since stop 27 (table J; 0.08 before);
 #: partial-to-full spreads with 64 in three rounds since stop 27
-#: (:class:`~partialmatch.anchors.SpreadConfig`), not retuned here
-P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.04, rounds=2)
+#: (:class:`~partialmatch.anchors.SpreadConfig`), not retuned here; its signature search
+#: stays in float64 (partial-to-full's is float32 since stop 30, a rule on those pairs only)
+P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.04, rounds=2, precision="float64")
 
 
 @dataclass(frozen=True)
