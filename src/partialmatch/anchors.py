@@ -502,8 +502,8 @@ class SpreadConfig:
             image, so it was put to a rule written before its rows
             (``benchmarks/tune_rounds.py``, docs/anchors.md): on the 40 FAUST validation
             pairs and 40 CUTS training pairs of each fold model the mean IoU over the
-            four sets stayed 0.818 (0.8178 → 0.8180), no set more than 0.001 lower, and
-            a CUTS training pair took 5.5 s against 6.3 s on one thread.
+            four sets stayed 0.818 (0.8176 → 0.8178), no set more than 0.001 lower, and
+            a CUTS training pair took 5.3 s against 6.3 s on one thread.
     """
 
     landmarks: int = 64

@@ -456,8 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "--spread-rounds 2 is the default until stop 26, about 0.5 s per CUTS pair faster)")
         s.add_argument("--spread-precision", default=None, choices=("float32", "float64"),
                        help="partial-to-full: the spreading's nearest-signature search in float32 (default since "
-                            "stop 30, chosen on training pairs: the same mean IoU, about 0.8 s per CUTS pair faster "
-                            "on one thread) or float64 (until stop 29; docs/anchors.md)")
+                            "stop 30, chosen on training pairs: the same mean IoU, about 1 s per CUTS training pair "
+                            "faster on one thread) or float64 (until stop 29; docs/anchors.md)")
         s.add_argument("--region-scale", default=None, metavar="S|LOW,HIGH",
                        help="partial-to-full: the region's area as a multiple of the part's: LOW,HIGH takes the "
                             "field's level set h(f) >= 1/2 held between LOW and HIGH times the part's area (default "
