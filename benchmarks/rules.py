@@ -35,20 +35,27 @@ def set_name(d: dict) -> str:
             + f", {len(d['pairs'])} pairs")
 
 
-def print_verdict(paths: list[str], default: str, margin: float = 0.005, set_loss: float = 0.01,
-                  cheapest_first: list[str] | None = None, tolerance: float = 0.0) -> str:
-    """Read tuning runs (JSON with ``mean_iou``: ``{label: mean IoU}``, one set each), print
-    each label's mean IoU per set and over the sets, and the :func:`verdict`; return it."""
+def read_sets(paths: list[str], default: str, log=print) -> dict[str, list[float]]:
+    """``{label: [mean IoU on each set]}`` of tuning runs (JSON with ``mean_iou``:
+    ``{label: mean IoU}``, one set each), each set's name passed to ``log``."""
     import json
 
     per_set: dict[str, list[float]] = {}
     for i, path in enumerate(paths):
         d = json.loads(open(path).read())
-        print(f"set {i}: {set_name(d)}")
+        log(f"set {i}: {set_name(d)}")
         for k, v in d["mean_iou"].items():
             per_set.setdefault(k, []).append(v)
     if default not in per_set or any(len(v) != len(paths) for v in per_set.values()):
         raise SystemExit("the runs must measure the same settings, the default among them")
+    return per_set
+
+
+def print_verdict(paths: list[str], default: str, margin: float = 0.005, set_loss: float = 0.01,
+                  cheapest_first: list[str] | None = None, tolerance: float = 0.0) -> str:
+    """Read tuning runs (:func:`read_sets`), print each label's mean IoU per set and over
+    the sets, and the :func:`verdict`; return it."""
+    per_set = read_sets(paths, default)
     print(f"{'setting':<8} " + " ".join(f"{'set ' + str(i):>7}" for i in range(len(paths))) + f" {'mean':>7}")
     for k, v in per_set.items():
         print(f"{k:<8} " + " ".join(f"{x:7.3f}" for x in v) + f" {sum(v) / len(v):7.3f}")

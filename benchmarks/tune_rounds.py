@@ -15,7 +15,7 @@ Each pair is prepared once with the default pipeline (its orientation chosen as
 shipped, the search's own spreading in float64 in every variant); each variant then
 matches it:
 
-* ``k10``: one re-posed round, the spreading in float64 (the default);
+* ``k10``: one re-posed round, the spreading in float64 (the default until stop 29);
 * ``k10-f32``: the same with every pass's spreading in float32;
 * ``k10x2``: two re-posed rounds, float64;
 * ``k10x2-f32``: two rounds, float32.
@@ -44,6 +44,11 @@ equal its ``k10`` rows.
 
 The held-out CUTS pairs (and HOLES, PFARM) are run once after the choice, only if the
 default changes, and the interleaved timing then says what it costs.
+
+**Verdict** (stop 30, docs/anchors.md): step 1 kept ``k10`` (``k10x2-f32`` 0.0039 above
+it, ``k10x2`` 0.0037); step 2 took ``k10-f32`` (0.0002 above on the mean, at most 0.0007
+below on a set), the partial-to-full default since
+(:attr:`~partialmatch.anchors.SpreadConfig.precision`).
 """
 
 from __future__ import annotations
@@ -88,17 +93,13 @@ def speed_step(per_set: dict[str, list[float]]) -> str:
 
 
 def main(argv=None) -> int:
-    import json
     import sys
 
     argv = sys.argv[1:] if argv is None else argv
     if verdict_requested(argv, DEFAULT, MARGIN, SET_LOSS, cheapest_first=CHEAPEST_FIRST, tolerance=TOLERANCE):
-        from rules import verdict
+        from rules import read_sets, verdict
 
-        per_set: dict[str, list[float]] = {}
-        for path in argv[1:]:
-            for k, v in json.loads(open(path).read())["mean_iou"].items():
-                per_set.setdefault(k, []).append(v)
+        per_set = read_sets(argv[1:], DEFAULT, log=lambda _: None)      # printed by verdict_requested
         pick = verdict(per_set, DEFAULT, MARGIN, SET_LOSS, CHEAPEST_FIRST, TOLERANCE)
         if pick == DEFAULT:
             pick = speed_step(per_set)
