@@ -526,8 +526,8 @@ def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarr
     ``config.landmarks`` of the pairs (farthest-point sample of ``pairs_full`` ``(n,)``)
     give every vertex a signature: its graph distances to the landmarks on its own shape
     (``pairs_part`` ``(n,)`` are the partners on the part). Each partial vertex goes to the
-    full vertex of nearest signature (Euclidean), using the landmarks in its own connected
-    component of the part. Near-isometry preserves the signatures; a cut lengthens some
+    full vertex of nearest signature (Euclidean; searched in ``config.precision``), using
+    the landmarks in its own connected component of the part. Near-isometry preserves the signatures; a cut lengthens some
     partial distances, which the other landmarks outvote.
 
     Returns ``map`` ``(n_part,)`` (−1 where a component has fewer than
