@@ -52,9 +52,11 @@ def read_sets(paths: list[str], default: str, log=print) -> dict[str, list[float
 
 
 def print_verdict(paths: list[str], default: str, margin: float = 0.005, set_loss: float = 0.01,
-                  cheapest_first: list[str] | None = None, tolerance: float = 0.0) -> str:
+                  cheapest_first: list[str] | None = None, tolerance: float = 0.0, second_step=None) -> str:
     """Read tuning runs (:func:`read_sets`), print each label's mean IoU per set and over
-    the sets, and the :func:`verdict`; return it."""
+    the sets, and the :func:`verdict`; return it. ``second_step(per_set) -> label``, a
+    rule's step taken only when the verdict keeps the default, then decides (its
+    docstring's first line is printed with its pick)."""
     per_set = read_sets(paths, default)
     print(f"{'setting':<8} " + " ".join(f"{'set ' + str(i):>7}" for i in range(len(paths))) + f" {'mean':>7}")
     for k, v in per_set.items():
@@ -62,6 +64,9 @@ def print_verdict(paths: list[str], default: str, margin: float = 0.005, set_los
     pick = verdict(per_set, default, margin, set_loss, cheapest_first, tolerance)
     cheaper = "" if not cheapest_first else f"; the cheapest within {tolerance} of it that passes too"
     print(f"rule (the best by the mean, if {margin} above {default} and no set {set_loss} below{cheaper}): {pick}")
+    if second_step is not None and pick == default:
+        pick = second_step(per_set)
+        print(f"{(second_step.__doc__ or 'second step').splitlines()[0].rstrip('.')}: {pick}")
     return pick
 
 
@@ -86,14 +91,14 @@ def report_rows(args, rows: list[dict], labels: list[str], **extra) -> None:
 
 
 def verdict_requested(argv: list[str] | None, default: str, margin: float = 0.005, set_loss: float = 0.01,
-                      cheapest_first: list[str] | None = None, tolerance: float = 0.0) -> bool:
+                      cheapest_first: list[str] | None = None, tolerance: float = 0.0, second_step=None) -> bool:
     """A tuning script's ``--verdict FILE ...`` (``argv``: its arguments, ``None`` for
     the command line's): print the :func:`print_verdict` of those runs and say so."""
     import sys
 
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--verdict":
-        print_verdict(argv[1:], default, margin, set_loss, cheapest_first, tolerance)
+        print_verdict(argv[1:], default, margin, set_loss, cheapest_first, tolerance, second_step)
         return True
     return False
 
@@ -102,7 +107,8 @@ def variants_main(argv: list[str] | None, doc: str, variants: dict, pair_row, de
                   set_loss: float, matcher_kw: dict | None = None, **verdict_kw) -> int:
     """The command of a tuning script that compares ``variants`` (label -> setting) on
     pairs each prepared once: ``--verdict FILE ...`` prints the verdict
-    (:func:`print_verdict`; ``verdict_kw``: its ``cheapest_first`` and ``tolerance``),
+    (:func:`print_verdict`; ``verdict_kw``: its ``cheapest_first``, ``tolerance`` and
+    ``second_step``),
     else the pairs of :func:`partialmatch.bench.tuning_parser`'s arguments (and
     ``--variants``, a comma-separated subset) go through ``pair_row(matcher, pair,
     variants)`` with the default matcher of ``--checkpoint`` (``matcher_kw`` passed to

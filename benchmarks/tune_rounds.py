@@ -55,7 +55,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from rules import variants_main, verdict_requested
+from rules import variants_main
 
 #: label -> (re-posed rounds, the spreading's precision)
 VARIANTS = {"k10": (1, "float64"), "k10-f32": (1, "float32"), "k10x2": (2, "float64"),
@@ -84,8 +84,10 @@ def pair_row(matcher, pair, variants: dict) -> dict:
 
 
 def speed_step(per_set: dict[str, list[float]]) -> str:
-    """Step 2 of the rule: ``k10-f32`` if it is within :data:`SPEED_TOLERANCE` of
-    ``k10`` on the mean and :data:`SPEED_SET_LOSS` on every set, else ``k10``."""
+    """Step 2 (k10-f32 if within 0.001 of k10 on the mean and 0.005 on every set).
+
+    ``k10-f32`` if it is within :data:`SPEED_TOLERANCE` of ``k10`` on the mean and
+    :data:`SPEED_SET_LOSS` on every set, else ``k10``."""
     base, fast = per_set[DEFAULT], per_set["k10-f32"]
     ok = (sum(fast) / len(fast) >= sum(base) / len(base) - SPEED_TOLERANCE
           and all(f >= b - SPEED_SET_LOSS for f, b in zip(fast, base)))
@@ -93,21 +95,8 @@ def speed_step(per_set: dict[str, list[float]]) -> str:
 
 
 def main(argv=None) -> int:
-    import sys
-
-    argv = sys.argv[1:] if argv is None else argv
-    if verdict_requested(argv, DEFAULT, MARGIN, SET_LOSS, cheapest_first=CHEAPEST_FIRST, tolerance=TOLERANCE):
-        from rules import read_sets, verdict
-
-        per_set = read_sets(argv[1:], DEFAULT, log=lambda _: None)      # printed by verdict_requested
-        pick = verdict(per_set, DEFAULT, MARGIN, SET_LOSS, CHEAPEST_FIRST, TOLERANCE)
-        if pick == DEFAULT:
-            pick = speed_step(per_set)
-            print(f"step 2 (k10-f32 if within {SPEED_TOLERANCE} of k10 on the mean and {SPEED_SET_LOSS} "
-                  f"on every set): {pick}")
-        print(f"verdict: {pick}")
-        return 0
-    return variants_main(argv, __doc__, VARIANTS, pair_row, DEFAULT, MARGIN, SET_LOSS)
+    return variants_main(argv, __doc__, VARIANTS, pair_row, DEFAULT, MARGIN, SET_LOSS,
+                         cheapest_first=CHEAPEST_FIRST, tolerance=TOLERANCE, second_step=speed_step)
 
 
 if __name__ == "__main__":
