@@ -15,7 +15,8 @@ spreads, fits the field and cuts the region:
     done
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_spread.py --dataset faust-cuts \\
         --checkpoint cuts-fold0 --limit 40 --json docs/results/tune_spread_faust_fold0.json
-    .venv/bin/python benchmarks/tune_spread.py --verdict docs/results/tune_spread_*.json
+    .venv/bin/python benchmarks/tune_spread.py --verdict docs/results/tune_spread_cutstrain_fold*.json \\
+        docs/results/tune_spread_faust_fold0.json
 
 **The rule**, committed before any of the four runs: the variant with the highest mean
 over the four sets of each set's mean IoU replaces the default (32 landmarks, two
