@@ -28,6 +28,29 @@ are tried around it, on the same pairs (``--filters 0.02/1,0.03/1,0.05/1 --sprea
 default ``0.05/1 0.06x2`` (``--default``), with the same margin and fold loss. The test
 pairs are run again only if the default changes.
 
+**A third rule: re-posing shape 2** (stop 31), committed with the mechanism and before
+any of its rows. Partial-to-full re-posing (docs/anchors.md, stop 28: one round on 10
+eigenvectors, 0.806 → 0.818 on its tuning sets) is built for partial-to-partial
+pairs: shape 2's input coordinates are moved along its placement on shape 1 (the
+spreading's, else the mutual pairs'), its features extracted again and the anchors
+found afresh (``P2PMatcher(repose=...)``). On the same training pairs, with the
+current default anchors (``0.02/1 0.04x2``), one round on 5, 10 or 20 eigenvectors and
+two rounds on 10:
+
+    for F in 0 1 2; do
+        python -m partialmatch.p2p tune --checkpoint cuts-fold$F --folds OTHERS --stride 4 --limit 24 \
+            --thresholds none --filters 0.02/1 --spreads 0.04x2 --reposes off,5,10,20,10x2 \
+            --json docs/results/cp2p_tune_repose_cutsfold$F.json
+    done
+    .venv/bin/python benchmarks/p2p_anchor_rule.py docs/results/cp2p_tune_repose_cutsfold*.json \
+        --default "0.02/1 0.04x2"
+
+The best by the mean over the folds replaces one pass if it gains at least 0.005 and
+loses no more than 0.01 on any fold (ties to one pass). If that is the two-round
+variant, it gives way to the best one-round variant when that is within 0.002 of it
+and passes too (a round costs a feature pass and the anchors again). The 60 test pairs
+are run once after the choice, only if the default changes.
+
 Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
 """
 
@@ -40,14 +63,25 @@ from rules import verdict
 
 #: the gain the winner needs over the default (mean over the folds), and the most it may lose on a fold
 MARGIN, FOLD_LOSS = 0.005, 0.01
+#: the third rule: how far below the two-round winner the best one-round re-posing may be and still be taken
+ONE_ROUND_TOLERANCE = 0.002
 DEFAULT = "0.1/1 0.08x2"
 
 
-def rule_label(filt: dict | None, spread: dict | None) -> str:
-    """``"SIGMA/SLACK RESIDUALxROUNDS"`` of one tuned rule (``none`` where absent)."""
+def rule_label(filt: dict | None, spread: dict | None, repose: dict | None = None) -> str:
+    """``"SIGMA/SLACK RESIDUALxROUNDS"`` of one tuned rule (``none`` where absent), with
+    `` rKxR`` when it re-poses shape 2 (``K`` eigenvectors, ``R`` rounds)."""
     f = "none" if filt is None else f"{filt['sigma']:g}/{filt['slack']:g}"
     s = "none" if spread is None else f"{spread['max_residual']:g}x{spread['rounds']}"
-    return f"{f} {s}"
+    r = "" if repose is None else f" r{repose['k']}x{repose['rounds']}"
+    return f"{f} {s}{r}"
+
+
+def one_round_fallback(per_fold: dict[str, list[float]]) -> list[str]:
+    """The third rule's fallback as :func:`rules.verdict`'s ``cheapest_first``: the
+    best one-round re-posing by the mean (empty when none was tuned)."""
+    one = [k for k in per_fold if k.endswith("x1") and " r" in k]
+    return [max(one, key=lambda k: sum(per_fold[k]))] if one else []
 
 
 def main() -> None:
@@ -69,16 +103,19 @@ def main() -> None:
     precision: dict[str, list[float]] = {}
     for f in (0, 1, 2):
         d = runs[f]
-        for filt, spread, iou, prec in zip(d["filters"], d["spreads"], d["iou"], d["anchor_precision"]):
-            per_fold.setdefault(rule_label(filt, spread), []).append(iou)
-            precision.setdefault(rule_label(filt, spread), []).append(prec)
+        reposes = d.get("reposes") or [None] * len(d["iou"])     # runs before stop 31 did not re-pose
+        for filt, spread, rp, iou, prec in zip(d["filters"], d["spreads"], reposes, d["iou"], d["anchor_precision"]):
+            per_fold.setdefault(rule_label(filt, spread, rp), []).append(iou)
+            precision.setdefault(rule_label(filt, spread, rp), []).append(prec)
     if default not in per_fold or any(len(v) != 3 for v in per_fold.values()):
         raise SystemExit("the three runs must tune the same rules, the default among them")
-    print(f"{'filter spread':<16} {'fold 0':>7} {'fold 1':>7} {'fold 2':>7} {'mean':>7} {'anchor prec':>11}")
+    print(f"{'filter spread':<22} {'fold 0':>7} {'fold 1':>7} {'fold 2':>7} {'mean':>7} {'anchor prec':>11}")
     for k, v in per_fold.items():
-        print(f"{k:<16} {v[0]:7.3f} {v[1]:7.3f} {v[2]:7.3f} {sum(v) / 3:7.3f} {sum(precision[k]) / 3:11.3f}")
-    print(f"rule (the best by the mean, if {MARGIN} above {default!r} and no fold {FOLD_LOSS} below): "
-          f"{verdict(per_fold, default, MARGIN, FOLD_LOSS)}")
+        print(f"{k:<22} {v[0]:7.4f} {v[1]:7.4f} {v[2]:7.4f} {sum(v) / 3:7.4f} {sum(precision[k]) / 3:11.3f}")
+    fallback = one_round_fallback(per_fold)
+    then = f"; two rounds give way to {fallback[0]!r} within {ONE_ROUND_TOLERANCE}" if fallback else ""
+    print(f"rule (the best by the mean, if {MARGIN} above {default!r} and no fold {FOLD_LOSS} below{then}): "
+          f"{verdict(per_fold, default, MARGIN, FOLD_LOSS, fallback, ONE_ROUND_TOLERANCE)}")
 
 
 if __name__ == "__main__":

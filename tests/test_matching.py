@@ -508,7 +508,7 @@ def test_repose_option_and_its_cli_errors(capsys, tmp_path):
     mesh = tmp_path / "s.off"
     write_mesh(mesh, icosphere(1))
     for argv, word in ((["match", str(mesh), str(mesh), "--repose", "ten"], "--repose"),
-                       (["match", str(mesh), str(mesh), "--p2p", "--repose", "10"], "--repose")):
+                       (["match", str(mesh), str(mesh), "--p2p", "--repose", "10x0"], "--repose")):
         _assert_one_line_error(capsys, main(argv), word)
 
 

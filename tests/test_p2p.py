@@ -431,3 +431,103 @@ def test_a_rule_with_costs_takes_the_cheapest_label_near_the_best_that_passes():
     runs["cheaper"] = [0.84, 0.785]                                                     # near, but a set 0.015 below
     assert rules.verdict(runs, d, cheapest_first=order, tolerance=0.5) == "cheap"
     assert rules.verdict({d: [0.8], "a": [0.803]}, d, cheapest_first=[d, "a"], tolerance=0.01) == d
+
+
+# ------------------------------------------------------------------ re-posing shape 2
+
+def test_map2_is_the_pairs_partners_then_the_spreadings_placement():
+    """``map2`` places shape 2 on shape 1: the mutual pairs' partners, and after
+    spreading from a few true pairs, most of the overlap, at the true images (the two
+    caps share the parent's vertices)."""
+    from partialmatch.anchors import SpreadConfig
+    from partialmatch.p2p import _anchors_of_pairs, normalize_two, spread_p2p_anchors
+
+    null, p1, _, p2, _ = _two_caps(level=4, lo=-0.5, hi=0.5)
+    p1, p2, _ = normalize_two(p1, p2)
+    shared = np.intersect1d(p1.vertex_map, p2.vertex_map)
+    true = np.random.default_rng(0).choice(shared, 40, replace=False)
+    pairs = np.stack([np.searchsorted(p1.vertex_map, true), np.searchsorted(p2.vertex_map, true)], axis=1)
+    anc = _anchors_of_pairs(pairs, np.ones(len(pairs)), p1.n_verts, p2.n_verts, ())
+    np.testing.assert_array_equal(np.flatnonzero(anc.map2 >= 0), np.sort(pairs[:, 1]))
+    np.testing.assert_array_equal(anc.map2[pairs[:, 1]], pairs[:, 0])
+    out = spread_p2p_anchors(p1, p2, anc, SpreadConfig(max_residual=0.05))
+    ok = out.map2 >= 0
+    assert ok[pairs[:, 1]].all() and ok.sum() > 0.7 * len(shared), (ok.sum(), len(shared))
+    from partialmatch.mesh import mean_edge_length
+
+    err = np.linalg.norm(null.vertices[p1.vertex_map[out.map2[ok]]] - null.vertices[p2.vertex_map[ok]], axis=1)
+    assert np.median(err) < 2 * mean_edge_length(null), (np.median(err), mean_edge_length(null))
+
+
+class _RecordingFeatures(_ParentFeatures):
+    """:class:`_ParentFeatures` of two caps known by their vertex counts (a moved mesh has
+    no ``vertex_map``), recording the coordinates it was called with."""
+
+    def __init__(self, n_parent: int, caps):
+        super().__init__(n_parent)
+        self.maps = {c.n_verts: c.vertex_map for c in caps}
+        self.seen = []
+
+    def __call__(self, mesh, ops):
+        self.seen.append(mesh.vertices.copy())
+        return self.F[self.maps[mesh.n_verts]]
+
+
+def test_reposing_moves_shape_2_towards_shape_1_and_is_off_by_default():
+    """Shape 2 is the parent cap bent away (each vertex lifted by a smooth bump); re-posed,
+    its features are extracted from coordinates much nearer its true images on shape 1,
+    shape 1's are not extracted again, and the result says so. Without ``repose`` one
+    pass, as before; the default is that."""
+    from partialmatch.matching import RePose
+    from partialmatch.p2p import P2P_REPOSE, normalize_two
+
+    null, p1, _, p2, _ = _two_caps(level=4, lo=-0.5, hi=0.5)
+    p1, p2, _ = normalize_two(p1, p2)
+    bent = p2.with_vertices(p2.vertices + np.array([0.0, 0.0, 0.15]) * np.exp(-4 * p2.vertices[:, :1] ** 2))
+    feats = _RecordingFeatures(null.n_verts, (p1, p2))
+    m = P2PMatcher(feats, repose=RePose(k=10))
+    prep = m.prepare(p1, bent, normalize=False)
+    assert len(feats.seen) == 2
+    res = m.match_prepared(prep)
+    assert len(feats.seen) == 3 and "repose" in res.seconds
+    assert any("re-posed 1×" in n for n in res.notes)
+    truth = prep.shape1.vertices[np.searchsorted(p1.vertex_map, p2.vertex_map[np.isin(p2.vertex_map, p1.vertex_map)])]
+    inside = np.isin(p2.vertex_map, p1.vertex_map)
+    before = np.linalg.norm(bent.vertices[inside] - truth, axis=1).mean()
+    after = np.linalg.norm(feats.seen[2][inside] - truth, axis=1).mean()
+    assert after < 0.5 * before, (before, after)
+    one = m.match_prepared(prep, repose=None)
+    assert len(feats.seen) == 3 and "repose" not in one.seconds
+    assert P2PMatcher(feats).repose is P2P_REPOSE
+    again = m.match_prepared(prep)                           # the re-posed pass is computed once per pair
+    assert len(feats.seen) == 3
+    np.testing.assert_array_equal(again.regions[0], res.regions[0])
+
+
+@pytest.mark.parametrize("text,expected", [("off", None), ("10", (10, 1)), ("5x2", (5, 2))])
+def test_parse_repose(text, expected):
+    from partialmatch.p2p import P2P_REPOSE, parse_repose
+
+    got = parse_repose(text)
+    assert (got if got is None else (got.k, got.rounds)) == expected
+    assert parse_repose(None) is P2P_REPOSE
+    from partialmatch.errors import PartialMatchError
+
+    with pytest.raises(PartialMatchError, match="re-posing"):
+        parse_repose("ten")
+
+
+def test_p2p_anchor_rule_labels_reposing_and_falls_back_to_one_round():
+    rule = load_benchmark("p2p_anchor_rule")
+    rules = load_benchmark("rules")
+    base = ({"sigma": 0.02, "slack": 1.0}, {"max_residual": 0.04, "rounds": 2})
+    assert rule.rule_label(*base) == "0.02/1 0.04x2"
+    assert rule.rule_label(*base, {"k": 10, "strength": 1.0, "rounds": 2}) == "0.02/1 0.04x2 r10x2"
+    d = "0.02/1 0.04x2"
+    runs = {d: [0.70, 0.70, 0.70], d + " r5x1": [0.70, 0.71, 0.70], d + " r10x1": [0.71, 0.71, 0.71],
+            d + " r10x2": [0.7115, 0.7115, 0.7115]}
+    fallback = rule.one_round_fallback(runs)
+    assert fallback == [d + " r10x1"]
+    assert rules.verdict(runs, d, cheapest_first=fallback, tolerance=rule.ONE_ROUND_TOLERANCE) == d + " r10x1"     # 0.0015 below two rounds
+    runs[d + " r10x2"] = [0.72, 0.72, 0.72]
+    assert rules.verdict(runs, d, cheapest_first=fallback, tolerance=rule.ONE_ROUND_TOLERANCE) == d + " r10x2"

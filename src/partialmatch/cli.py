@@ -122,8 +122,7 @@ def _spread_from_args(args: argparse.Namespace):
 PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
                          ("--region-scale", "region_scale"), ("--part-density", "part_density"),
                          ("--spread-rounds", "spread_rounds"), ("--spread-landmarks", "spread_landmarks"),
-                         ("--spread-precision", "spread_precision"),
-                         ("--repose", "repose"))
+                         ("--spread-precision", "spread_precision"))
 
 
 def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
@@ -151,13 +150,15 @@ def _part_density_from_args(args: argparse.Namespace) -> float | None:
     return value
 
 
-def _repose_from_args(args: argparse.Namespace):
-    """--repose ``K``, ``KxR`` (R rounds) or ``off`` (:data:`~partialmatch.matching.DEFAULT_REPOSE`
-    when not given)."""
-    from partialmatch.matching import repose_option
+def _repose_from_args(args: argparse.Namespace, p2p: bool = False):
+    """--repose ``K``, ``KxR`` (R rounds) or ``off``; when not given
+    :data:`~partialmatch.matching.DEFAULT_REPOSE`, or with ``p2p``
+    :data:`~partialmatch.p2p.P2P_REPOSE`."""
+    from partialmatch.matching import DEFAULT_REPOSE, repose_option
+    from partialmatch.p2p import P2P_REPOSE
 
     try:
-        return repose_option(getattr(args, "repose", None))
+        return repose_option(getattr(args, "repose", None), P2P_REPOSE if p2p else DEFAULT_REPOSE)
     except ValueError as e:
         raise PartialMatchError(f"--repose: {e}") from None
 
@@ -284,7 +285,8 @@ def _cmd_match_p2p(args: argparse.Namespace) -> int:
                    spread=None if args.no_spread else rule.spread)
     # the package default, cuts: on the CP2P-style test pairs 0.647 against 0.602 for cp2p, the
     # earlier cuts fine-tuned on partial-to-partial pairs (docs/p2p.md)
-    matcher = P2PMatcher(_features_from_args(args), anchors=rule, device=args.device)
+    matcher = P2PMatcher(_features_from_args(args), anchors=rule, device=args.device,
+                         repose=_repose_from_args(args, p2p=True))
     _check_spectrum((s1, s2), (args.full, args.part), matcher.k_operators)
     res = matcher.match(s1, s2)
     files = res.save(args.out) if args.out else {}
@@ -357,7 +359,8 @@ def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
 
     _refuse_partial_to_full_flags(args, "bench cp2p")
     methods = _methods_from_args(args, METHODS, "cp2p ")
-    config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or CP2PConfig.fold_models)
+    config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or CP2PConfig.fold_models,
+                        repose=_repose_from_args(args, p2p=True))
     run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=args.features or "network",
                   limit=args.limit, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -468,10 +471,12 @@ def build_parser() -> argparse.ArgumentParser:
                             "shape's to that density before matching, the map carried back to its own vertices "
                             "(dense scans); off: the part as given (default: off)")
         s.add_argument("--repose", default=None, metavar="K|KxR|off",
-                       help="partial-to-full, network features: after a first match, move the part's input "
-                            "coordinates along the map (the displacement low-passed on K eigenvectors), extract its "
-                            "features again and match again; KxR: R rounds; off: one pass, as until stop 27 "
-                            "(default 10: one round, chosen on training pairs in stop 28; docs/anchors.md)")
+                       help="network features: after a first match, move the part's input coordinates along the "
+                            "map (the displacement low-passed on K eigenvectors), extract its features again and "
+                            "match again; KxR: R rounds; off: one pass. Partial-to-full: default 10, one round, "
+                            "chosen on training pairs in stop 28 (docs/anchors.md). Partial-to-partial (--p2p, "
+                            "bench cp2p): shape 2 is moved along its placement on shape 1; default off "
+                            "(docs/p2p.md)")
         s.add_argument("--orientation-search", nargs="?", const="always", default=None,
                        choices=("gated", "always", "off"), metavar="gated|always|off",   # matching.ORIENTATION_MODES
                        help="partial-to-full, network features: try the part's features in 24 orientations, for a "

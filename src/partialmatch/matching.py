@@ -418,12 +418,13 @@ class RePose:
 DEFAULT_REPOSE: RePose | None = RePose()
 
 
-def repose_option(text: str | None) -> RePose | None:
+def repose_option(text: str | None, default: RePose | None = DEFAULT_REPOSE) -> RePose | None:
     """The re-posing of ``--repose``: ``"K"`` (``K`` eigenvectors, one round), ``"KxR"``
-    (``R`` rounds) or ``"off"``; ``None``: :data:`DEFAULT_REPOSE`. The other settings are
-    the default's (or :class:`RePose`'s). Raises ``ValueError`` on anything else."""
+    (``R`` rounds) or ``"off"``; ``None``: ``default`` (:data:`DEFAULT_REPOSE`, the
+    partial-to-full one). The other settings are the default's (or :class:`RePose`'s).
+    Raises ``ValueError`` on anything else."""
     if text is None:
-        return DEFAULT_REPOSE
+        return default
     text = text.strip().lower()
     if text == "off":
         return None
@@ -432,7 +433,7 @@ def repose_option(text: str | None) -> RePose | None:
         k, rounds = int(k), int(rounds if x else 1)
     except ValueError:
         raise ValueError(f"expected K, KxR or off, got {text!r}") from None
-    return replace(DEFAULT_REPOSE or RePose(), k=k, rounds=rounds)
+    return replace(default or RePose(), k=k, rounds=rounds)
 
 
 def mutual_stats(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> dict:

@@ -64,6 +64,7 @@ from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fields import PairConfig, TwoFields, area_threshold, random_anchors
 from partialmatch.geometry import Operators, get_operators
 from partialmatch.io import atomic_path
+from partialmatch.matching import RePose, repose_option
 from partialmatch.mesh import Mesh, area_centroid, total_area, vertex_areas
 from partialmatch.metrics import region_scores
 
@@ -185,6 +186,9 @@ def write_default_lists(out_dir: str | os.PathLike = SPLITS_DIR, data_dir=None, 
 #: stays in float64 (partial-to-full's is float32 since stop 30, a rule on those pairs only)
 P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.04, rounds=2, precision="float64")
 
+#: the partial-to-partial re-posing (:class:`P2PMatcher`'s ``repose``; ``None``: one pass)
+P2P_REPOSE: RePose | None = None
+
 
 @dataclass(frozen=True)
 class P2PAnchorConfig:
@@ -239,13 +243,17 @@ class P2PAnchorConfig:
 @dataclass(frozen=True)
 class P2PAnchors:
     """Anchors on both shapes: ``mask1`` ``(n1,)``, ``mask2`` ``(n2,)`` bool; ``pairs``
-    ``(k, 2)`` the mutual pairs kept; ``similarity`` ``(k,)`` theirs; ``notes``."""
+    ``(k, 2)`` the mutual pairs kept; ``similarity`` ``(k,)`` theirs; ``notes``;
+    ``map2`` ``(n2,)`` int64, each vertex of shape 2 placed on shape 1 (−1: not placed):
+    the spreading's placement where it placed one, else the pair's partner (what
+    re-posing moves shape 2 along: :class:`P2PMatcher`'s ``repose``)."""
 
     mask1: np.ndarray
     mask2: np.ndarray
     pairs: np.ndarray
     similarity: np.ndarray
     notes: tuple[str, ...] = ()
+    map2: np.ndarray | None = None
 
 
 def centre_features(F1: np.ndarray, F2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -304,7 +312,9 @@ def _anchors_of_pairs(pairs: np.ndarray, sim: np.ndarray, n1: int, n2: int, note
     m2 = np.zeros(n2, dtype=bool)
     m1[pairs[:, 0]] = True
     m2[pairs[:, 1]] = True
-    return P2PAnchors(m1, m2, pairs, sim, notes)
+    map2 = np.full(n2, -1, dtype=np.int64)
+    map2[pairs[:, 1]] = pairs[:, 0]
+    return P2PAnchors(m1, m2, pairs, sim, notes, map2)
 
 
 def consistent_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors,
@@ -324,20 +334,23 @@ def spread_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors, config: 
     :func:`partialmatch.anchors.spread_image` from the mutual pairs (shape 1 in the role
     of the full shape for ``mask1``, shape 2 for ``mask2``), which keeps only the
     vertices whose residual is at most ``config.max_residual``; ``notes`` says when a
-    shape could not be spread. ``distances``: as in :func:`consistent_p2p_anchors`."""
+    shape could not be spread; ``map2`` takes shape 2's placement on shape 1 where it
+    has one. ``distances``: as in :func:`consistent_p2p_anchors`."""
     if config.max_residual is None:
         raise ValueError("partial-to-partial spreading needs SpreadConfig.max_residual")
-    masks, notes = [], list(anchors.notes)
+    masks, notes, map2 = [], list(anchors.notes), anchors.map2
     P = anchors.pairs
     d1, d2 = distances or pair_distances(shape1, shape2)
     roles = ((shape1, shape2, P[:, 0], P[:, 1], anchors.mask1, (d1, d2)),
              (shape2, shape1, P[:, 1], P[:, 0], anchors.mask2, (d2, d1)))
     for k, (onto, src, a, b, mask, dist) in enumerate(roles):
-        _, image = spread_image(onto, src, a, b, config, dist)
+        placed, image = spread_image(onto, src, a, b, config, dist)
         if not image.any():
             notes.append(f"the anchors of shape {k + 1} were not spread ({len(P)} pairs)")
+        elif k == 0:                             # shape 2's vertices placed on shape 1
+            map2 = np.where(placed >= 0, placed, map2) if map2 is not None else placed
         masks.append(mask | image)
-    return P2PAnchors(masks[0], masks[1], P, anchors.similarity, tuple(notes))
+    return P2PAnchors(masks[0], masks[1], P, anchors.similarity, tuple(notes), map2)
 
 
 # ----------------------------------------------------------------------------- the matcher
@@ -504,6 +517,22 @@ class P2PPrepared:
             self._memo[rule] = (anc, seconds + time.perf_counter() - t)
         return self._memo[rule]
 
+    def reposed(self, rule: "P2PAnchorConfig", repose: RePose, features) -> tuple["P2PPrepared", float]:
+        """This pair with shape 2's features extracted again from its coordinates moved
+        along the anchors' ``map2`` under ``rule`` towards shape 1's pose
+        (:meth:`~partialmatch.matching.RePose.moved`; shape 1 stays), and the seconds
+        the move and the features took. Once per rule and re-posing; the child shares
+        this pair's operators, shape-1 features and graph distances."""
+        key = ("repose", rule, repose.k, repose.strength)
+        if key not in self._memo:
+            anc, _ = self.anchors(rule)
+            t = time.perf_counter()
+            moved = repose.moved(self.shape2, self.shape1, anc.map2, self.ops2)
+            child = P2PPrepared(self.shape1, self.shape2, self.ops1, self.ops2, self.F1,
+                                np.asarray(features(moved, self.ops2)), {}, distances=self.distances)
+            self._memo[key] = (child, time.perf_counter() - t)
+        return self._memo[key]
+
 
 def normalize_two(shape1: Mesh, shape2: Mesh) -> tuple[Mesh, Mesh, float]:
     """Scale both shapes by one factor so that the LARGER has area 1 (each centred on
@@ -524,12 +553,20 @@ class P2PMatcher:
         anchors: the anchor rule's settings.
         pair: the two-field loss and field settings (:class:`PairConfig`).
         region: how the fitted fields become regions (:class:`P2PRegionConfig`).
+        repose: test-time re-posing (:class:`~partialmatch.matching.RePose`, the
+            partial-to-full mechanism; ``None``: one pass): after the anchors, shape 2's
+            input coordinates are moved along their placement on shape 1 (``map2``,
+            low-passed; vertices outside the overlap move with their neighbours), its
+            features are extracted again and the anchors found afresh; the fields are
+            fitted once, to the last anchors. Not for rotation-invariant features.
+            Default :data:`P2P_REPOSE`.
     """
 
     def __init__(self, features, anchors: P2PAnchorConfig | None = None, pair: PairConfig | None = None,
                  k_operators: int | None = None, device: str = "cpu", cache=True,
-                 region: P2PRegionConfig | None = None):
+                 region: P2PRegionConfig | None = None, repose: RePose | None | str = "default"):
         self.features = features
+        self.repose = P2P_REPOSE if isinstance(repose, str) else repose
         self.anchor_config = anchors or P2PAnchorConfig()
         self.region_config = region or P2PRegionConfig()
         pc = pair or PairConfig()
@@ -567,10 +604,24 @@ class P2PMatcher:
         return prep.anchors(rule or self.anchor_config)[0]
 
     def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
-                       use_field: bool = True) -> P2PResult:
-        """Anchors and the two fields (``use_field=False``: the anchors are the regions)."""
+                       use_field: bool = True, repose: RePose | None | str = "default") -> P2PResult:
+        """Anchors, re-posed as ``repose`` says (default the matcher's; ``None``: one
+        pass), and the two fields (``use_field=False``: the anchors are the regions)."""
         sec = dict(prep.seconds)
-        anc, sec["anchors"] = prep.anchors(anchors or self.anchor_config)
+        rule = anchors or self.anchor_config
+        rp = self.repose if isinstance(repose, str) else repose
+        if getattr(self.features, "rotation_invariant", False):
+            rp = None                              # its features do not see the coordinates
+        sec["anchors"], notes = 0.0, []
+        for _ in range(rp.rounds if rp is not None else 0):
+            sec["anchors"] += prep.anchors(rule)[1]
+            prep, seconds = prep.reposed(rule, rp, self.features)
+            sec["repose"] = sec.get("repose", 0.0) + seconds
+        anc, seconds = prep.anchors(rule)
+        sec["anchors"] += seconds
+        if rp is not None:
+            notes.append(f"re-posed {rp.rounds}×: shape 2's features extracted again with its coordinates moved "
+                         f"{rp.strength:g}× along its placement on shape 1 (low-passed on {rp.k} eigenvectors)")
         t = time.perf_counter()
         if use_field:
             tf = self.fit_fields(prep, anc.mask1, anc.mask2)
@@ -582,7 +633,7 @@ class P2PMatcher:
         sec["total"] = sum(sec.values())
         # the masks are the result's own: anc is shared by the pair's other calls
         return P2PResult(regions=tuple(regions), probabilities=tuple(probs), anchors=(anc.mask1.copy(), anc.mask2.copy()),
-                         seconds=sec, notes=list(anc.notes), shapes=(prep.shape1, prep.shape2))
+                         seconds=sec, notes=list(anc.notes) + notes, shapes=(prep.shape1, prep.shape2))
 
     def match(self, shape1: Mesh, shape2: Mesh, normalize: bool = True) -> P2PResult:
         return self.match_prepared(self.prepare(shape1, shape2, normalize))
@@ -626,6 +677,7 @@ class CP2PConfig:
     # models (test pairs 0.620), or "cp2p", earlier CUTS fold models fine-tuned on
     # partial-to-partial pairs (0.596; docs/p2p.md)
     fold_models: str = "cuts"
+    repose: RePose | None = P2P_REPOSE     # the matchers' (P2PMatcher; bench cp2p --repose)
 
 
 class ShapeStore:
@@ -781,7 +833,8 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
         key = ckpt or "wks"
         if key not in matchers:
             matchers[key] = P2PMatcher(_features(features, ckpt, config.device), anchors=config.anchors,
-                                       pair=config.pair, device=config.device, region=config.region)
+                                       pair=config.pair, device=config.device, region=config.region,
+                                       repose=config.repose)
         row = run_pair(store, a, b, matchers[key], config)
         row["checkpoint"] = Path(ckpt).name if ckpt else "wks"
         row["weights"] = weights_id(ckpt, ids) if ckpt else None
@@ -844,21 +897,25 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
                    config: CP2PConfig | None = None, progress: bool = True, stride: int = 1,
                    folds: Iterable[int] | None = None,
                    filters: Iterable[ConsistencyConfig | None] = (None,),
-                   spreads: Iterable[SpreadConfig | None] = (None,)) -> dict:
+                   spreads: Iterable[SpreadConfig | None] = (None,),
+                   reposes: Iterable[RePose | None] = (None,)) -> dict:
     """Mean IoU (anchors + two fields) of each anchor rule — every ``threshold`` with
-    every consistency filter of ``filters`` (``None``: no filter) and every spreading of
-    ``spreads`` (``None``: none) — on the pairs of
+    every consistency filter of ``filters`` (``None``: no filter), every spreading of
+    ``spreads`` (``None``: none) and every re-posing of ``reposes`` (``None``: one
+    pass) — on the pairs of
     :func:`tune_pairs` (meant for the TRAINING list, with ``folds`` = the checkpoint's
     training folds); features are computed once per pair.
-    Returns ``{"thresholds": [...], "filters": [...], "iou": [...], "anchor_precision":
+    Returns ``{"thresholds": [...], "filters": [...], "spreads": [...], "reposes": [...],
+    "iou": [...], "anchor_precision":
     [...], "anchors": [...] (mean count per shape), "per_pair": [...], "best": i}``, the
     lists aligned (one entry per rule), ``best`` the index of the highest mean IoU."""
     from tqdm import tqdm
 
     config = config or CP2PConfig()
     pairs = tune_pairs(pairs_file, folds, stride, limit)
-    rules = [replace(config.anchors, threshold=t, consistency=f, spread=sp)
-             for sp in spreads for f in filters for t in thresholds]
+    reposes = list(reposes)
+    rules = [(replace(config.anchors, threshold=t, consistency=f, spread=sp), rp)
+             for rp in reposes for sp in spreads for f in filters for t in thresholds]
     store = ShapeStore(data_dir)
     store.check([n for ab in pairs for n in ab], pairs_file)
     matcher = P2PMatcher(_features(features, checkpoint, config.device), pair=config.pair, device=config.device,
@@ -872,8 +929,8 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
         pa, pb = store.get(a), store.get(b)
         prep = matcher.prepare(pa.part, pb.part, normalize=False)
         areas = (np.asarray(prep.ops1.mass, float), np.asarray(prep.ops2.mass, float))
-        for c, rule in enumerate(rules):
-            res = matcher.match_prepared(prep, anchors=rule)
+        for c, (rule, rp) in enumerate(rules):
+            res = matcher.match_prepared(prep, anchors=rule, repose=rp)
             ious[r, c] = _scores(res.regions, o, areas)["iou"]
             precs[r, c] = _scores(res.anchors, o, areas)["precision"]
             counts[r, c] = 0.5 * (res.anchors[0].sum() + res.anchors[1].sum())
@@ -884,9 +941,11 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
             "stride": stride, "limit": limit, "n_pairs": len(pairs), "features": features,
             "checkpoint": str(checkpoint) if checkpoint else None, "centre": config.anchors.centre,
             "region_rule": config.region.__dict__, "field": config.pair.field.__dict__,
-            "thresholds": [rule.threshold for rule in rules],
-            "filters": [None if rule.consistency is None else rule.consistency.__dict__ for rule in rules],
-            "spreads": [None if rule.spread is None else rule.spread.__dict__ for rule in rules],
+            "thresholds": [rule.threshold for rule, _ in rules],
+            "filters": [None if rule.consistency is None else rule.consistency.__dict__ for rule, _ in rules],
+            "spreads": [None if rule.spread is None else rule.spread.__dict__ for rule, _ in rules],
+            "reposes": [None if rp is None else {"k": rp.k, "strength": rp.strength, "rounds": rp.rounds}
+                        for _, rp in rules],
             "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(),
             "anchors": counts.mean(axis=0).tolist(), "per_pair": per_pair,
             "best": int(np.argmax(mean)) if len(pairs) else None}
@@ -921,6 +980,18 @@ def parse_spread(text: str) -> SpreadConfig | None:
     return config
 
 
+def parse_repose(text: str | None) -> RePose | None:
+    """``"off"`` → ``None``; ``"K"`` / ``"KxR"`` → a :class:`~partialmatch.matching.RePose`
+    on ``K`` eigenvectors in ``R`` rounds (one when not given); ``None`` →
+    :data:`P2P_REPOSE`."""
+    if text is None:
+        return P2P_REPOSE
+    try:
+        return repose_option(text, RePose())
+    except ValueError as e:
+        raise PartialMatchError(f"bad re-posing {text!r}: {e}") from None
+
+
 # ----------------------------------------------------------------------------- script
 
 
@@ -952,6 +1023,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="spreading of the anchors, comma-separated: none, the largest residual kept (one round; "
                         "e.g. 0.08) or RESIDUALxROUNDS (e.g. 0.08x2); every combination with the filters and "
                         "thresholds is tried")
+    s.add_argument("--reposes", default="off",
+                   help="re-posing of shape 2, comma-separated: off, K (one round on K eigenvectors) or KxR "
+                        "(R rounds), e.g. off,10; every combination with the rules above is tried")
     s.add_argument("--data-dir", default=None)
     s.add_argument("--json", default=None)
     a = p.parse_args(argv)
@@ -964,13 +1038,15 @@ def main(argv: list[str] | None = None) -> int:
             folds = [int(f) for f in a.folds.split(",")] if a.folds else None
             filters = [parse_filter(f) for f in a.filters.split(",")]
             spreads = [parse_spread(x) for x in a.spreads.split(",")]
+            reposes = [parse_repose(x) for x in a.reposes.split(",")]
             cfg = CP2PConfig(anchors=P2PAnchorConfig(centre=a.centre))
             res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, config=cfg,
-                                 stride=a.stride, folds=folds, filters=filters, spreads=spreads)
+                                 stride=a.stride, folds=folds, filters=filters, spreads=spreads, reposes=reposes)
             labels = [f"threshold {t}, filter " + ("none" if f is None else f"{f['sigma']:g}/{f['slack']:g}")
                       + ", spread " + ("none" if sp is None else f"{sp['max_residual']:g}"
                                        + (f"x{sp['rounds']}" if sp["rounds"] > 1 else ""))
-                      for t, f, sp in zip(res["thresholds"], res["filters"], res["spreads"])]
+                      + ("" if rp is None else f", repose {rp['k']}x{rp['rounds']}")
+                      for t, f, sp, rp in zip(res["thresholds"], res["filters"], res["spreads"], res["reposes"])]
             for lab, i, pr, n in zip(labels, res["iou"], res["anchor_precision"], res["anchors"]):
                 print(f"{lab}: IoU {i:.3f}, anchor precision {pr:.3f}, anchors per shape {n:.0f}")
             if res["best"] is not None:
