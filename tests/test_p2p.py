@@ -473,11 +473,11 @@ class _RecordingFeatures(_ParentFeatures):
         return self.F[self.maps[mesh.n_verts]]
 
 
-def test_reposing_moves_shape_2_towards_shape_1_and_is_off_by_default():
+def test_reposing_moves_shape_2_towards_shape_1():
     """Shape 2 is the parent cap bent away (each vertex lifted by a smooth bump); re-posed,
     its features are extracted from coordinates much nearer its true images on shape 1,
-    shape 1's are not extracted again, and the result says so. Without ``repose`` one
-    pass, as before; the default is that."""
+    shape 1's are not extracted again, and the result says so. With ``repose=None`` one
+    pass; the matcher's default is :data:`P2P_REPOSE`."""
     from partialmatch.matching import RePose
     from partialmatch.p2p import P2P_REPOSE, normalize_two
 

@@ -186,8 +186,12 @@ def write_default_lists(out_dir: str | os.PathLike = SPLITS_DIR, data_dir=None, 
 #: stays in float64 (partial-to-full's is float32 since stop 30, a rule on those pairs only)
 P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.04, rounds=2, precision="float64")
 
-#: the partial-to-partial re-posing (:class:`P2PMatcher`'s ``repose``; ``None``: one pass)
-P2P_REPOSE: RePose | None = None
+#: the partial-to-partial re-posing (:class:`P2PMatcher`'s ``repose``; ``None``: one pass):
+#: two rounds on 10 eigenvectors. Chosen in stop 31 by a rule written before its rows
+#: (``benchmarks/p2p_anchor_rule.py``, the third rule; docs/p2p.md, table K) on the CUTS fold
+#: models' CP2P-style training pairs: mean IoU over the three folds 0.726 → 0.744 (one round
+#: 0.741, outside the 0.002 the rule allows the cheaper variant).
+P2P_REPOSE: RePose | None = RePose(k=10, rounds=2)
 
 
 @dataclass(frozen=True)
