@@ -460,17 +460,15 @@ def test_map2_is_the_pairs_partners_then_the_spreadings_placement():
 
 
 class _RecordingFeatures(_ParentFeatures):
-    """:class:`_ParentFeatures` of two caps known by their vertex counts (a moved mesh has
-    no ``vertex_map``), recording the coordinates it was called with."""
+    """:class:`_ParentFeatures` that records the coordinates it was called with."""
 
-    def __init__(self, n_parent: int, caps):
+    def __init__(self, n_parent: int):
         super().__init__(n_parent)
-        self.maps = {c.n_verts: c.vertex_map for c in caps}
         self.seen = []
 
     def __call__(self, mesh, ops):
         self.seen.append(mesh.vertices.copy())
-        return self.F[self.maps[mesh.n_verts]]
+        return super().__call__(mesh, ops)
 
 
 def test_reposing_moves_shape_2_towards_shape_1():
@@ -484,7 +482,7 @@ def test_reposing_moves_shape_2_towards_shape_1():
     null, p1, _, p2, _ = _two_caps(level=4, lo=-0.5, hi=0.5)
     p1, p2, _ = normalize_two(p1, p2)
     bent = p2.with_vertices(p2.vertices + np.array([0.0, 0.0, 0.15]) * np.exp(-4 * p2.vertices[:, :1] ** 2))
-    feats = _RecordingFeatures(null.n_verts, (p1, p2))
+    feats = _RecordingFeatures(null.n_verts)
     m = P2PMatcher(feats, repose=RePose(k=10))
     prep = m.prepare(p1, bent, normalize=False)
     assert len(feats.seen) == 2

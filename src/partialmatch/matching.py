@@ -401,12 +401,12 @@ class RePose:
     def moved(self, part: Mesh, full: Mesh, part_map: np.ndarray, ops_part: Operators) -> Mesh:
         """``part`` with its vertices moved by ``strength`` × the low-passed displacement
         to their images ``full.vertices[part_map]`` (``part_map (n_part,)``, -1: no image,
-        such a vertex moves with its neighbours); faces unchanged."""
+        such a vertex moves with its neighbours); faces, name and vertex map unchanged."""
         known = part_map >= 0
         disp = full.vertices[np.where(known, part_map, 0)] - part.vertices
         low = low_pass(disp, ops_part.evecs, ops_part.mass, min(self.k, ops_part.k),
                        weights=None if known.all() else known)
-        return Mesh(part.vertices + self.strength * low, part.faces, name=part.name)
+        return part.with_vertices(part.vertices + self.strength * low)
 
 
 #: the default pipeline's re-posing (:class:`PartialMatcher`'s ``repose``; ``None``: none):
