@@ -6,10 +6,11 @@ TRAINING pairs, so the field stage is judged apart from the features.
         --stride 8 --limit 12 --json docs/results/cp2p_field_sweep.json
 
 Features are not needed (oracle anchors), so this runs without a checkpoint. With
-``--checkpoint`` the anchors are the real ones (``partialmatch.p2p.p2p_anchors``,
-default rule: mutual pairs, filtered and spread; ``--every-mutual-pair``: the mutual
-pairs alone, the rule before the filter and spreading) on that model's features, to
-choose the region rule on training pairs:
+``--checkpoint`` the anchors are the real ones (``P2PMatcher.anchors``: the default
+rule, mutual pairs filtered and spread, after the default re-posing of shape 2 since
+stop 31; ``--every-mutual-pair``: the mutual pairs alone, the rule before the filter and
+spreading, without re-posing) on that model's features, to choose the region rule on
+training pairs:
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/p2p_experiments.py --folds 1,2 \
         --stride 12 --limit 8 --variants default --checkpoint FOLD0_MODEL.pt \
@@ -49,6 +50,15 @@ areas at another ρ: on the same pairs and models, ``rel{0.01,0.05,0.1}+min`` ag
 ``rel0.02+min`` (now the default); the best by the mean over the three folds replaces
 ρ = 0.02 if it gains at least 0.005 on that mean and loses no more than 0.01 on any
 fold; else ρ stays. The test pairs are run again only if ρ changes.
+
+Stop 31, ρ with re-posed anchors. Re-posing shape 2 (``p2p.P2P_REPOSE``, docs/p2p.md table
+K) gives more anchors, and more of them right; the best ρ has moved with the anchors
+before (table B). The rule, written before its rows: on the same pairs and models
+(``--checkpoint cuts-foldF --folds OTHERS --stride 4 --limit 24 --variants default``,
+JSON ``cp2p_rho_repose_foldF.json``), ``rel{0.01,0.05,0.1}+min`` against ``rel0.02+min``
+(the default); the best by the mean over the three folds replaces ρ = 0.02 if it gains at
+least 0.005 on that mean and loses no more than 0.01 on any fold; else ρ stays
+(``--verdict FILES``). The test pairs are run again only if ρ changes.
 """
 
 from __future__ import annotations
@@ -165,6 +175,25 @@ def diagnose(pairs, store, checkpoint: str) -> list[dict]:
     return rows
 
 
+#: stop 31's rule: these region rules (with the default field) against the default's
+RHO_DEFAULT, RHO_CANDIDATES = "default | rel0.02+min", ("default | rel0.01+min", "default | rel0.05+min",
+                                                        "default | rel0.1+min")
+
+
+def rho_verdict(paths: list[str]) -> str:
+    """Print stop 31's rule on the runs ``paths`` (mean IoU of each candidate per run and
+    over the runs) and return its pick."""
+    from rules import read_sets, verdict
+
+    per_set = read_sets(paths, RHO_DEFAULT)
+    per_set = {k: v for k, v in per_set.items() if k == RHO_DEFAULT or k in RHO_CANDIDATES}
+    for k, v in per_set.items():
+        print(f"{k:<24} " + " ".join(f"{x:7.4f}" for x in v) + f" {sum(v) / len(v):7.4f}")
+    pick = verdict(per_set, RHO_DEFAULT, 0.005, 0.01)
+    print(f"rule (the best by the mean, if 0.005 above {RHO_DEFAULT} and no set 0.01 below): {pick}")
+    return pick
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pairs", default=str(default_pair_list("train")))
@@ -183,7 +212,12 @@ def main() -> None:
     ap.add_argument("--diagnose", action="store_true",
                     help="with --checkpoint: anchor diagnostics (similarities, AUC, NN error) instead of fits")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--verdict", nargs="+", default=None, metavar="JSON",
+                    help="instead of a run: stop 31's rule for rho with re-posed anchors on these runs (one per fold)")
     a = ap.parse_args()
+    if a.verdict:
+        rho_verdict(a.verdict)
+        return
     torch.set_num_threads(1)
     pairs = tune_pairs(a.pairs, [int(f) for f in a.folds.split(",")] if a.folds else None, a.stride, a.limit)
     store = ShapeStore()
@@ -213,7 +247,8 @@ def main() -> None:
         from partialmatch.p2p import P2PAnchorConfig, P2PMatcher
 
         rule = P2PAnchorConfig().every_mutual_pair() if a.every_mutual_pair else P2PAnchorConfig()
-        matcher = P2PMatcher(NetworkFeatures(a.checkpoint), anchors=rule)
+        matcher = P2PMatcher(NetworkFeatures(a.checkpoint), anchors=rule,
+                             repose=None if a.every_mutual_pair else "default")
     for s1, s2 in pairs:
         o1, o2 = gt_overlap(store, s1, s2)
         if matcher is None:
@@ -222,7 +257,7 @@ def main() -> None:
         else:
             prep = matcher.prepare(store.get(s1).part, store.get(s2).part, normalize=False)
             ops = [prep.ops1.truncated(15), prep.ops2.truncated(15)]
-            anc = matcher.anchors(prep)
+            anc = matcher.anchors(prep)[0]
             m1, m2 = anc.mask1, anc.mask2
         for n in names:
             fc, l1, l2 = VARIANTS[n]
@@ -249,7 +284,8 @@ def main() -> None:
     for n, v in summary.items():
         print(f"{n:<42} {v['precision']:6.3f} {v['recall']:6.3f} {v['iou']:6.3f} {v['seconds']:6.2f}")
     if a.json:
-        doc = {"pairs_file": a.pairs, "folds": a.folds, "stride": a.stride, "limit": a.limit,
+        doc = {"dataset": "cp2p training pairs", "checkpoint": a.checkpoint, "reposed": bool(matcher and matcher.repose),
+               "pairs_file": a.pairs, "folds": a.folds, "stride": a.stride, "limit": a.limit,
                "pairs": [f"{x} {y}" for x, y in pairs], "fraction": None if a.checkpoint else a.fraction,
                "anchors": f"p2p_anchors on {a.checkpoint}" if a.checkpoint else "oracle",
                "variants": {n: {"field": VARIANTS[n][0].__dict__, "equal_weight": VARIANTS[n][1],

@@ -602,21 +602,17 @@ class P2PMatcher:
         s1, s2 = (prep.ops1, prep.ops2) if reuse else (prep.shape1, prep.shape2)
         return TwoFields(self.pair_config).fit(s1, m1, s2, m2)
 
-    def anchors(self, prep: P2PPrepared, rule: P2PAnchorConfig | None = None) -> P2PAnchors:
-        """The anchors of a prepared pair under ``rule`` (default: the matcher's;
-        :meth:`P2PPrepared.anchors`)."""
-        return prep.anchors(rule or self.anchor_config)[0]
-
-    def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
-                       use_field: bool = True, repose: RePose | None | str = "default") -> P2PResult:
-        """Anchors, re-posed as ``repose`` says (default the matcher's; ``None``: one
-        pass), and the two fields (``use_field=False``: the anchors are the regions)."""
-        sec = dict(prep.seconds)
-        rule = anchors or self.anchor_config
+    def anchors(self, prep: P2PPrepared, rule: P2PAnchorConfig | None = None,
+                repose: RePose | None | str = "default") -> tuple[P2PAnchors, dict[str, float], list[str]]:
+        """The anchors the fields are fitted to: under ``rule`` (default: the matcher's;
+        :meth:`P2PPrepared.anchors`) after the re-posing ``repose`` (default: the
+        matcher's; ``None``: one pass), with the seconds of the anchor and re-posing
+        stages and the note saying it re-posed."""
+        rule = rule or self.anchor_config
         rp = self.repose if isinstance(repose, str) else repose
         if getattr(self.features, "rotation_invariant", False):
             rp = None                              # its features do not see the coordinates
-        sec["anchors"], notes = 0.0, []
+        sec, notes = {"anchors": 0.0}, []
         for _ in range(rp.rounds if rp is not None else 0):
             sec["anchors"] += prep.anchors(rule)[1]
             prep, seconds = prep.reposed(rule, rp, self.features)
@@ -626,6 +622,14 @@ class P2PMatcher:
         if rp is not None:
             notes.append(f"re-posed {rp.rounds}×: shape 2's features extracted again with its coordinates moved "
                          f"{rp.strength:g}× along its placement on shape 1 (low-passed on {rp.k} eigenvectors)")
+        return anc, sec, notes
+
+    def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
+                       use_field: bool = True, repose: RePose | None | str = "default") -> P2PResult:
+        """Anchors, re-posed as ``repose`` says (default the matcher's; ``None``: one
+        pass), and the two fields (``use_field=False``: the anchors are the regions)."""
+        anc, stages, notes = self.anchors(prep, anchors, repose)
+        sec = {**prep.seconds, **stages}
         t = time.perf_counter()
         if use_field:
             tf = self.fit_fields(prep, anc.mask1, anc.mask2)
