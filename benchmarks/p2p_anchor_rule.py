@@ -49,7 +49,17 @@ The best by the mean over the folds replaces one pass if it gains at least 0.005
 loses no more than 0.01 on any fold (ties to one pass). If that is the two-round
 variant, it gives way to the best one-round variant when that is within 0.002 of it
 and passes too (a round costs a feature pass and the anchors again). The 60 test pairs
-are run once after the choice, only if the default changes.
+are run once after the choice, only if the default changes. (It picked two rounds on
+10 eigenvectors: 0.726 → 0.744.)
+
+**A fourth rule: more rounds** (stop 31), committed after the third rule's rows and
+before any of its own: the third picked the grid's edge (the most rounds tried), so
+three and four rounds on 10 eigenvectors and two and three on 5 are tried on the same
+pairs against the new default (``--reposes 10x2,10x3,10x4,5x2,5x3``, JSON
+``cp2p_tune_repose2_cutsfoldF.json``, ``--default "0.02/1 0.04x2 r10x2"``), with the
+same margin and fold loss. A variant with more rounds gives way to the best one with
+fewer (the cheapest first) that is within 0.002 of it and passes too. The test pairs
+are run again only if the default changes.
 
 Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
 """
@@ -63,8 +73,8 @@ from rules import verdict
 
 #: the gain the winner needs over the default (mean over the folds), and the most it may lose on a fold
 MARGIN, FOLD_LOSS = 0.005, 0.01
-#: the third rule: how far below the two-round winner the best one-round re-posing may be and still be taken
-ONE_ROUND_TOLERANCE = 0.002
+#: the third and fourth rules: how far below the winner a re-posing with fewer rounds may be and still be taken
+ROUNDS_TOLERANCE = 0.002
 DEFAULT = "0.1/1 0.08x2"
 
 
@@ -77,11 +87,11 @@ def rule_label(filt: dict | None, spread: dict | None, repose: dict | None = Non
     return f"{f} {s}{r}"
 
 
-def one_round_fallback(per_fold: dict[str, list[float]]) -> list[str]:
-    """The third rule's fallback as :func:`rules.verdict`'s ``cheapest_first``: the
-    best one-round re-posing by the mean (empty when none was tuned)."""
-    one = [k for k in per_fold if k.endswith("x1") and " r" in k]
-    return [max(one, key=lambda k: sum(per_fold[k]))] if one else []
+def by_rounds(per_fold: dict[str, list[float]]) -> list[str]:
+    """The re-posing rules (third and fourth) cheapest first, as :func:`rules.verdict`'s
+    ``cheapest_first``: by rounds, then the best mean first (empty when none re-poses)."""
+    rounds = {k: int(k.rsplit("x", 1)[1]) for k in per_fold if " r" in k}
+    return sorted(rounds, key=lambda k: (rounds[k], -sum(per_fold[k])))
 
 
 def main() -> None:
@@ -112,10 +122,10 @@ def main() -> None:
     print(f"{'filter spread':<22} {'fold 0':>7} {'fold 1':>7} {'fold 2':>7} {'mean':>7} {'anchor prec':>11}")
     for k, v in per_fold.items():
         print(f"{k:<22} {v[0]:7.4f} {v[1]:7.4f} {v[2]:7.4f} {sum(v) / 3:7.4f} {sum(precision[k]) / 3:11.3f}")
-    fallback = one_round_fallback(per_fold)
-    then = f"; two rounds give way to {fallback[0]!r} within {ONE_ROUND_TOLERANCE}" if fallback else ""
+    fallback = by_rounds(per_fold)
+    then = f"; more rounds give way to the best with fewer within {ROUNDS_TOLERANCE}" if fallback else ""
     print(f"rule (the best by the mean, if {MARGIN} above {default!r} and no fold {FOLD_LOSS} below{then}): "
-          f"{verdict(per_fold, default, MARGIN, FOLD_LOSS, fallback, ONE_ROUND_TOLERANCE)}")
+          f"{verdict(per_fold, default, MARGIN, FOLD_LOSS, fallback, ROUNDS_TOLERANCE)}")
 
 
 if __name__ == "__main__":

@@ -524,8 +524,10 @@ def test_p2p_anchor_rule_labels_reposing_and_falls_back_to_one_round():
     d = "0.02/1 0.04x2"
     runs = {d: [0.70, 0.70, 0.70], d + " r5x1": [0.70, 0.71, 0.70], d + " r10x1": [0.71, 0.71, 0.71],
             d + " r10x2": [0.7115, 0.7115, 0.7115]}
-    fallback = rule.one_round_fallback(runs)
-    assert fallback == [d + " r10x1"]
-    assert rules.verdict(runs, d, cheapest_first=fallback, tolerance=rule.ONE_ROUND_TOLERANCE) == d + " r10x1"     # 0.0015 below two rounds
+    fallback = rule.by_rounds(runs)
+    assert fallback == [d + " r10x1", d + " r5x1", d + " r10x2"]
+    assert rules.verdict(runs, d, cheapest_first=fallback, tolerance=rule.ROUNDS_TOLERANCE) == d + " r10x1"     # 0.0015 below two rounds
     runs[d + " r10x2"] = [0.72, 0.72, 0.72]
-    assert rules.verdict(runs, d, cheapest_first=fallback, tolerance=rule.ONE_ROUND_TOLERANCE) == d + " r10x2"
+    assert rules.verdict(runs, d, cheapest_first=rule.by_rounds(runs), tolerance=rule.ROUNDS_TOLERANCE) == d + " r10x2"
+    runs = {d + " r10x2": [0.7, 0.7], d + " r10x3": [0.71, 0.71], d + " r5x2": [0.7085, 0.7085]}   # the fourth rule
+    assert rules.verdict(runs, d + " r10x2", cheapest_first=rule.by_rounds(runs), tolerance=0.002) == d + " r5x2"
