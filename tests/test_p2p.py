@@ -258,6 +258,29 @@ def test_cli_match_p2p_wks(tmp_path):
     assert (out / "region2.txt").exists() and (out / "p2p.png").exists()
 
 
+def test_cli_match_p2p_reposes_with_network_features_unless_off(tmp_path, capsys):
+    """``match --p2p`` re-poses shape 2 by default with a network, says so, and
+    ``--repose off`` matches once; a bad value is a one-line error."""
+    import json
+
+    from partialmatch.cli import main
+    from partialmatch.io import write_mesh
+
+    null, p1, _, p2, _ = _two_caps()
+    f1, f2 = write_mesh(tmp_path / "a.off", p1), write_mesh(tmp_path / "b.off", p2)
+    notes = {}
+    for flag in ([], ["--repose", "off"], ["--repose", "5x1"]):
+        capsys.readouterr()
+        assert main(["match", str(f1), str(f2), "--p2p", "--checkpoint", "synthetic", "--json", *flag]) == 0
+        out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        notes[" ".join(flag)] = [n for n in out["notes"] if n.startswith("re-posed")]
+        assert ("repose" in out["seconds"]) == bool(notes[" ".join(flag)])
+    assert notes[""] and notes[""][0].startswith("re-posed 2×") and "10 eigenvectors" in notes[""][0]
+    assert notes["--repose off"] == []
+    assert notes["--repose 5x1"][0].startswith("re-posed 1×") and "5 eigenvectors" in notes["--repose 5x1"][0]
+    assert main(["match", str(f1), str(f2), "--p2p", "--checkpoint", "synthetic", "--repose", "x"]) == 2
+
+
 def test_bench_cp2p_unknown_name(tmp_path, data_root):
     from partialmatch.p2p import run_benchmark
 

@@ -475,8 +475,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "map (the displacement low-passed on K eigenvectors), extract its features again and "
                             "match again; KxR: R rounds; off: one pass. Partial-to-full: default 10, one round, "
                             "chosen on training pairs in stop 28 (docs/anchors.md). Partial-to-partial (--p2p, "
-                            "bench cp2p): shape 2 is moved along its placement on shape 1; default off "
-                            "(docs/p2p.md)")
+                            "bench cp2p): shape 2 is moved along its placement on shape 1; default 10x2, two rounds, "
+                            "chosen on training pairs in stop 31 (docs/p2p.md, table K)")
         s.add_argument("--orientation-search", nargs="?", const="always", default=None,
                        choices=("gated", "always", "off"), metavar="gated|always|off",   # matching.ORIENTATION_MODES
                        help="partial-to-full, network features: try the part's features in 24 orientations, for a "
