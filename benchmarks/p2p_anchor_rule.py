@@ -59,7 +59,8 @@ pairs against the new default (``--reposes 10x2,10x3,10x4,5x2,5x3``, JSON
 ``cp2p_tune_repose2_cutsfoldF.json``, ``--default "0.02/1 0.04x2 r10x2"``), with the
 same margin and fold loss. A variant with more rounds gives way to the best one with
 fewer (the cheapest first) that is within 0.002 of it and passes too. The test pairs
-are run again only if the default changes.
+are run again only if the default changes. (It kept two rounds on 10: the best, two on
+5, gained 0.0013.)
 
 Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
 """
