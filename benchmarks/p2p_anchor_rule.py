@@ -62,6 +62,17 @@ fewer (the cheapest first) that is within 0.002 of it and passes too. The test p
 are run again only if the default changes. (It kept two rounds on 10: the best, two on
 5, gained 0.0013.)
 
+**A fifth rule: a gate that undoes the re-posing** (stop 31), committed with the gate
+and before any of its rows. On the third rule's rows re-posing lost more than 0.05 on 7
+of the 71 pairs (gaining that much on 16). ``p2p.RePoseGate`` keeps the re-posed anchors
+only if they score at least as well as the first pass's, else it takes the first pass's:
+by map distortion (shape 2's placement on shape 1, ``anchors.map_distortion``; margins
+1 and 1.5) or by the anchors' count (margin 1). On the same pairs, against two rounds on
+10 without a gate (``--reposes 10x2 --repose-gates none,distortion,distortion:1.5,anchors``,
+JSON ``cp2p_tune_gate_cutsfoldF.json``, ``--default "0.02/1 0.04x2 r10x2"``), the best by
+the mean over the folds replaces no gate if it gains at least 0.005 and loses no more
+than 0.01 on any fold. The test pairs are run again only if the default changes.
+
 Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
 """
 
@@ -79,19 +90,21 @@ ROUNDS_TOLERANCE = 0.002
 DEFAULT = "0.1/1 0.08x2"
 
 
-def rule_label(filt: dict | None, spread: dict | None, repose: dict | None = None) -> str:
+def rule_label(filt: dict | None, spread: dict | None, repose: dict | None = None, gate: dict | None = None) -> str:
     """``"SIGMA/SLACK RESIDUALxROUNDS"`` of one tuned rule (``none`` where absent), with
-    `` rKxR`` when it re-poses shape 2 (``K`` eigenvectors, ``R`` rounds)."""
+    `` rKxR`` when it re-poses shape 2 (``K`` eigenvectors, ``R`` rounds) and `` gSCORE:M``
+    when a gate may undo that (``p2p.RePoseGate``)."""
     f = "none" if filt is None else f"{filt['sigma']:g}/{filt['slack']:g}"
     s = "none" if spread is None else f"{spread['max_residual']:g}x{spread['rounds']}"
     r = "" if repose is None else f" r{repose['k']}x{repose['rounds']}"
-    return f"{f} {s}{r}"
+    g = "" if gate is None else f" g{gate['score']}:{gate['margin']:g}"
+    return f"{f} {s}{r}{g}"
 
 
 def by_rounds(per_fold: dict[str, list[float]]) -> list[str]:
     """The re-posing rules (third and fourth) cheapest first, as :func:`rules.verdict`'s
     ``cheapest_first``: by rounds, then the best mean first (empty when none re-poses)."""
-    rounds = {k: int(k.rsplit("x", 1)[1]) for k in per_fold if " r" in k}
+    rounds = {k: int(k.split(" r", 1)[1].split()[0].rsplit("x", 1)[1]) for k in per_fold if " r" in k}
     return sorted(rounds, key=lambda k: (rounds[k], -sum(per_fold[k])))
 
 
@@ -114,15 +127,16 @@ def main() -> None:
     precision: dict[str, list[float]] = {}
     for f in (0, 1, 2):
         d = runs[f]
-        reposes = d.get("reposes") or [None] * len(d["iou"])     # runs before stop 31 did not re-pose
-        for filt, spread, rp, iou, prec in zip(d["filters"], d["spreads"], reposes, d["iou"], d["anchor_precision"]):
-            per_fold.setdefault(rule_label(filt, spread, rp), []).append(iou)
-            precision.setdefault(rule_label(filt, spread, rp), []).append(prec)
+        none = [None] * len(d["iou"])          # runs before stop 31 did not re-pose
+        for filt, spread, rp, g, iou, prec in zip(d["filters"], d["spreads"], d.get("reposes") or none,
+                                                  d.get("gates") or none, d["iou"], d["anchor_precision"]):
+            per_fold.setdefault(rule_label(filt, spread, rp, g), []).append(iou)
+            precision.setdefault(rule_label(filt, spread, rp, g), []).append(prec)
     if default not in per_fold or any(len(v) != 3 for v in per_fold.values()):
         raise SystemExit("the three runs must tune the same rules, the default among them")
-    print(f"{'filter spread':<22} {'fold 0':>7} {'fold 1':>7} {'fold 2':>7} {'mean':>7} {'anchor prec':>11}")
+    print(f"{'filter spread':<36} {'fold 0':>7} {'fold 1':>7} {'fold 2':>7} {'mean':>7} {'anchor prec':>11}")
     for k, v in per_fold.items():
-        print(f"{k:<22} {v[0]:7.4f} {v[1]:7.4f} {v[2]:7.4f} {sum(v) / 3:7.4f} {sum(precision[k]) / 3:11.3f}")
+        print(f"{k:<36} {v[0]:7.4f} {v[1]:7.4f} {v[2]:7.4f} {sum(v) / 3:7.4f} {sum(precision[k]) / 3:11.3f}")
     fallback = by_rounds(per_fold)
     then = f"; more rounds give way to the best with fewer within {ROUNDS_TOLERANCE}" if fallback else ""
     print(f"rule (the best by the mean, if {MARGIN} above {default!r} and no fold {FOLD_LOSS} below{then}): "

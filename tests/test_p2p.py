@@ -544,6 +544,8 @@ def test_p2p_anchor_rule_labels_reposing_and_falls_back_to_one_round():
     base = ({"sigma": 0.02, "slack": 1.0}, {"max_residual": 0.04, "rounds": 2})
     assert rule.rule_label(*base) == "0.02/1 0.04x2"
     assert rule.rule_label(*base, {"k": 10, "strength": 1.0, "rounds": 2}) == "0.02/1 0.04x2 r10x2"
+    gated = rule.rule_label(*base, {"k": 10, "strength": 1.0, "rounds": 2}, {"score": "distortion", "margin": 1.5})
+    assert gated == "0.02/1 0.04x2 r10x2 gdistortion:1.5" and rule.by_rounds({gated: [0.7]}) == [gated]
     d = "0.02/1 0.04x2"
     runs = {d: [0.70, 0.70, 0.70], d + " r5x1": [0.70, 0.71, 0.70], d + " r10x1": [0.71, 0.71, 0.71],
             d + " r10x2": [0.7115, 0.7115, 0.7115]}
@@ -554,3 +556,47 @@ def test_p2p_anchor_rule_labels_reposing_and_falls_back_to_one_round():
     assert rules.verdict(runs, d, cheapest_first=rule.by_rounds(runs), tolerance=rule.ROUNDS_TOLERANCE) == d + " r10x2"
     runs = {d + " r10x2": [0.7, 0.7], d + " r10x3": [0.71, 0.71], d + " r5x2": [0.7085, 0.7085]}   # the fourth rule
     assert rules.verdict(runs, d + " r10x2", cheapest_first=rule.by_rounds(runs), tolerance=0.002) == d + " r5x2"
+
+
+class _ScrambledAfterMoving(_ParentFeatures):
+    """The parent sphere's features for the shapes as prepared, random ones for a moved
+    shape 2: a re-posing that ruins the features."""
+
+    def __init__(self, n_parent: int):
+        super().__init__(n_parent)
+        self.calls = 0
+
+    def __call__(self, mesh, ops):
+        self.calls += 1
+        F = super().__call__(mesh, ops)
+        return F if self.calls <= 2 else np.random.default_rng(self.calls).normal(size=F.shape)
+
+
+@pytest.mark.parametrize("gate", ["distortion", "anchors"])
+def test_a_gate_undoes_a_reposing_that_ruins_the_anchors_and_keeps_a_harmless_one(gate):
+    from partialmatch.matching import RePose
+    from partialmatch.p2p import RePoseGate, parse_gate
+
+    null, p1, _, p2, _ = _two_caps(level=4, lo=-0.5, hi=0.5)
+    g = parse_gate(gate)
+    assert g == RePoseGate(gate, 1.0)
+    bad = P2PMatcher(_ScrambledAfterMoving(null.n_verts), repose=RePose(k=10, rounds=1), repose_gate=g)
+    prep = bad.prepare(p1, p2)
+    first = prep.anchors(bad.anchor_config)[0]
+    anc, sec, notes = bad.anchors(prep)
+    assert anc is first and any(n.startswith("re-posing undone") for n in notes), notes
+    ungated = bad.anchors(prep, gate=None)[0]
+    assert ungated is not first and ungated.mask2.sum() < first.mask2.sum()
+    good = P2PMatcher(_ParentFeatures(null.n_verts), repose=RePose(k=10, rounds=1), repose_gate=g)
+    notes = good.anchors(good.prepare(p1, p2))[2]
+    assert not any(n.startswith("re-posing undone") for n in notes)
+
+
+@pytest.mark.parametrize("bad", ["distance", "anchors:0", "distortion:x"])
+def test_parse_gate_rejects(bad):
+    from partialmatch.errors import PartialMatchError
+    from partialmatch.p2p import parse_gate
+
+    assert parse_gate("none") is None and parse_gate("distortion:1.5").margin == 1.5
+    with pytest.raises(PartialMatchError, match="gate"):
+        parse_gate(bad)

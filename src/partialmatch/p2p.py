@@ -55,8 +55,8 @@ from typing import Callable, Iterable, Literal
 
 import numpy as np
 
-from partialmatch.anchors import (ConsistencyConfig, Distances, SpreadConfig, consistent_subset, pair_distances,
-                                  similarity_stats, spread_image)
+from partialmatch.anchors import (ConsistencyConfig, Distances, SpreadConfig, consistent_subset, map_distortion,
+                                  pair_distances, similarity_stats, spread_image)
 from partialmatch.correspondence import overlap_masks, transfer_region  # noqa: F401 (transfer_region re-exported)
 from partialmatch.datasets.cp2p import (SPLITS_DIR, default_pair_list, read_pair_list,  # noqa: F401 (re-exported)
                                         write_pair_list)
@@ -186,12 +186,45 @@ def write_default_lists(out_dir: str | os.PathLike = SPLITS_DIR, data_dir=None, 
 #: stays in float64 (partial-to-full's is float32 since stop 30, a rule on those pairs only)
 P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.04, rounds=2, precision="float64")
 
+#: the gate of the partial-to-partial re-posing (:class:`P2PMatcher`'s ``repose_gate``;
+#: ``None``: none, the re-posed anchors are always kept)
+P2P_REPOSE_GATE: "RePoseGate | None" = None
+
 #: the partial-to-partial re-posing (:class:`P2PMatcher`'s ``repose``; ``None``: one pass):
 #: two rounds on 10 eigenvectors. Chosen in stop 31 by a rule written before its rows
 #: (``benchmarks/p2p_anchor_rule.py``, the third rule; docs/p2p.md, table K) on the CUTS fold
 #: models' CP2P-style training pairs: mean IoU over the three folds 0.726 → 0.744 (one round
 #: 0.741, outside the 0.002 the rule allows the cheaper variant).
 P2P_REPOSE: RePose | None = RePose(k=10, rounds=2)
+
+
+@dataclass(frozen=True)
+class RePoseGate:
+    """When to undo the re-posing of shape 2 (:class:`P2PMatcher`'s ``repose_gate``): the
+    last re-posed anchors are kept only if they score at least as well as the first
+    pass's, and otherwise the first pass's anchors are used (the result says so).
+
+    Attributes:
+        score: ``"distortion"``, how far shape 2's placement on shape 1 (``map2``) is from
+            an isometry (:func:`~partialmatch.anchors.map_distortion`; kept when at most
+            ``margin`` × the first pass's), or ``"anchors"``, the anchors of both shapes
+            (kept when at least ``margin`` × the first pass's count).
+        margin: the factor.
+    """
+
+    score: Literal["distortion", "anchors"] = "distortion"
+    margin: float = 1.0
+
+    def keeps(self, shape1: Mesh, shape2: Mesh, first: "P2PAnchors", last: "P2PAnchors",
+              distances: Distances | None = None) -> tuple[bool, str]:
+        """Whether ``last`` (the re-posed anchors) is kept over ``first``, and a note."""
+        if self.score == "distortion":
+            d0, d1 = (map_distortion(shape1, shape2, a.map2, distances=distances) for a in (first, last))
+            return (not np.isfinite(d0)) or d1 <= self.margin * d0, f"map distortion {d1:.3f} against {d0:.3f}"
+        if self.score == "anchors":
+            n0, n1 = (int(a.mask1.sum() + a.mask2.sum()) for a in (first, last))
+            return n1 >= self.margin * n0, f"{n1} anchors against {n0}"
+        raise ValueError(f"unknown RePoseGate.score {self.score!r} (use 'distortion' or 'anchors')")
 
 
 @dataclass(frozen=True)
@@ -564,13 +597,17 @@ class P2PMatcher:
             features are extracted again and the anchors found afresh; the fields are
             fitted once, to the last anchors. Not for rotation-invariant features.
             Default :data:`P2P_REPOSE`.
+        repose_gate: undo the re-posing when its anchors score worse than the first
+            pass's (:class:`RePoseGate`; ``None``: always keep it, the default).
     """
 
     def __init__(self, features, anchors: P2PAnchorConfig | None = None, pair: PairConfig | None = None,
                  k_operators: int | None = None, device: str = "cpu", cache=True,
-                 region: P2PRegionConfig | None = None, repose: RePose | None | str = "default"):
+                 region: P2PRegionConfig | None = None, repose: RePose | None | str = "default",
+                 repose_gate: RePoseGate | None | str = "default"):
         self.features = features
         self.repose = P2P_REPOSE if isinstance(repose, str) else repose
+        self.repose_gate = P2P_REPOSE_GATE if isinstance(repose_gate, str) else repose_gate
         self.anchor_config = anchors or P2PAnchorConfig()
         self.region_config = region or P2PRegionConfig()
         pc = pair or PairConfig()
@@ -603,16 +640,19 @@ class P2PMatcher:
         return TwoFields(self.pair_config).fit(s1, m1, s2, m2)
 
     def anchors(self, prep: P2PPrepared, rule: P2PAnchorConfig | None = None,
-                repose: RePose | None | str = "default") -> tuple[P2PAnchors, dict[str, float], list[str]]:
+                repose: RePose | None | str = "default",
+                gate: RePoseGate | None | str = "default") -> tuple[P2PAnchors, dict[str, float], list[str]]:
         """The anchors the fields are fitted to: under ``rule`` (default: the matcher's;
-        :meth:`P2PPrepared.anchors`) after the re-posing ``repose`` (default: the
-        matcher's; ``None``: one pass), with the seconds of the anchor and re-posing
-        stages and the note saying it re-posed."""
+        :meth:`P2PPrepared.anchors`) after the re-posing ``repose`` and its ``gate``
+        (defaults: the matcher's; ``None``: one pass, no gate), with the seconds of the
+        anchor and re-posing stages and the notes saying what the re-posing did."""
         rule = rule or self.anchor_config
         rp = self.repose if isinstance(repose, str) else repose
+        gate = self.repose_gate if isinstance(gate, str) else gate
         if getattr(self.features, "rotation_invariant", False):
             rp = None                              # its features do not see the coordinates
-        sec, notes = {"anchors": 0.0}, []
+        sec, notes, first = {"anchors": 0.0}, [], prep.anchors(rule)[0]
+        start = prep
         for _ in range(rp.rounds if rp is not None else 0):
             sec["anchors"] += prep.anchors(rule)[1]
             prep, seconds = prep.reposed(rule, rp, self.features)
@@ -622,13 +662,22 @@ class P2PMatcher:
         if rp is not None:
             notes.append(f"re-posed {rp.rounds}×: shape 2's features extracted again with its coordinates moved "
                          f"{rp.strength:g}× along its placement on shape 1 (low-passed on {rp.k} eigenvectors)")
+            if gate is not None:
+                t = time.perf_counter()
+                keep, why = gate.keeps(start.shape1, start.shape2, first, anc, start.distances)
+                sec["repose"] += time.perf_counter() - t
+                if not keep:
+                    anc = first
+                    notes.append(f"re-posing undone: its anchors scored worse than the first pass's ({why})")
         return anc, sec, notes
 
     def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
-                       use_field: bool = True, repose: RePose | None | str = "default") -> P2PResult:
-        """Anchors, re-posed as ``repose`` says (default the matcher's; ``None``: one
-        pass), and the two fields (``use_field=False``: the anchors are the regions)."""
-        anc, stages, notes = self.anchors(prep, anchors, repose)
+                       use_field: bool = True, repose: RePose | None | str = "default",
+                       gate: RePoseGate | None | str = "default") -> P2PResult:
+        """Anchors, re-posed as ``repose`` and ``gate`` say (defaults the matcher's;
+        ``None``: one pass, no gate; :meth:`anchors`), and the two fields
+        (``use_field=False``: the anchors are the regions)."""
+        anc, stages, notes = self.anchors(prep, anchors, repose, gate)
         sec = {**prep.seconds, **stages}
         t = time.perf_counter()
         if use_field:
@@ -906,24 +955,25 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
                    folds: Iterable[int] | None = None,
                    filters: Iterable[ConsistencyConfig | None] = (None,),
                    spreads: Iterable[SpreadConfig | None] = (None,),
-                   reposes: Iterable[RePose | None] = (None,)) -> dict:
+                   reposes: Iterable[RePose | None] = (None,),
+                   gates: Iterable[RePoseGate | None] = (None,)) -> dict:
     """Mean IoU (anchors + two fields) of each anchor rule — every ``threshold`` with
     every consistency filter of ``filters`` (``None``: no filter), every spreading of
-    ``spreads`` (``None``: none) and every re-posing of ``reposes`` (``None``: one
-    pass) — on the pairs of
+    ``spreads`` (``None``: none), every re-posing of ``reposes`` (``None``: one
+    pass) and every gate of ``gates`` (``None``: none) — on the pairs of
     :func:`tune_pairs` (meant for the TRAINING list, with ``folds`` = the checkpoint's
     training folds); features are computed once per pair.
     Returns ``{"thresholds": [...], "filters": [...], "spreads": [...], "reposes": [...],
-    "iou": [...], "anchor_precision":
+    "gates": [...], "iou": [...], "anchor_precision":
     [...], "anchors": [...] (mean count per shape), "per_pair": [...], "best": i}``, the
     lists aligned (one entry per rule), ``best`` the index of the highest mean IoU."""
     from tqdm import tqdm
 
     config = config or CP2PConfig()
     pairs = tune_pairs(pairs_file, folds, stride, limit)
-    reposes = list(reposes)
-    rules = [(replace(config.anchors, threshold=t, consistency=f, spread=sp), rp)
-             for rp in reposes for sp in spreads for f in filters for t in thresholds]
+    reposes, gates = list(reposes), list(gates)
+    rules = [(replace(config.anchors, threshold=t, consistency=f, spread=sp), rp, g)
+             for g in gates for rp in reposes for sp in spreads for f in filters for t in thresholds]
     store = ShapeStore(data_dir)
     store.check([n for ab in pairs for n in ab], pairs_file)
     matcher = P2PMatcher(_features(features, checkpoint, config.device), pair=config.pair, device=config.device,
@@ -937,8 +987,8 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
         pa, pb = store.get(a), store.get(b)
         prep = matcher.prepare(pa.part, pb.part, normalize=False)
         areas = (np.asarray(prep.ops1.mass, float), np.asarray(prep.ops2.mass, float))
-        for c, (rule, rp) in enumerate(rules):
-            res = matcher.match_prepared(prep, anchors=rule, repose=rp)
+        for c, (rule, rp, g) in enumerate(rules):
+            res = matcher.match_prepared(prep, anchors=rule, repose=rp, gate=g)
             ious[r, c] = _scores(res.regions, o, areas)["iou"]
             precs[r, c] = _scores(res.anchors, o, areas)["precision"]
             counts[r, c] = 0.5 * (res.anchors[0].sum() + res.anchors[1].sum())
@@ -949,11 +999,12 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
             "stride": stride, "limit": limit, "n_pairs": len(pairs), "features": features,
             "checkpoint": str(checkpoint) if checkpoint else None, "centre": config.anchors.centre,
             "region_rule": config.region.__dict__, "field": config.pair.field.__dict__,
-            "thresholds": [rule.threshold for rule, _ in rules],
-            "filters": [None if rule.consistency is None else rule.consistency.__dict__ for rule, _ in rules],
-            "spreads": [None if rule.spread is None else rule.spread.__dict__ for rule, _ in rules],
+            "thresholds": [rule.threshold for rule, _, _ in rules],
+            "filters": [None if rule.consistency is None else rule.consistency.__dict__ for rule, _, _ in rules],
+            "spreads": [None if rule.spread is None else rule.spread.__dict__ for rule, _, _ in rules],
             "reposes": [None if rp is None else {"k": rp.k, "strength": rp.strength, "rounds": rp.rounds}
-                        for _, rp in rules],
+                        for _, rp, _ in rules],
+            "gates": [None if g is None else g.__dict__ for _, _, g in rules],
             "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(),
             "anchors": counts.mean(axis=0).tolist(), "per_pair": per_pair,
             "best": int(np.argmax(mean)) if len(pairs) else None}
@@ -986,6 +1037,21 @@ def parse_spread(text: str) -> SpreadConfig | None:
     if config.rounds < 1:
         raise PartialMatchError(f"bad spreading {text!r}: at least one round")
     return config
+
+
+def parse_gate(text: str) -> RePoseGate | None:
+    """``"none"`` → ``None``; ``"distortion"`` / ``"anchors"``, optionally ``:MARGIN``
+    (e.g. ``"distortion:1.5"``) → that :class:`RePoseGate`."""
+    if text.strip().lower() == "none":
+        return None
+    score, _, margin = text.strip().lower().partition(":")
+    try:
+        gate = RePoseGate(score, float(margin) if margin else 1.0)
+    except ValueError:
+        gate = None
+    if gate is None or gate.score not in ("distortion", "anchors") or not gate.margin > 0:
+        raise PartialMatchError(f"bad re-posing gate {text!r}: use none, distortion[:MARGIN] or anchors[:MARGIN]")
+    return gate
 
 
 def parse_repose(text: str | None) -> RePose | None:
@@ -1034,6 +1100,9 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--reposes", default="off",
                    help="re-posing of shape 2, comma-separated: off, K (one round on K eigenvectors) or KxR "
                         "(R rounds), e.g. off,10; every combination with the rules above is tried")
+    s.add_argument("--repose-gates", default="none",
+                   help="gates of the re-posing, comma-separated: none, distortion[:MARGIN] or anchors[:MARGIN] "
+                        "(RePoseGate); every combination with the rules above is tried")
     s.add_argument("--data-dir", default=None)
     s.add_argument("--json", default=None)
     a = p.parse_args(argv)
@@ -1047,14 +1116,18 @@ def main(argv: list[str] | None = None) -> int:
             filters = [parse_filter(f) for f in a.filters.split(",")]
             spreads = [parse_spread(x) for x in a.spreads.split(",")]
             reposes = [parse_repose(x) for x in a.reposes.split(",")]
+            gates = [parse_gate(x) for x in a.repose_gates.split(",")]
             cfg = CP2PConfig(anchors=P2PAnchorConfig(centre=a.centre))
             res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, config=cfg,
-                                 stride=a.stride, folds=folds, filters=filters, spreads=spreads, reposes=reposes)
+                                 stride=a.stride, folds=folds, filters=filters, spreads=spreads, reposes=reposes,
+                                 gates=gates)
             labels = [f"threshold {t}, filter " + ("none" if f is None else f"{f['sigma']:g}/{f['slack']:g}")
                       + ", spread " + ("none" if sp is None else f"{sp['max_residual']:g}"
                                        + (f"x{sp['rounds']}" if sp["rounds"] > 1 else ""))
                       + ("" if rp is None else f", repose {rp['k']}x{rp['rounds']}")
-                      for t, f, sp, rp in zip(res["thresholds"], res["filters"], res["spreads"], res["reposes"])]
+                      + ("" if g is None else f", gate {g['score']}:{g['margin']:g}")
+                      for t, f, sp, rp, g in zip(res["thresholds"], res["filters"], res["spreads"], res["reposes"],
+                                                 res["gates"])]
             for lab, i, pr, n in zip(labels, res["iou"], res["anchor_precision"], res["anchors"]):
                 print(f"{lab}: IoU {i:.3f}, anchor precision {pr:.3f}, anchors per shape {n:.0f}")
             if res["best"] is not None:
