@@ -71,7 +71,8 @@ by map distortion (shape 2's placement on shape 1, ``anchors.map_distortion``; m
 10 without a gate (``--reposes 10x2 --repose-gates none,distortion,distortion:1.5,anchors``,
 JSON ``cp2p_tune_gate_cutsfoldF.json``, ``--default "0.02/1 0.04x2 r10x2"``), the best by
 the mean over the folds replaces no gate if it gains at least 0.005 and loses no more
-than 0.01 on any fold. The test pairs are run again only if the default changes.
+than 0.01 on any fold. The test pairs are run again only if the default changes. (Every
+gate lost, by 0.003–0.005: no gate.)
 
 Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
 """

@@ -187,7 +187,8 @@ def write_default_lists(out_dir: str | os.PathLike = SPLITS_DIR, data_dir=None, 
 P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.04, rounds=2, precision="float64")
 
 #: the gate of the partial-to-partial re-posing (:class:`P2PMatcher`'s ``repose_gate``;
-#: ``None``: none, the re-posed anchors are always kept)
+#: ``None``: none, the re-posed anchors are always kept). None: in stop 31 every gate tried
+#: lost 0.003–0.005 on the rule's training pairs (docs/p2p.md, table K)
 P2P_REPOSE_GATE: "RePoseGate | None" = None
 
 #: the partial-to-partial re-posing (:class:`P2PMatcher`'s ``repose``; ``None``: one pass):
