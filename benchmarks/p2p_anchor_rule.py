@@ -74,6 +74,15 @@ the mean over the folds replaces no gate if it gains at least 0.005 and loses no
 than 0.01 on any fold. The test pairs are run again only if the default changes. (Every
 gate lost, by 0.003–0.005: no gate.)
 
+**A sixth rule: which shape to move** (stop 31), committed with the option and before any
+of its rows. Re-posing moves shape 2, so the order of a pair matters. Moving shape 1
+instead, or the shape whose first placement on the other covers the larger fraction of
+its area (its displacement is then known on more of it; ``repose_move="covered"``), on
+the same pairs against moving shape 2 (``--reposes 10x2 --repose-moves 2,1,covered``,
+JSON ``cp2p_tune_move_cutsfoldF.json``, ``--default "0.02/1 0.04x2 r10x2"``): the best by
+the mean over the folds replaces moving shape 2 if it gains at least 0.005 and loses no
+more than 0.01 on any fold. The test pairs are run again only if the default changes.
+
 Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
 """
 
@@ -91,15 +100,18 @@ ROUNDS_TOLERANCE = 0.002
 DEFAULT = "0.1/1 0.08x2"
 
 
-def rule_label(filt: dict | None, spread: dict | None, repose: dict | None = None, gate: dict | None = None) -> str:
+def rule_label(filt: dict | None, spread: dict | None, repose: dict | None = None, gate: dict | None = None,
+               move: str | None = None) -> str:
     """``"SIGMA/SLACK RESIDUALxROUNDS"`` of one tuned rule (``none`` where absent), with
-    `` rKxR`` when it re-poses shape 2 (``K`` eigenvectors, ``R`` rounds) and `` gSCORE:M``
-    when a gate may undo that (``p2p.RePoseGate``)."""
+    `` rKxR`` when it re-poses shape 2 (``K`` eigenvectors, ``R`` rounds), `` gSCORE:M``
+    when a gate may undo that (``p2p.RePoseGate``) and `` mMOVE`` when it moves another
+    shape than shape 2 (``P2PMatcher``'s ``repose_move``)."""
     f = "none" if filt is None else f"{filt['sigma']:g}/{filt['slack']:g}"
     s = "none" if spread is None else f"{spread['max_residual']:g}x{spread['rounds']}"
     r = "" if repose is None else f" r{repose['k']}x{repose['rounds']}"
     g = "" if gate is None else f" g{gate['score']}:{gate['margin']:g}"
-    return f"{f} {s}{r}{g}"
+    m = "" if move in (None, "2") else f" m{move}"
+    return f"{f} {s}{r}{g}{m}"
 
 
 def by_rounds(per_fold: dict[str, list[float]]) -> list[str]:
@@ -129,10 +141,11 @@ def main() -> None:
     for f in (0, 1, 2):
         d = runs[f]
         none = [None] * len(d["iou"])          # runs before stop 31 did not re-pose
-        for filt, spread, rp, g, iou, prec in zip(d["filters"], d["spreads"], d.get("reposes") or none,
-                                                  d.get("gates") or none, d["iou"], d["anchor_precision"]):
-            per_fold.setdefault(rule_label(filt, spread, rp, g), []).append(iou)
-            precision.setdefault(rule_label(filt, spread, rp, g), []).append(prec)
+        for filt, spread, rp, g, mv, iou, prec in zip(d["filters"], d["spreads"], d.get("reposes") or none,
+                                                      d.get("gates") or none, d.get("moves") or none, d["iou"],
+                                                      d["anchor_precision"]):
+            per_fold.setdefault(rule_label(filt, spread, rp, g, mv), []).append(iou)
+            precision.setdefault(rule_label(filt, spread, rp, g, mv), []).append(prec)
     if default not in per_fold or any(len(v) != 3 for v in per_fold.values()):
         raise SystemExit("the three runs must tune the same rules, the default among them")
     print(f"{'filter spread':<36} {'fold 0':>7} {'fold 1':>7} {'fold 2':>7} {'mean':>7} {'anchor prec':>11}")

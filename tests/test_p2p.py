@@ -600,3 +600,32 @@ def test_parse_gate_rejects(bad):
     assert parse_gate("none") is None and parse_gate("distortion:1.5").margin == 1.5
     with pytest.raises(PartialMatchError, match="gate"):
         parse_gate(bad)
+
+
+@pytest.mark.parametrize("move", ["1", "covered"])
+def test_reposing_can_move_shape_1_instead(move):
+    """``repose_move="1"`` moves shape 1 along its placement on shape 2 (``map1``), here
+    bent away from the parent; ``"covered"`` moves the shape whose placement covers more
+    of it: the wider cap 1, most of which overlaps cap 2."""
+    from partialmatch.matching import RePose
+    from partialmatch.p2p import normalize_two, placed_fraction
+
+    null, p1, _, p2, _ = _two_caps(level=4, lo=-0.2, hi=0.5)
+    p1, p2, _ = normalize_two(p1, p2)
+    bent = p1.with_vertices(p1.vertices + np.array([0.0, 0.0, 0.15]) * np.exp(-4 * p1.vertices[:, :1] ** 2))
+    feats = _RecordingFeatures(null.n_verts)
+    m = P2PMatcher(feats, repose=RePose(k=10), repose_move=move)
+    prep = m.prepare(bent, p2, normalize=False)
+    first = prep.anchors(m.anchor_config)[0]
+    if move == "covered":
+        assert placed_fraction(first, prep, 1) > placed_fraction(first, prep, 2)
+    res = m.match_prepared(prep)
+    assert len(feats.seen) == 3 and feats.seen[2].shape == (p1.n_verts, 3)
+    assert any(n.startswith("re-posed 1×: shape 1's") for n in res.notes), res.notes
+    inside = np.isin(p1.vertex_map, p2.vertex_map)
+    truth = prep.shape2.vertices[np.searchsorted(p2.vertex_map, p1.vertex_map[inside])]
+    before = np.linalg.norm(bent.vertices[inside] - truth, axis=1).mean()
+    after = np.linalg.norm(feats.seen[2][inside] - truth, axis=1).mean()
+    assert after < 0.5 * before, (before, after)
+    with pytest.raises(ValueError, match="repose_move"):
+        P2PMatcher(feats, repose_move="both")

@@ -191,6 +191,12 @@ P2P_SPREAD = SpreadConfig(landmarks=32, max_residual=0.04, rounds=2, precision="
 #: lost 0.003–0.005 on the rule's training pairs (docs/p2p.md, table K)
 P2P_REPOSE_GATE: "RePoseGate | None" = None
 
+#: which shape the partial-to-partial re-posing moves (:class:`P2PMatcher`'s ``repose_move``):
+#: ``"2"`` shape 2 along its placement on shape 1, ``"1"`` the reverse, ``"covered"`` the
+#: shape whose first placement covers the larger fraction of its area
+P2P_REPOSE_MOVE = "2"
+REPOSE_MOVES = ("2", "1", "covered")
+
 #: the partial-to-partial re-posing (:class:`P2PMatcher`'s ``repose``; ``None``: one pass):
 #: two rounds on 10 eigenvectors. Chosen in stop 31 by a rule written before its rows
 #: (``benchmarks/p2p_anchor_rule.py``, the third rule; docs/p2p.md, table K) on the CUTS fold
@@ -217,10 +223,13 @@ class RePoseGate:
     margin: float = 1.0
 
     def keeps(self, shape1: Mesh, shape2: Mesh, first: "P2PAnchors", last: "P2PAnchors",
-              distances: Distances | None = None) -> tuple[bool, str]:
-        """Whether ``last`` (the re-posed anchors) is kept over ``first``, and a note."""
+              distances: Distances | None = None, which: int = 2) -> tuple[bool, str]:
+        """Whether ``last`` (the re-posed anchors, shape ``which`` moved) is kept over
+        ``first``, and a note."""
         if self.score == "distortion":
-            d0, d1 = (map_distortion(shape1, shape2, a.map2, distances=distances) for a in (first, last))
+            onto, moved = (shape1, shape2) if which == 2 else (shape2, shape1)
+            dist = distances if distances is None or which == 2 else (distances[1], distances[0])
+            d0, d1 = (map_distortion(onto, moved, a.placement(which), distances=dist) for a in (first, last))
             return (not np.isfinite(d0)) or d1 <= self.margin * d0, f"map distortion {d1:.3f} against {d0:.3f}"
         if self.score == "anchors":
             n0, n1 = (int(a.mask1.sum() + a.mask2.sum()) for a in (first, last))
@@ -284,7 +293,8 @@ class P2PAnchors:
     ``(k, 2)`` the mutual pairs kept; ``similarity`` ``(k,)`` theirs; ``notes``;
     ``map2`` ``(n2,)`` int64, each vertex of shape 2 placed on shape 1 (−1: not placed):
     the spreading's placement where it placed one, else the pair's partner (what
-    re-posing moves shape 2 along: :class:`P2PMatcher`'s ``repose``)."""
+    re-posing moves shape 2 along: :class:`P2PMatcher`'s ``repose``); ``map1`` ``(n1,)``
+    the same for shape 1 on shape 2."""
 
     mask1: np.ndarray
     mask2: np.ndarray
@@ -292,6 +302,11 @@ class P2PAnchors:
     similarity: np.ndarray
     notes: tuple[str, ...] = ()
     map2: np.ndarray | None = None
+    map1: np.ndarray | None = None
+
+    def placement(self, which: int) -> np.ndarray:
+        """``map1`` (``which`` 1) or ``map2`` (2)."""
+        return self.map1 if which == 1 else self.map2
 
 
 def centre_features(F1: np.ndarray, F2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -350,9 +365,10 @@ def _anchors_of_pairs(pairs: np.ndarray, sim: np.ndarray, n1: int, n2: int, note
     m2 = np.zeros(n2, dtype=bool)
     m1[pairs[:, 0]] = True
     m2[pairs[:, 1]] = True
-    map2 = np.full(n2, -1, dtype=np.int64)
+    map2, map1 = np.full(n2, -1, dtype=np.int64), np.full(n1, -1, dtype=np.int64)
     map2[pairs[:, 1]] = pairs[:, 0]
-    return P2PAnchors(m1, m2, pairs, sim, notes, map2)
+    map1[pairs[:, 0]] = pairs[:, 1]
+    return P2PAnchors(m1, m2, pairs, sim, notes, map2, map1)
 
 
 def consistent_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors,
@@ -373,10 +389,10 @@ def spread_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors, config: 
     of the full shape for ``mask1``, shape 2 for ``mask2``), which keeps only the
     vertices whose residual is at most ``config.max_residual``; ``notes`` says when a
     shape could not be spread; ``map2`` takes shape 2's placement on shape 1 where it
-    has one. ``distances``: as in :func:`consistent_p2p_anchors`."""
+    has one, ``map1`` shape 1's on shape 2. ``distances``: as in :func:`consistent_p2p_anchors`."""
     if config.max_residual is None:
         raise ValueError("partial-to-partial spreading needs SpreadConfig.max_residual")
-    masks, notes, map2 = [], list(anchors.notes), anchors.map2
+    masks, notes, maps = [], list(anchors.notes), [anchors.map2, anchors.map1]
     P = anchors.pairs
     d1, d2 = distances or pair_distances(shape1, shape2)
     roles = ((shape1, shape2, P[:, 0], P[:, 1], anchors.mask1, (d1, d2)),
@@ -385,10 +401,10 @@ def spread_p2p_anchors(shape1: Mesh, shape2: Mesh, anchors: P2PAnchors, config: 
         placed, image = spread_image(onto, src, a, b, config, dist)
         if not image.any():
             notes.append(f"the anchors of shape {k + 1} were not spread ({len(P)} pairs)")
-        elif k == 0:                             # shape 2's vertices placed on shape 1
-            map2 = np.where(placed >= 0, placed, map2) if map2 is not None else placed
+        else:                                    # k = 0: shape 2's vertices placed on shape 1; 1: the reverse
+            maps[k] = np.where(placed >= 0, placed, maps[k]) if maps[k] is not None else placed
         masks.append(mask | image)
-    return P2PAnchors(masks[0], masks[1], P, anchors.similarity, tuple(notes), map2)
+    return P2PAnchors(masks[0], masks[1], P, anchors.similarity, tuple(notes), maps[0], maps[1])
 
 
 # ----------------------------------------------------------------------------- the matcher
@@ -555,21 +571,35 @@ class P2PPrepared:
             self._memo[rule] = (anc, seconds + time.perf_counter() - t)
         return self._memo[rule]
 
-    def reposed(self, rule: "P2PAnchorConfig", repose: RePose, features) -> tuple["P2PPrepared", float]:
-        """This pair with shape 2's features extracted again from its coordinates moved
-        along the anchors' ``map2`` under ``rule`` towards shape 1's pose
-        (:meth:`~partialmatch.matching.RePose.moved`; shape 1 stays), and the seconds
-        the move and the features took. Once per rule and re-posing; the child shares
-        this pair's operators, shape-1 features and graph distances."""
-        key = ("repose", rule, repose.k, repose.strength)
+    def reposed(self, rule: "P2PAnchorConfig", repose: RePose, features,
+                which: int = 2) -> tuple["P2PPrepared", float]:
+        """This pair with shape ``which``'s (2 by default) features extracted again from its
+        coordinates moved along the anchors' placement of it under ``rule``
+        (``map2``/``map1``) towards the other shape's pose
+        (:meth:`~partialmatch.matching.RePose.moved`; the other shape stays), and the
+        seconds the move and the features took. Once per rule, re-posing and shape; the
+        child shares this pair's operators, the other shape's features and the graph
+        distances."""
+        key = ("repose", rule, repose.k, repose.strength, which)
         if key not in self._memo:
             anc, _ = self.anchors(rule)
             t = time.perf_counter()
-            moved = repose.moved(self.shape2, self.shape1, anc.map2, self.ops2)
-            child = P2PPrepared(self.shape1, self.shape2, self.ops1, self.ops2, self.F1,
-                                np.asarray(features(moved, self.ops2)), {}, distances=self.distances)
+            if which == 2:
+                moved = repose.moved(self.shape2, self.shape1, anc.map2, self.ops2)
+                F1, F2 = self.F1, np.asarray(features(moved, self.ops2))
+            else:
+                moved = repose.moved(self.shape1, self.shape2, anc.map1, self.ops1)
+                F1, F2 = np.asarray(features(moved, self.ops1)), self.F2
+            child = P2PPrepared(self.shape1, self.shape2, self.ops1, self.ops2, F1, F2, {}, distances=self.distances)
             self._memo[key] = (child, time.perf_counter() - t)
         return self._memo[key]
+
+
+def placed_fraction(anchors: P2PAnchors, prep: P2PPrepared, which: int) -> float:
+    """The fraction of shape ``which``'s area (its operators' vertex masses) that
+    ``anchors`` place on the other shape (``map1``/``map2`` ≥ 0)."""
+    mass = np.asarray((prep.ops1 if which == 1 else prep.ops2).mass, dtype=np.float64)
+    return float(mass[anchors.placement(which) >= 0].sum() / mass.sum())
 
 
 def normalize_two(shape1: Mesh, shape2: Mesh) -> tuple[Mesh, Mesh, float]:
@@ -600,12 +630,18 @@ class P2PMatcher:
             Default :data:`P2P_REPOSE`.
         repose_gate: undo the re-posing when its anchors score worse than the first
             pass's (:class:`RePoseGate`; ``None``: always keep it, the default).
+        repose_move: which shape is moved: ``"2"`` (the default, :data:`P2P_REPOSE_MOVE`),
+            ``"1"``, or ``"covered"``, the one whose first placement on the other covers
+            the larger fraction of its area.
     """
 
     def __init__(self, features, anchors: P2PAnchorConfig | None = None, pair: PairConfig | None = None,
                  k_operators: int | None = None, device: str = "cpu", cache=True,
                  region: P2PRegionConfig | None = None, repose: RePose | None | str = "default",
-                 repose_gate: RePoseGate | None | str = "default"):
+                 repose_gate: RePoseGate | None | str = "default", repose_move: str = P2P_REPOSE_MOVE):
+        if repose_move not in REPOSE_MOVES:
+            raise ValueError(f"unknown repose_move {repose_move!r} (use {', '.join(REPOSE_MOVES)})")
+        self.repose_move = repose_move
         self.features = features
         self.repose = P2P_REPOSE if isinstance(repose, str) else repose
         self.repose_gate = P2P_REPOSE_GATE if isinstance(repose_gate, str) else repose_gate
@@ -641,31 +677,35 @@ class P2PMatcher:
         return TwoFields(self.pair_config).fit(s1, m1, s2, m2)
 
     def anchors(self, prep: P2PPrepared, rule: P2PAnchorConfig | None = None,
-                repose: RePose | None | str = "default",
-                gate: RePoseGate | None | str = "default") -> tuple[P2PAnchors, dict[str, float], list[str]]:
+                repose: RePose | None | str = "default", gate: RePoseGate | None | str = "default",
+                move: str | None = None) -> tuple[P2PAnchors, dict[str, float], list[str]]:
         """The anchors the fields are fitted to: under ``rule`` (default: the matcher's;
-        :meth:`P2PPrepared.anchors`) after the re-posing ``repose`` and its ``gate``
-        (defaults: the matcher's; ``None``: one pass, no gate), with the seconds of the
-        anchor and re-posing stages and the notes saying what the re-posing did."""
+        :meth:`P2PPrepared.anchors`) after the re-posing ``repose``, its ``gate`` and
+        ``move`` (defaults: the matcher's; ``None``: one pass, no gate), with the seconds
+        of the anchor and re-posing stages and the notes saying what the re-posing did."""
         rule = rule or self.anchor_config
         rp = self.repose if isinstance(repose, str) else repose
         gate = self.repose_gate if isinstance(gate, str) else gate
+        move = move or self.repose_move
         if getattr(self.features, "rotation_invariant", False):
             rp = None                              # its features do not see the coordinates
         sec, notes, first = {"anchors": 0.0}, [], prep.anchors(rule)[0]
-        start = prep
+        start, which = prep, 1 if move == "1" else 2
+        if move == "covered":
+            which = 1 if placed_fraction(first, prep, 1) > placed_fraction(first, prep, 2) else 2
         for _ in range(rp.rounds if rp is not None else 0):
             sec["anchors"] += prep.anchors(rule)[1]
-            prep, seconds = prep.reposed(rule, rp, self.features)
+            prep, seconds = prep.reposed(rule, rp, self.features, which)
             sec["repose"] = sec.get("repose", 0.0) + seconds
         anc, seconds = prep.anchors(rule)
         sec["anchors"] += seconds
         if rp is not None:
-            notes.append(f"re-posed {rp.rounds}×: shape 2's features extracted again with its coordinates moved "
-                         f"{rp.strength:g}× along its placement on shape 1 (low-passed on {rp.k} eigenvectors)")
+            notes.append(f"re-posed {rp.rounds}×: shape {which}'s features extracted again with its coordinates "
+                         f"moved {rp.strength:g}× along its placement on shape {3 - which} (low-passed on {rp.k} "
+                         "eigenvectors)")
             if gate is not None:
                 t = time.perf_counter()
-                keep, why = gate.keeps(start.shape1, start.shape2, first, anc, start.distances)
+                keep, why = gate.keeps(start.shape1, start.shape2, first, anc, start.distances, which)
                 sec["repose"] += time.perf_counter() - t
                 if not keep:
                     anc = first
@@ -674,11 +714,11 @@ class P2PMatcher:
 
     def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
                        use_field: bool = True, repose: RePose | None | str = "default",
-                       gate: RePoseGate | None | str = "default") -> P2PResult:
+                       gate: RePoseGate | None | str = "default", move: str | None = None) -> P2PResult:
         """Anchors, re-posed as ``repose`` and ``gate`` say (defaults the matcher's;
         ``None``: one pass, no gate; :meth:`anchors`), and the two fields
         (``use_field=False``: the anchors are the regions)."""
-        anc, stages, notes = self.anchors(prep, anchors, repose, gate)
+        anc, stages, notes = self.anchors(prep, anchors, repose, gate, move)
         sec = {**prep.seconds, **stages}
         t = time.perf_counter()
         if use_field:
@@ -957,15 +997,15 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
                    filters: Iterable[ConsistencyConfig | None] = (None,),
                    spreads: Iterable[SpreadConfig | None] = (None,),
                    reposes: Iterable[RePose | None] = (None,),
-                   gates: Iterable[RePoseGate | None] = (None,)) -> dict:
+                   gates: Iterable[RePoseGate | None] = (None,), moves: Iterable[str] = (P2P_REPOSE_MOVE,)) -> dict:
     """Mean IoU (anchors + two fields) of each anchor rule — every ``threshold`` with
     every consistency filter of ``filters`` (``None``: no filter), every spreading of
     ``spreads`` (``None``: none), every re-posing of ``reposes`` (``None``: one
-    pass) and every gate of ``gates`` (``None``: none) — on the pairs of
+    pass), every gate of ``gates`` (``None``: none) and every ``moves`` — on the pairs of
     :func:`tune_pairs` (meant for the TRAINING list, with ``folds`` = the checkpoint's
     training folds); features are computed once per pair.
     Returns ``{"thresholds": [...], "filters": [...], "spreads": [...], "reposes": [...],
-    "gates": [...], "iou": [...], "anchor_precision":
+    "gates": [...], "moves": [...], "iou": [...], "anchor_precision":
     [...], "anchors": [...] (mean count per shape), "per_pair": [...], "best": i}``, the
     lists aligned (one entry per rule), ``best`` the index of the highest mean IoU."""
     from tqdm import tqdm
@@ -973,8 +1013,8 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
     config = config or CP2PConfig()
     pairs = tune_pairs(pairs_file, folds, stride, limit)
     reposes, gates = list(reposes), list(gates)
-    rules = [(replace(config.anchors, threshold=t, consistency=f, spread=sp), rp, g)
-             for g in gates for rp in reposes for sp in spreads for f in filters for t in thresholds]
+    rules = [(replace(config.anchors, threshold=t, consistency=f, spread=sp), rp, g, mv)
+             for mv in moves for g in gates for rp in reposes for sp in spreads for f in filters for t in thresholds]
     store = ShapeStore(data_dir)
     store.check([n for ab in pairs for n in ab], pairs_file)
     matcher = P2PMatcher(_features(features, checkpoint, config.device), pair=config.pair, device=config.device,
@@ -988,8 +1028,8 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
         pa, pb = store.get(a), store.get(b)
         prep = matcher.prepare(pa.part, pb.part, normalize=False)
         areas = (np.asarray(prep.ops1.mass, float), np.asarray(prep.ops2.mass, float))
-        for c, (rule, rp, g) in enumerate(rules):
-            res = matcher.match_prepared(prep, anchors=rule, repose=rp, gate=g)
+        for c, (rule, rp, g, mv) in enumerate(rules):
+            res = matcher.match_prepared(prep, anchors=rule, repose=rp, gate=g, move=mv)
             ious[r, c] = _scores(res.regions, o, areas)["iou"]
             precs[r, c] = _scores(res.anchors, o, areas)["precision"]
             counts[r, c] = 0.5 * (res.anchors[0].sum() + res.anchors[1].sum())
@@ -1000,12 +1040,13 @@ def tune_threshold(pairs_file: str | os.PathLike, thresholds: Iterable[float | N
             "stride": stride, "limit": limit, "n_pairs": len(pairs), "features": features,
             "checkpoint": str(checkpoint) if checkpoint else None, "centre": config.anchors.centre,
             "region_rule": config.region.__dict__, "field": config.pair.field.__dict__,
-            "thresholds": [rule.threshold for rule, _, _ in rules],
-            "filters": [None if rule.consistency is None else rule.consistency.__dict__ for rule, _, _ in rules],
-            "spreads": [None if rule.spread is None else rule.spread.__dict__ for rule, _, _ in rules],
+            "thresholds": [rule.threshold for rule, *_ in rules],
+            "filters": [None if rule.consistency is None else rule.consistency.__dict__ for rule, *_ in rules],
+            "spreads": [None if rule.spread is None else rule.spread.__dict__ for rule, *_ in rules],
             "reposes": [None if rp is None else {"k": rp.k, "strength": rp.strength, "rounds": rp.rounds}
-                        for _, rp, _ in rules],
-            "gates": [None if g is None else g.__dict__ for _, _, g in rules],
+                        for _, rp, *_ in rules],
+            "gates": [None if g is None else g.__dict__ for _, _, g, _ in rules],
+            "moves": [mv for *_, mv in rules],
             "iou": mean.tolist(), "anchor_precision": precs.mean(axis=0).tolist(),
             "anchors": counts.mean(axis=0).tolist(), "per_pair": per_pair,
             "best": int(np.argmax(mean)) if len(pairs) else None}
@@ -1104,6 +1145,9 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--repose-gates", default="none",
                    help="gates of the re-posing, comma-separated: none, distortion[:MARGIN] or anchors[:MARGIN] "
                         "(RePoseGate); every combination with the rules above is tried")
+    s.add_argument("--repose-moves", default=P2P_REPOSE_MOVE,
+                   help=f"which shape the re-posing moves, comma-separated: {', '.join(REPOSE_MOVES)} "
+                        "(P2PMatcher's repose_move); every combination with the rules above is tried")
     s.add_argument("--data-dir", default=None)
     s.add_argument("--json", default=None)
     a = p.parse_args(argv)
@@ -1118,17 +1162,21 @@ def main(argv: list[str] | None = None) -> int:
             spreads = [parse_spread(x) for x in a.spreads.split(",")]
             reposes = [parse_repose(x) for x in a.reposes.split(",")]
             gates = [parse_gate(x) for x in a.repose_gates.split(",")]
+            moves = [m.strip() for m in a.repose_moves.split(",")]
+            if any(m not in REPOSE_MOVES for m in moves):
+                raise PartialMatchError(f"--repose-moves: use {', '.join(REPOSE_MOVES)}, not {a.repose_moves!r}")
             cfg = CP2PConfig(anchors=P2PAnchorConfig(centre=a.centre))
             res = tune_threshold(a.pairs, ts, a.data_dir, a.checkpoint, a.features, a.limit, config=cfg,
                                  stride=a.stride, folds=folds, filters=filters, spreads=spreads, reposes=reposes,
-                                 gates=gates)
+                                 gates=gates, moves=moves)
             labels = [f"threshold {t}, filter " + ("none" if f is None else f"{f['sigma']:g}/{f['slack']:g}")
                       + ", spread " + ("none" if sp is None else f"{sp['max_residual']:g}"
                                        + (f"x{sp['rounds']}" if sp["rounds"] > 1 else ""))
                       + ("" if rp is None else f", repose {rp['k']}x{rp['rounds']}")
                       + ("" if g is None else f", gate {g['score']}:{g['margin']:g}")
-                      for t, f, sp, rp, g in zip(res["thresholds"], res["filters"], res["spreads"], res["reposes"],
-                                                 res["gates"])]
+                      + ("" if mv == P2P_REPOSE_MOVE else f", moving {mv}")
+                      for t, f, sp, rp, g, mv in zip(res["thresholds"], res["filters"], res["spreads"], res["reposes"],
+                                                     res["gates"], res["moves"])]
             for lab, i, pr, n in zip(labels, res["iou"], res["anchor_precision"], res["anchors"]):
                 print(f"{lab}: IoU {i:.3f}, anchor precision {pr:.3f}, anchors per shape {n:.0f}")
             if res["best"] is not None:
