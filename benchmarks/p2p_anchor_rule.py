@@ -82,6 +82,7 @@ the same pairs against moving shape 2 (``--reposes 10x2 --repose-moves 2,1,cover
 JSON ``cp2p_tune_move_cutsfoldF.json``, ``--default "0.02/1 0.04x2 r10x2"``): the best by
 the mean over the folds replaces moving shape 2 if it gains at least 0.005 and loses no
 more than 0.01 on any fold. The test pairs are run again only if the default changes.
+(Shape 2 stays: moving shape 1 scored 0.010 lower, the better-covered shape 0.002.)
 
 Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
 """

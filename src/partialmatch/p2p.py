@@ -193,7 +193,8 @@ P2P_REPOSE_GATE: "RePoseGate | None" = None
 
 #: which shape the partial-to-partial re-posing moves (:class:`P2PMatcher`'s ``repose_move``):
 #: ``"2"`` shape 2 along its placement on shape 1, ``"1"`` the reverse, ``"covered"`` the
-#: shape whose first placement covers the larger fraction of its area
+#: shape whose first placement covers the larger fraction of its area. Shape 2: in stop 31
+#: moving shape 1 scored 0.010 lower on the rule's training pairs, "covered" 0.002 (docs/p2p.md)
 P2P_REPOSE_MOVE = "2"
 REPOSE_MOVES = ("2", "1", "covered")
 
