@@ -84,6 +84,13 @@ the mean over the folds replaces moving shape 2 if it gains at least 0.005 and l
 more than 0.01 on any fold. The test pairs are run again only if the default changes.
 (Shape 2 stays: moving shape 1 scored 0.010 lower, the better-covered shape 0.002.)
 
+**A seventh rule: both ways** (stop 31), committed with the option and before its rows:
+the order moves the mean by 0.010, so each shape is moved in its own two rounds and the
+fields fitted to the anchors of both runs (``repose_move="both"``), on the same pairs
+against moving shape 2 (``--reposes 10x2 --repose-moves 2,both``, JSON
+``cp2p_tune_both_cutsfoldF.json``, ``--default "0.02/1 0.04x2 r10x2"``); same margin and
+fold loss. The test pairs are run again only if the default changes.
+
 Prints the table (mean IoU per fold, the mean, anchor precision) and the verdict.
 """
 

@@ -628,4 +628,24 @@ def test_reposing_can_move_shape_1_instead(move):
     after = np.linalg.norm(feats.seen[2][inside] - truth, axis=1).mean()
     assert after < 0.5 * before, (before, after)
     with pytest.raises(ValueError, match="repose_move"):
-        P2PMatcher(feats, repose_move="both")
+        P2PMatcher(feats, repose_move="neither")
+
+
+def test_reposing_both_ways_fits_the_anchors_of_both():
+    """``repose_move="both"``: each shape moved in its own rounds, the anchors of both
+    (every anchor of either run), one feature pass more per round and shape."""
+    from partialmatch.matching import RePose
+    from partialmatch.p2p import union_anchors
+
+    null, p1, _, p2, _ = _two_caps(level=4, lo=-0.5, hi=0.5)
+    feats = _RecordingFeatures(null.n_verts)
+    m = P2PMatcher(feats, repose=RePose(k=10), repose_move="both")
+    prep = m.prepare(p1, p2)
+    anc, _, notes = m.anchors(prep)
+    assert len(feats.seen) == 4 and any("both ways" in n for n in notes)
+    two, one = (m.anchors(prep, move=w)[0] for w in ("2", "1"))
+    assert len(feats.seen) == 4                                    # the same re-posed passes, memoised
+    np.testing.assert_array_equal(anc.mask1, two.mask1 | one.mask1)
+    np.testing.assert_array_equal(anc.mask2, two.mask2 | one.mask2)
+    u = union_anchors(two, one)
+    assert len(u.pairs) == len(two.pairs) + len(one.pairs) and (u.map2 >= 0).sum() >= (two.map2 >= 0).sum()

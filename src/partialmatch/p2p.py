@@ -193,10 +193,11 @@ P2P_REPOSE_GATE: "RePoseGate | None" = None
 
 #: which shape the partial-to-partial re-posing moves (:class:`P2PMatcher`'s ``repose_move``):
 #: ``"2"`` shape 2 along its placement on shape 1, ``"1"`` the reverse, ``"covered"`` the
-#: shape whose first placement covers the larger fraction of its area. Shape 2: in stop 31
+#: shape whose first placement covers the larger fraction of its area, ``"both"`` each
+#: shape in its own matching, the anchors of both (:func:`union_anchors`; no gate). Shape 2: in stop 31
 #: moving shape 1 scored 0.010 lower on the rule's training pairs, "covered" 0.002 (docs/p2p.md)
 P2P_REPOSE_MOVE = "2"
-REPOSE_MOVES = ("2", "1", "covered")
+REPOSE_MOVES = ("2", "1", "covered", "both")
 
 #: the partial-to-partial re-posing (:class:`P2PMatcher`'s ``repose``; ``None``: one pass):
 #: two rounds on 10 eigenvectors. Chosen in stop 31 by a rule written before its rows
@@ -596,6 +597,14 @@ class P2PPrepared:
         return self._memo[key]
 
 
+def union_anchors(a: P2PAnchors, b: P2PAnchors) -> P2PAnchors:
+    """Both sets of anchors: the masks' union, both sets of pairs, ``a``'s ``map2`` and
+    ``b``'s ``map1`` where ``a`` has none."""
+    maps = [np.where(x >= 0, x, y) for x, y in ((a.map2, b.map2), (a.map1, b.map1))]
+    return P2PAnchors(a.mask1 | b.mask1, a.mask2 | b.mask2, np.concatenate([a.pairs, b.pairs]),
+                      np.concatenate([a.similarity, b.similarity]), a.notes + b.notes, maps[0], maps[1])
+
+
 def placed_fraction(anchors: P2PAnchors, prep: P2PPrepared, which: int) -> float:
     """The fraction of shape ``which``'s area (its operators' vertex masses) that
     ``anchors`` place on the other shape (``map1``/``map2`` ≥ 0)."""
@@ -632,8 +641,9 @@ class P2PMatcher:
         repose_gate: undo the re-posing when its anchors score worse than the first
             pass's (:class:`RePoseGate`; ``None``: always keep it, the default).
         repose_move: which shape is moved: ``"2"`` (the default, :data:`P2P_REPOSE_MOVE`),
-            ``"1"``, or ``"covered"``, the one whose first placement on the other covers
-            the larger fraction of its area.
+            ``"1"``, ``"covered"``, the one whose first placement on the other covers
+            the larger fraction of its area, or ``"both"``, each in its own rounds, the
+            fields fitted to the anchors of both (no gate).
     """
 
     def __init__(self, features, anchors: P2PAnchorConfig | None = None, pair: PairConfig | None = None,
@@ -694,13 +704,14 @@ class P2PMatcher:
         start, which = prep, 1 if move == "1" else 2
         if move == "covered":
             which = 1 if placed_fraction(first, prep, 1) > placed_fraction(first, prep, 2) else 2
-        for _ in range(rp.rounds if rp is not None else 0):
-            sec["anchors"] += prep.anchors(rule)[1]
-            prep, seconds = prep.reposed(rule, rp, self.features, which)
-            sec["repose"] = sec.get("repose", 0.0) + seconds
-        anc, seconds = prep.anchors(rule)
-        sec["anchors"] += seconds
-        if rp is not None:
+        anc = self._reposed_anchors(prep, rule, rp, which, sec)
+        if rp is not None and move == "both":      # and shape 1 moved the other way: the union of both
+            other = self._reposed_anchors(prep, rule, rp, 1, sec)
+            anc = union_anchors(anc, other)
+            notes.append(f"re-posed {rp.rounds}× both ways: each shape's features extracted again with its "
+                         f"coordinates moved {rp.strength:g}× along its placement on the other (low-passed on "
+                         f"{rp.k} eigenvectors); the anchors of both")
+        elif rp is not None:
             notes.append(f"re-posed {rp.rounds}×: shape {which}'s features extracted again with its coordinates "
                          f"moved {rp.strength:g}× along its placement on shape {3 - which} (low-passed on {rp.k} "
                          "eigenvectors)")
@@ -712,6 +723,18 @@ class P2PMatcher:
                     anc = first
                     notes.append(f"re-posing undone: its anchors scored worse than the first pass's ({why})")
         return anc, sec, notes
+
+    def _reposed_anchors(self, prep: P2PPrepared, rule: P2PAnchorConfig, rp: RePose | None, which: int,
+                         sec: dict[str, float]) -> P2PAnchors:
+        """The anchors under ``rule`` after ``rp.rounds`` re-posed rounds moving shape
+        ``which`` (none when ``rp`` is ``None``), the seconds added to ``sec``."""
+        for _ in range(rp.rounds if rp is not None else 0):
+            sec["anchors"] += prep.anchors(rule)[1]
+            prep, seconds = prep.reposed(rule, rp, self.features, which)
+            sec["repose"] = sec.get("repose", 0.0) + seconds
+        anc, seconds = prep.anchors(rule)
+        sec["anchors"] += seconds
+        return anc
 
     def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
                        use_field: bool = True, repose: RePose | None | str = "default",
