@@ -194,8 +194,9 @@ P2P_REPOSE_GATE: "RePoseGate | None" = None
 #: which shape the partial-to-partial re-posing moves (:class:`P2PMatcher`'s ``repose_move``):
 #: ``"2"`` shape 2 along its placement on shape 1, ``"1"`` the reverse, ``"covered"`` the
 #: shape whose first placement covers the larger fraction of its area, ``"both"`` each
-#: shape in its own matching, the anchors of both (:func:`union_anchors`; no gate). Shape 2: in stop 31
-#: moving shape 1 scored 0.010 lower on the rule's training pairs, "covered" 0.002 (docs/p2p.md)
+#: shape in its own rounds, the anchors of both (:func:`union_anchors`; no gate). Shape 2: in
+#: stop 31 moving shape 1 scored 0.010 lower on the rules' training pairs, "covered" 0.002 and
+#: "both" 0.011 (docs/p2p.md, table K)
 P2P_REPOSE_MOVE = "2"
 REPOSE_MOVES = ("2", "1", "covered", "both")
 
