@@ -418,6 +418,12 @@ class RePose:
 DEFAULT_REPOSE: RePose | None = RePose()
 
 
+def repose_for(features: "FeatureExtractor", repose: RePose | None) -> RePose | None:
+    """``repose``, or ``None`` for rotation-invariant ``features``: they do not see the
+    coordinates that re-posing moves (partial-to-full and partial-to-partial alike)."""
+    return None if getattr(features, "rotation_invariant", False) else repose
+
+
 def repose_option(text: str | None, default: RePose | None = DEFAULT_REPOSE) -> RePose | None:
     """The re-posing of ``--repose``: ``"K"`` (``K`` eigenvectors, one round), ``"KxR"``
     (``R`` rounds) or ``"off"``; ``None``: ``default`` (:data:`DEFAULT_REPOSE`, the
@@ -782,9 +788,7 @@ class PartialMatcher:
         rc = self.refine_config if isinstance(refine, str) else refine
         cc = self.consistency_config if isinstance(consistency, str) else consistency
         sc = self.spread_config if isinstance(spread, str) else spread
-        rp = self.repose if isinstance(repose, str) else repose
-        if getattr(self.features, "rotation_invariant", False):
-            rp = None                              # its features do not see the coordinates
+        rp = repose_for(self.features, self.repose if isinstance(repose, str) else repose)
         full_area, target = total_area(full), total_area(part if prep.part_source is None else prep.part_source)
         if target > full_area:
             notes.append(f"the part's area is {target / full_area:.2f}× the full shape's: "

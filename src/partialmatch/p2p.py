@@ -64,7 +64,7 @@ from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fields import PairConfig, TwoFields, area_threshold, random_anchors
 from partialmatch.geometry import Operators, get_operators
 from partialmatch.io import atomic_path
-from partialmatch.matching import RePose, repose_option
+from partialmatch.matching import RePose, repose_for, repose_option
 from partialmatch.mesh import Mesh, area_centroid, total_area, vertex_areas
 from partialmatch.metrics import region_scores
 
@@ -696,13 +696,11 @@ class P2PMatcher:
         ``move`` (defaults: the matcher's; ``None``: one pass, no gate), with the seconds
         of the anchor and re-posing stages and the notes saying what the re-posing did."""
         rule = rule or self.anchor_config
-        rp = self.repose if isinstance(repose, str) else repose
+        rp = repose_for(self.features, self.repose if isinstance(repose, str) else repose)
         gate = self.repose_gate if isinstance(gate, str) else gate
         move = move or self.repose_move
-        if getattr(self.features, "rotation_invariant", False):
-            rp = None                              # its features do not see the coordinates
-        sec, notes, first = {"anchors": 0.0}, [], prep.anchors(rule)[0]
-        start, which = prep, 1 if move == "1" else 2
+        first, seconds = prep.anchors(rule)
+        sec, notes, which = {"anchors": seconds}, [], 1 if move == "1" else 2
         if move == "covered":
             which = 1 if placed_fraction(first, prep, 1) > placed_fraction(first, prep, 2) else 2
         anc = self._reposed_anchors(prep, rule, rp, which, sec)
@@ -718,7 +716,7 @@ class P2PMatcher:
                          "eigenvectors)")
             if gate is not None:
                 t = time.perf_counter()
-                keep, why = gate.keeps(start.shape1, start.shape2, first, anc, start.distances, which)
+                keep, why = gate.keeps(prep.shape1, prep.shape2, first, anc, prep.distances, which)
                 sec["repose"] += time.perf_counter() - t
                 if not keep:
                     anc = first
@@ -728,13 +726,14 @@ class P2PMatcher:
     def _reposed_anchors(self, prep: P2PPrepared, rule: P2PAnchorConfig, rp: RePose | None, which: int,
                          sec: dict[str, float]) -> P2PAnchors:
         """The anchors under ``rule`` after ``rp.rounds`` re-posed rounds moving shape
-        ``which`` (none when ``rp`` is ``None``), the seconds added to ``sec``."""
+        ``which`` (none when ``rp`` is ``None``); the rounds' seconds are added to ``sec``
+        (the first pass's the caller counts, once however many chains start from it)."""
+        anc = prep.anchors(rule)[0]
         for _ in range(rp.rounds if rp is not None else 0):
-            sec["anchors"] += prep.anchors(rule)[1]
             prep, seconds = prep.reposed(rule, rp, self.features, which)
             sec["repose"] = sec.get("repose", 0.0) + seconds
-        anc, seconds = prep.anchors(rule)
-        sec["anchors"] += seconds
+            anc, seconds = prep.anchors(rule)
+            sec["anchors"] += seconds
         return anc
 
     def match_prepared(self, prep: P2PPrepared, anchors: P2PAnchorConfig | None = None,
@@ -1125,10 +1124,8 @@ def parse_repose(text: str | None) -> RePose | None:
     """``"off"`` → ``None``; ``"K"`` / ``"KxR"`` → a :class:`~partialmatch.matching.RePose`
     on ``K`` eigenvectors in ``R`` rounds (one when not given); ``None`` →
     :data:`P2P_REPOSE`."""
-    if text is None:
-        return P2P_REPOSE
     try:
-        return repose_option(text, RePose())
+        return repose_option(text, P2P_REPOSE)
     except ValueError as e:
         raise PartialMatchError(f"bad re-posing {text!r}: {e}") from None
 
