@@ -35,9 +35,13 @@ alike. Variants:
   where ``cached`` computes each row once per pair (``geometry.GraphDistances``) and
   takes numpy's arg-min (``fmaps.nearest_rows``; stop 29);
 * ``stop29``: cached operators, the spreading's nearest-signature search in float64, as
-  until stop 29, where ``cached`` does it in float32 (``SpreadConfig.precision``, stop 30).
+  until stop 29, where ``cached`` does it in float32 (``SpreadConfig.precision``, stop 30);
+* ``stop31``: cached operators, the orientation search's own spreading (which ranks its
+  candidates) in float64, as until stop 31, where ``cached`` runs it in float32
+  (``OrientationSearch.spread``, stop 32).
 
-The variants of stops 26 to 29 spread in float64, as those stops did.
+The variants of stops 26 to 29 spread in float64, the orientation search's spreading
+too, as those stops did.
 
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
@@ -182,7 +186,7 @@ def main() -> None:
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
-                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27, stop28, stop29 "
+                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27, stop28, stop29, stop31 "
                          "(cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
@@ -194,6 +198,7 @@ def main() -> None:
                                                                                           args.data_dir)
     empty = tempfile.mkdtemp(prefix="partialmatch-ab-cache-")
     spread, spread64 = SpreadConfig(), SpreadConfig(precision="float64")
+    search64 = replace(DEFAULT_ORIENTATION, spread=replace(DEFAULT_ORIENTATION.spread, precision="float64"))
     # variant -> (orientation search, cache root, context, spreading, re-posing)
     every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext, spread, DEFAULT_REPOSE),
@@ -201,11 +206,12 @@ def main() -> None:
                             contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "torch": (DEFAULT_ORIENTATION, None, torch_similarity, spread, DEFAULT_REPOSE),
              "stop25": (DEFAULT_ORIENTATION, None, stop25_code, spread, DEFAULT_REPOSE),
-             "stop26": (DEFAULT_ORIENTATION, None, contextlib.nullcontext,
+             "stop26": (search64, None, contextlib.nullcontext,
                         SpreadConfig(landmarks=32, rounds=2, precision="float64"), None),
-             "stop27": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread64, None),
-             "stop28": (DEFAULT_ORIENTATION, None, stop28_code, spread64, DEFAULT_REPOSE),
-             "stop29": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread64, DEFAULT_REPOSE)}
+             "stop27": (search64, None, contextlib.nullcontext, spread64, None),
+             "stop28": (search64, None, stop28_code, spread64, DEFAULT_REPOSE),
+             "stop29": (search64, None, contextlib.nullcontext, spread64, DEFAULT_REPOSE),
+             "stop31": (search64, None, contextlib.nullcontext, spread, DEFAULT_REPOSE)}
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:

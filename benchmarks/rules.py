@@ -27,6 +27,13 @@ def verdict(per_set: dict[str, list[float]], default: str, margin: float = 0.005
     return best
 
 
+def costs_next_to_nothing(new_mean: float, old_mean: float, new_sets: list[float], old_sets: list[float],
+                          tolerance: float, set_loss: float) -> bool:
+    """The rule of a change for speed alone: its mean no more than ``tolerance`` below the
+    old one's and no set's mean more than ``set_loss`` below the old one's."""
+    return new_mean >= old_mean - tolerance and all(n >= o - set_loss for n, o in zip(new_sets, old_sets))
+
+
 def set_name(d: dict) -> str:
     """How a tuning run's JSON (keys ``dataset``, ``checkpoint``, ``train_of_fold``,
     optionally ``variant``, ``pairs``) names its set of pairs."""

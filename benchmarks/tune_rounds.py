@@ -55,7 +55,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from rules import variants_main
+from rules import costs_next_to_nothing, variants_main
 
 #: label -> (re-posed rounds, the spreading's precision)
 VARIANTS = {"k10": (1, "float64"), "k10-f32": (1, "float32"), "k10x2": (2, "float64"),
@@ -89,8 +89,8 @@ def speed_step(per_set: dict[str, list[float]]) -> str:
     ``k10-f32`` if it is within :data:`SPEED_TOLERANCE` of ``k10`` on the mean and
     :data:`SPEED_SET_LOSS` on every set, else ``k10``."""
     base, fast = per_set[DEFAULT], per_set["k10-f32"]
-    ok = (sum(fast) / len(fast) >= sum(base) / len(base) - SPEED_TOLERANCE
-          and all(f >= b - SPEED_SET_LOSS for f, b in zip(fast, base)))
+    ok = costs_next_to_nothing(sum(fast) / len(fast), sum(base) / len(base), fast, base,
+                               SPEED_TOLERANCE, SPEED_SET_LOSS)
     return "k10-f32" if ok else DEFAULT
 
 

@@ -53,8 +53,10 @@ POOLED_TOLERANCE, FOLD_LOSS = 0.001, 0.005
 def rule(per_fold: dict[str, list[float]], pooled: dict[str, float]) -> str:
     """``f32`` if its pooled mean is within :data:`POOLED_TOLERANCE` of ``f64``'s and each
     fold's within :data:`FOLD_LOSS`, else ``f64``."""
-    ok = (pooled["f32"] >= pooled["f64"] - POOLED_TOLERANCE
-          and all(a >= b - FOLD_LOSS for a, b in zip(per_fold["f32"], per_fold["f64"])))
+    from rules import costs_next_to_nothing
+
+    ok = costs_next_to_nothing(pooled["f32"], pooled["f64"], per_fold["f32"], per_fold["f64"],
+                               POOLED_TOLERANCE, FOLD_LOSS)
     return "f32" if ok else DEFAULT
 
 

@@ -217,7 +217,7 @@ def test_the_search_ranks_with_its_own_spreading_and_the_winner_is_spread_as_the
 
     full, cap = _lumpy_sphere_and_cap()
     cfg = OrientationSearch(rerank="distortion", top=3)
-    assert cfg.spread == SpreadConfig(landmarks=32, rounds=2, precision="float64")
+    assert cfg.spread == SpreadConfig(landmarks=32, rounds=2, precision="float32")
     assert SpreadConfig() == SpreadConfig(landmarks=64, rounds=3, precision="float32")
     own = SpreadConfig(landmarks=16, rounds=1)
     matcher = PartialMatcher(_XYZ(), field=None, orientation=cfg, cache=False, spread=own)
@@ -454,6 +454,23 @@ def test_cli_spreading_flags_make_the_spread_config():
     assert spread("--spread-precision", "float64") == SpreadConfig(precision="float64")
 
 
+def test_cli_spread_precision_reaches_the_orientation_search_too():
+    """--spread-precision sets the orientation search's own spreading as well (float64:
+    the code path of stop 29); not given, the search keeps its default; with the
+    search off there is nothing to set."""
+    from partialmatch.cli import _orientation_from_args, build_parser
+    from partialmatch.matching import DEFAULT_ORIENTATION
+
+    def search(*flags):
+        return _orientation_from_args(build_parser().parse_args(["match", "a.off", "b.off", *flags]))
+
+    assert search() == DEFAULT_ORIENTATION and DEFAULT_ORIENTATION.spread.precision == "float32"
+    old = search("--spread-precision", "float64")
+    assert old.spread.precision == "float64" and old.spread.landmarks == DEFAULT_ORIENTATION.spread.landmarks
+    assert search("--orientation-search", "always", "--spread-precision", "float64").gate is None
+    assert search("--orientation-search", "off", "--spread-precision", "float64") is None
+
+
 def test_repose_moves_a_part_into_the_pose_its_map_gives():
     """A translated, gently bent copy of a cap whose map is exact: one step moves it
     back, the translation exactly (the constant eigenvector) and the bend nearly."""
@@ -573,6 +590,16 @@ def test_rounds_rule_rows_and_its_speed_step():
     assert tune.speed_step({"k10": [0.80, 0.90], "k10-f32": [0.7995, 0.8995]}) == "k10-f32"
     assert tune.speed_step({"k10": [0.80, 0.90], "k10-f32": [0.7985, 0.8995]}) == "k10"        # mean 0.001 below
     assert tune.speed_step({"k10": [0.80, 0.90], "k10-f32": [0.794, 0.910]}) == "k10"          # a set 0.006 below
+
+
+def test_search_precision_rule_takes_float32_only_when_it_costs_next_to_nothing():
+    """``tune_search_precision``'s rule: float32 within 0.001 of float64 on the pooled
+    rows and 0.005 on every fold; ties go to float32, a larger loss keeps float64."""
+    tune = load_benchmark("tune_search_precision")
+    folds = {"f64": [0.6, 0.7, 0.8]}
+    assert tune.rule({**folds, "f32": [0.6, 0.7, 0.8]}, {"f64": 0.7, "f32": 0.7}) == "f32"
+    assert tune.rule({**folds, "f32": [0.6, 0.7, 0.8]}, {"f64": 0.7, "f32": 0.6985}) == "f64"    # pooled 0.0015 below
+    assert tune.rule({**folds, "f32": [0.594, 0.71, 0.8]}, {"f64": 0.7, "f32": 0.7}) == "f64"   # a fold 0.006 below
 
 
 def test_calls_that_share_a_first_pass_share_its_reposed_pass():

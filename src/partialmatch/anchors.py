@@ -493,9 +493,10 @@ class SpreadConfig:
             partial-to-full default is 64 × 3 since stop 27. Partial-to-partial keeps
             its own, 32 × 2 (:data:`partialmatch.p2p.P2P_SPREAD`).
         precision: the nearest-signature search's arithmetic: ``"float32"`` (the
-            partial-to-full default since stop 30) or ``"float64"`` (until then; the
-            orientation search's spreading and partial-to-partial keep it, not being in
-            the rule below). float32 takes about half the time of the search, the
+            partial-to-full default since stop 30, and of the orientation search's own
+            spreading since stop 32, ``benchmarks/tune_search_precision.py``) or
+            ``"float64"`` (until then; partial-to-partial keeps it, not being in the
+            rules). float32 takes about half the time of the search, the
             largest step of the anchor stage; the signatures are centred on the full
             shape's mean first, so less of float32's precision is lost to the common
             offset. It moves some partial vertices to a neighbour of their float64

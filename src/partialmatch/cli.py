@@ -165,10 +165,17 @@ def _repose_from_args(args: argparse.Namespace, p2p: bool = False):
 
 def _orientation_from_args(args: argparse.Namespace):
     """The OrientationSearch of --orientation-search: ``gated`` (the default,
-    DEFAULT_ORIENTATION), ``always`` (the flag alone) or ``off`` (None)."""
+    DEFAULT_ORIENTATION), ``always`` (the flag alone) or ``off`` (None); with
+    --spread-precision, the search's own spreading in that precision too."""
+    from dataclasses import replace
+
     from partialmatch.matching import orientation_option
 
-    return orientation_option(getattr(args, "orientation_search", None))
+    search = orientation_option(getattr(args, "orientation_search", None))
+    precision = getattr(args, "spread_precision", None)
+    if search is None or precision is None:
+        return search
+    return replace(search, spread=replace(search.spread, precision=precision))
 
 
 def _matcher_from_args(args: argparse.Namespace):
@@ -460,7 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--spread-precision", default=None, choices=("float32", "float64"),
                        help="partial-to-full: the spreading's nearest-signature search in float32 (default since "
                             "stop 30, chosen on training pairs: the same mean IoU, about 1 s per CUTS training pair "
-                            "faster on one thread) or float64 (until stop 29; docs/anchors.md)")
+                            "faster on one thread; the orientation search's own spreading since stop 32) or float64 "
+                            "(both, as until stop 29; the orientation search's until stop 31; docs/anchors.md, "
+                            "docs/status.md)")
         s.add_argument("--region-scale", default=None, metavar="S|LOW,HIGH",
                        help="partial-to-full: the region's area as a multiple of the part's: LOW,HIGH takes the "
                             "field's level set h(f) >= 1/2 held between LOW and HIGH times the part's area (default "

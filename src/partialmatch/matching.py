@@ -293,8 +293,12 @@ class OrientationSearch:
     #: candidates (when the matcher spreads at all). 32 landmarks in two rounds, the
     #: spreading the search was chosen with; the matcher's own (64 in three rounds
     #: since stop 27) then spreads the winner's anchors (benchmarks/tune_spread.py).
-    #: Its signature search stays in float64 (stop 30's rule did not cover it).
-    spread: SpreadConfig = SpreadConfig(landmarks=32, rounds=2, precision="float64")
+    #: Its signature search runs in float32 since stop 32 (float64 until then): on the
+    #: 75 searched CUTS training rows of the three fold models no candidate's pick
+    #: changed and ranking the candidates took 3.9 s against 4.8 s on one thread
+    #: (``benchmarks/tune_search_precision.py``, a rule written before its rows;
+    #: docs/status.md).
+    spread: SpreadConfig = SpreadConfig(landmarks=32, rounds=2, precision="float32")
 
     def __post_init__(self):
         if self.score not in ("mutual", "consistent"):
