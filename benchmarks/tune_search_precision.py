@@ -33,6 +33,11 @@ is no more than 0.001 below ``f64``'s on the three folds' rows pooled and no mor
 0.005 below on any one fold's rows; otherwise ``f64`` stays. If ``f32`` passes, the
 held-out benchmarks (CUTS, HOLES, PFARM) are run once with it and the interleaved timing
 says what it saves.
+
+**Verdict** (stop 32, docs/status.md "New in stop 32"): ``f32``. No pick changed on the 75
+searched rows (mean IoU 0.6915 for both); ranking took 3.92 s against 4.80 s. Held out:
+CUTS 0.8174 → 0.8169 (one pick at the margin moved), HOLES and PFARM unchanged; 5.73 s
+per CUTS pair against 5.96 s, interleaved (``ab_timing.py --variants stop31``).
 """
 
 from __future__ import annotations
