@@ -198,7 +198,7 @@ def main() -> None:
                                                                                           args.data_dir)
     empty = tempfile.mkdtemp(prefix="partialmatch-ab-cache-")
     spread, spread64 = SpreadConfig(), SpreadConfig(precision="float64")
-    search64 = replace(DEFAULT_ORIENTATION, spread=replace(DEFAULT_ORIENTATION.spread, precision="float64"))
+    search64 = DEFAULT_ORIENTATION.with_spread_precision("float64")
     # variant -> (orientation search, cache root, context, spreading, re-posing)
     every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext, spread, DEFAULT_REPOSE),

@@ -45,7 +45,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -125,10 +124,9 @@ def main(argv=None) -> int:
     names = trained_on(state)[:args.limit]
     rotate = set(trained_on(state, args.rotated_per_class))
     turn = training_turns(trained_on(state), args.seed)
-    search = {"f64": DEFAULT_ORIENTATION,
-              "f32": replace(DEFAULT_ORIENTATION, spread=replace(DEFAULT_ORIENTATION.spread, precision="float32"))}
-    matchers = {v: PartialMatcher.from_pretrained(args.checkpoint, orientation=search[v]) for v in VARIANTS}
-    m0 = matchers[DEFAULT]
+    search = {v: DEFAULT_ORIENTATION.with_spread_precision(p) for v, p in (("f64", "float64"), ("f32", "float32"))}
+    m0 = PartialMatcher.from_pretrained(args.checkpoint, orientation=search[DEFAULT])
+    matchers = {v: m0 if v == DEFAULT else PartialMatcher(m0.features, orientation=search[v]) for v in VARIANTS}
     settings = {"checkpoint": args.checkpoint, "rotated_per_class": args.rotated_per_class, "seed": args.seed,
                 "search": {v: repr(search[v]) for v in VARIANTS}}
     partial, finished = finished_rows(args.json, True, settings=settings, key=lambda r: (r["name"], r["variant"]))

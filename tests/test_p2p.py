@@ -602,6 +602,14 @@ def test_parse_gate_rejects(bad):
         parse_gate(bad)
 
 
+def test_repose_gate_checks_its_settings_when_made():
+    from partialmatch.p2p import RePoseGate
+
+    for bad in ({"score": "distance"}, {"margin": 0.0}):
+        with pytest.raises(ValueError, match="RePoseGate"):
+            RePoseGate(**bad)
+
+
 @pytest.mark.parametrize("move", ["1", "covered"])
 def test_reposing_can_move_shape_1_instead(move):
     """``repose_move="1"`` moves shape 1 along its placement on shape 2 (``map1``), here

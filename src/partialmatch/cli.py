@@ -167,15 +167,11 @@ def _orientation_from_args(args: argparse.Namespace):
     """The OrientationSearch of --orientation-search: ``gated`` (the default,
     DEFAULT_ORIENTATION), ``always`` (the flag alone) or ``off`` (None); with
     --spread-precision, the search's own spreading in that precision too."""
-    from dataclasses import replace
-
     from partialmatch.matching import orientation_option
 
     search = orientation_option(getattr(args, "orientation_search", None))
     precision = getattr(args, "spread_precision", None)
-    if search is None or precision is None:
-        return search
-    return replace(search, spread=replace(search.spread, precision=precision))
+    return search if search is None or precision is None else search.with_spread_precision(precision)
 
 
 def _matcher_from_args(args: argparse.Namespace):

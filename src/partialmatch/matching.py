@@ -317,6 +317,11 @@ class OrientationSearch:
         if self.screen_keep is not None and self.screen_keep < self.top:
             raise ValueError(f"OrientationSearch.screen_keep must be at least top ({self.top}), not {self.screen_keep}")
 
+    def with_spread_precision(self, precision: str) -> "OrientationSearch":
+        """This search with its own spreading's signature search in ``precision``
+        (:attr:`SpreadConfig.precision`; ``"float64"``: the search until stop 31)."""
+        return replace(self, spread=replace(self.spread, precision=precision))
+
     def matrices(self) -> np.ndarray:
         """The candidate rotations ``(m, 3, 3)``, the identity first."""
         if self.rotations != "octahedral":

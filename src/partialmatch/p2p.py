@@ -225,6 +225,12 @@ class RePoseGate:
     score: Literal["distortion", "anchors"] = "distortion"
     margin: float = 1.0
 
+    def __post_init__(self):
+        if self.score not in ("distortion", "anchors"):
+            raise ValueError(f"unknown RePoseGate.score {self.score!r} (use 'distortion' or 'anchors')")
+        if not self.margin > 0:
+            raise ValueError(f"RePoseGate.margin must be positive, not {self.margin}")
+
     def keeps(self, shape1: Mesh, shape2: Mesh, first: "P2PAnchors", last: "P2PAnchors",
               distances: Distances | None = None, which: int = 2) -> tuple[bool, str]:
         """Whether ``last`` (the re-posed anchors, shape ``which`` moved) is kept over
@@ -234,10 +240,8 @@ class RePoseGate:
             dist = distances if distances is None or which == 2 else (distances[1], distances[0])
             d0, d1 = (map_distortion(onto, moved, a.placement(which), distances=dist) for a in (first, last))
             return (not np.isfinite(d0)) or d1 <= self.margin * d0, f"map distortion {d1:.3f} against {d0:.3f}"
-        if self.score == "anchors":
-            n0, n1 = (int(a.mask1.sum() + a.mask2.sum()) for a in (first, last))
-            return n1 >= self.margin * n0, f"{n1} anchors against {n0}"
-        raise ValueError(f"unknown RePoseGate.score {self.score!r} (use 'distortion' or 'anchors')")
+        n0, n1 = (int(a.mask1.sum() + a.mask2.sum()) for a in (first, last))      # "anchors"
+        return n1 >= self.margin * n0, f"{n1} anchors against {n0}"
 
 
 @dataclass(frozen=True)
@@ -1112,12 +1116,9 @@ def parse_gate(text: str) -> RePoseGate | None:
         return None
     score, _, margin = text.strip().lower().partition(":")
     try:
-        gate = RePoseGate(score, float(margin) if margin else 1.0)
-    except ValueError:
-        gate = None
-    if gate is None or gate.score not in ("distortion", "anchors") or not gate.margin > 0:
-        raise PartialMatchError(f"bad re-posing gate {text!r}: use none, distortion[:MARGIN] or anchors[:MARGIN]")
-    return gate
+        return RePoseGate(score, float(margin) if margin else 1.0)
+    except ValueError:            # a margin that is no number, or RePoseGate's own checks
+        raise PartialMatchError(f"bad re-posing gate {text!r}: use none, distortion[:MARGIN] or anchors[:MARGIN]") from None
 
 
 def parse_repose(text: str | None) -> RePose | None:
