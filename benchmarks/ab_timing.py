@@ -38,10 +38,14 @@ alike. Variants:
   until stop 29, where ``cached`` does it in float32 (``SpreadConfig.precision``, stop 30);
 * ``stop31``: cached operators, the orientation search's own spreading (which ranks its
   candidates) in float64, as until stop 31, where ``cached`` runs it in float32
-  (``OrientationSearch.spread``, stop 32).
+  (``OrientationSearch.spread``, stop 32);
+* ``stop32``: cached operators, the full shape's feature pass run for every pair, as
+  until stop 32, where ``cached`` keeps the last full shape's features for the next
+  pair on it (``PartialMatcher(keep_full_features=True)``, stop 33).
 
 The variants of stops 26 to 29 spread in float64, the orientation search's spreading
-too, as those stops did.
+too, as those stops did. Only ``cached``, ``computed`` and ``unscreened`` keep the full
+shape's features; the variants of earlier stops run its pass for every pair.
 
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
@@ -186,7 +190,7 @@ def main() -> None:
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
-                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27, stop28, stop29, stop31 "
+                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27, stop28, stop29, stop31, stop32 "
                          "(cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
@@ -211,7 +215,9 @@ def main() -> None:
              "stop27": (search64, None, contextlib.nullcontext, spread64, None),
              "stop28": (search64, None, stop28_code, spread64, DEFAULT_REPOSE),
              "stop29": (search64, None, contextlib.nullcontext, spread64, DEFAULT_REPOSE),
-             "stop31": (search64, None, contextlib.nullcontext, spread, DEFAULT_REPOSE)}
+             "stop31": (search64, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
+             "stop32": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE)}
+    keeping = ("cached", "computed", "unscreened")          # the others: the full shape's pass every pair
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:
@@ -234,7 +240,7 @@ def main() -> None:
             orientation, root, context, spread, repose = variants[v]
             if (ckpt, v) not in matchers:
                 matchers[ckpt, v] = PartialMatcher(NetworkFeatures(ckpt), orientation=orientation, spread=spread,
-                                                   repose=repose)
+                                                   repose=repose, keep_full_features=v in keeping)
             with cache_at(root), context():
                 res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
             row[v] = {k: res[k] for k in ("seconds", "stage_seconds", "iou")}

@@ -648,3 +648,33 @@ def test_the_passes_on_one_pair_share_its_graph_distances():
                                       prep.seconds, distances=keeping_none))
     np.testing.assert_array_equal(shared.region, alone.region)
     np.testing.assert_array_equal(shared.map, alone.map)
+
+
+@pytest.mark.parametrize("orientation", [None, OrientationSearch(rerank="distortion", top=2)])
+def test_the_full_shapes_features_are_kept_for_the_next_pair_on_it(orientation):
+    """Two parts of one full shape: its feature pass runs once, another full shape's
+    afresh, and every result equals that of a matcher that runs it for every pair."""
+    class Counting(_XYZ):
+        def __init__(self):
+            self.sizes = []
+
+        def __call__(self, mesh, ops):
+            self.sizes.append(mesh.n_verts)
+            return super().__call__(mesh, ops)
+
+    full, cap = _lumpy_sphere_and_cap()
+    other = submesh(full, full.vertices[:, 2] > 0.2)
+    lumpier = full.with_vertices(full.vertices * 1.1)
+    kept, fresh = Counting(), Counting()
+    m_kept = PartialMatcher(kept, orientation=orientation, cache=False)
+    m_fresh = PartialMatcher(fresh, orientation=orientation, cache=False, keep_full_features=False)
+    for f, p in ((full, cap), (full, other), (lumpier, cap)):
+        a, b = m_kept.match(f, p), m_fresh.match(f, p)
+        np.testing.assert_array_equal(a.region, b.region)
+        np.testing.assert_array_equal(a.map, b.map)
+        np.testing.assert_array_equal(a.probabilities, b.probabilities)
+    assert fresh.sizes.count(full.n_verts) == 3
+    assert kept.sizes.count(full.n_verts) == 2                 # once for `full`, once for `lumpier`
+    assert len(fresh.sizes) - len(kept.sizes) == 1
+    prep = m_kept.prepare(lumpier, cap)                        # the last full shape's, read-only
+    assert not prep.F_full.flags.writeable and kept.sizes.count(full.n_verts) == 2

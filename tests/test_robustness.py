@@ -565,6 +565,38 @@ def test_match_field_and_zoomout_options(tmp_path, capsys):
     assert 0 < runs[("--field", "rff")]["region_vertices"] <= m.n_verts
 
 
+def test_match_several_parts_one_line_and_one_folder_each(tmp_path, capsys):
+    """``match FULL PART PART``: each part matched as on its own, its files in a folder of
+    its name, a JSON line each; parts of one name and --p2p with several are refused
+    before anything is matched."""
+    from partialmatch.synthetic import submesh
+
+    m = icosphere(3)
+    full, a, b = tmp_path / "full.off", tmp_path / "a.off", tmp_path / "b.ply"
+    write_mesh(full, m)
+    write_mesh(a, submesh(m, m.vertices[:, 0] > -0.3))
+    write_mesh(b, submesh(m, m.vertices[:, 2] > 0.1))
+    out = tmp_path / "out"
+    assert main(["match", str(full), str(a), str(b), "--features", "wks", "--out", str(out), "--json"]) == 0
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [Path(x["part"]).name for x in lines] == ["a.off", "b.ply"]
+    for x, name in zip(lines, ("a", "b")):
+        assert Path(x["files"]["region"]).parent == out / name
+        assert main(["match", str(full), x["part"], "--features", "wks", "--json"]) == 0
+        alone = json.loads(capsys.readouterr().out)
+        assert alone["region_vertices"] == x["region_vertices"] and alone["anchors"] == x["anchors"]
+    assert main(["match", str(full), str(a), str(b), "--features", "wks"]) == 0
+    text = capsys.readouterr().out
+    assert "[1/2]" in text and "[2/2]" in text and text.count("region:") == 2
+    twin = tmp_path / "sub" / "a.ply"
+    twin.parent.mkdir()
+    write_mesh(twin, submesh(m, m.vertices[:, 1] > 0.0))
+    _assert_one_line_error(main(["match", str(full), str(a), str(twin), "--features", "wks", "--out", str(out)]),
+                           capsys.readouterr().err, "named a:")
+    _assert_one_line_error(main(["match", str(a), str(b), str(full), "--p2p", "--features", "wks"]),
+                           capsys.readouterr().err, "--p2p")
+
+
 def test_match_refuses_to_overwrite_an_input(tmp_path, capsys):
     full = tmp_path / "full_region.ply"  # the name of one of match's outputs
     write_mesh(full, icosphere(2))

@@ -34,6 +34,7 @@ sources). Without it each call makes its own.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -114,7 +115,11 @@ class Anchors:
 
 
 def _prepare(F: np.ndarray | torch.Tensor, normalize: bool) -> torch.Tensor:
-    t = torch.as_tensor(np.asarray(F) if not isinstance(F, torch.Tensor) else F).to(torch.float32)
+    with warnings.catch_warnings():
+        # a read-only array (a matcher's kept full-shape features) is only read here and
+        # by the callers of this function; torch warns that it cannot mark a tensor read-only
+        warnings.filterwarnings("ignore", message="The given NumPy array is not writable")
+        t = torch.as_tensor(np.asarray(F) if not isinstance(F, torch.Tensor) else F).to(torch.float32)
     if t.ndim != 2:
         raise ValueError(f"features must be (n_verts, d), got shape {tuple(t.shape)}")
     if normalize:

@@ -223,18 +223,40 @@ def _refuse_overwriting_inputs(out: str, inputs, outputs: tuple[str, ...] = MATC
             raise PartialMatchError(f"--out would overwrite the input file {name}; choose another folder", target)
 
 
+def _part_out_dirs(args: argparse.Namespace) -> list[str | None]:
+    """Each PART's output folder: ``--out`` itself for one part, ``--out/<its file name
+    without extension>`` for several (``None`` each without ``--out``). Two parts of one
+    name are refused, as their files would overwrite each other's."""
+    from pathlib import Path
+
+    if not args.out:
+        return [None] * len(args.part)
+    if len(args.part) == 1:
+        return [args.out]
+    stems = [Path(p).stem for p in args.part]
+    twice = sorted({s for s in stems if stems.count(s) > 1})
+    if twice:
+        raise PartialMatchError(f"several parts are named {', '.join(twice)}: with --out each part's files go to "
+                                "a folder of its name; rename them, or match them one at a time")
+    return [str(Path(args.out) / s) for s in stems]
+
+
 def _read_match_inputs(args: argparse.Namespace, outputs: tuple[str, ...]) -> tuple:
-    """The meshes FULL and PART of ``match`` (their problems are in ``mesh.problems``,
-    not warnings), after checking that ``--out`` would not overwrite them."""
+    """The meshes FULL and each PART of ``match`` (their problems are in
+    ``mesh.problems``, not warnings) and the parts' output folders
+    (:func:`_part_out_dirs`), after checking that ``--out`` would not overwrite an input.
+    Every file is read before any is matched, so a bad one stops the command at once."""
     from partialmatch.io import read_mesh
     from partialmatch.mesh import MeshWarning
 
+    outs = _part_out_dirs(args)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MeshWarning)
-        meshes = read_mesh(args.full), read_mesh(args.part)
-    if args.out:
-        _refuse_overwriting_inputs(args.out, (args.full, args.part), outputs)
-    return meshes
+        full, parts = read_mesh(args.full), [read_mesh(p) for p in args.part]
+    for out in outs:
+        if out:
+            _refuse_overwriting_inputs(out, (args.full, *args.part), outputs)
+    return full, parts, outs
 
 
 def _check_spectrum(meshes, paths, k: int) -> None:
@@ -256,23 +278,26 @@ def _check_spectrum(meshes, paths, k: int) -> None:
 def _cmd_match(args: argparse.Namespace) -> int:
     if getattr(args, "p2p", False):  # partial-to-partial: FULL and PART are the two partial shapes
         return _cmd_match_p2p(args)
-    full, part = _read_match_inputs(args, MATCH_OUTPUTS)
-    matcher = _matcher_from_args(args)
-    _check_spectrum((full, part), (args.full, args.part), matcher.k_operators)
-    res = matcher.match(full, part)
-    files = res.save(args.out) if args.out else {}
-    summary = {
-        "full": str(args.full), "part": str(args.part),
-        "region_vertices": int(res.region.sum()), "anchors": int(res.anchors.sum()),
-        "target_area": res.target_area, "seconds": res.seconds, "notes": res.notes,
-        "files": {k: str(v) for k, v in files.items()},
-    }
-    if args.json:
-        print(json.dumps(summary))
-        return 0
-    print(f"region: {summary['region_vertices']} of {res.full.n_verts} full-shape vertices "
-          f"({summary['anchors']} anchors; part area {res.target_area:.3f} of the full shape's)")
-    _print_outcome(res.seconds, res.notes, files)
+    full, parts, outs = _read_match_inputs(args, MATCH_OUTPUTS)
+    matcher = _matcher_from_args(args)       # keeps the full shape's features for every part after the first
+    _check_spectrum((full, *parts), (args.full, *args.part), matcher.k_operators)
+    for i, (path, part, out) in enumerate(zip(args.part, parts, outs)):
+        if len(parts) > 1 and not args.json:
+            print(f"[{i + 1}/{len(parts)}] {path}")
+        res = matcher.match(full, part)
+        files = res.save(out) if out else {}
+        summary = {
+            "full": str(args.full), "part": str(path),
+            "region_vertices": int(res.region.sum()), "anchors": int(res.anchors.sum()),
+            "target_area": res.target_area, "seconds": res.seconds, "notes": res.notes,
+            "files": {k: str(v) for k, v in files.items()},
+        }
+        if args.json:                        # one object per line, a line per part
+            print(json.dumps(summary), flush=True)
+            continue
+        print(f"region: {summary['region_vertices']} of {res.full.n_verts} full-shape vertices "
+              f"({summary['anchors']} anchors; part area {res.target_area:.3f} of the full shape's)")
+        _print_outcome(res.seconds, res.notes, files)
     return 0
 
 
@@ -282,7 +307,9 @@ def _cmd_match_p2p(args: argparse.Namespace) -> int:
     from partialmatch.p2p import P2PAnchorConfig, P2PMatcher
 
     _refuse_partial_to_full_flags(args, "--p2p")
-    s1, s2 = _read_match_inputs(args, P2P_OUTPUTS)
+    if len(args.part) != 1:
+        raise PartialMatchError(f"--p2p matches two partial shapes, FULL and one PART; got {1 + len(args.part)} files")
+    s1, (s2,), _ = _read_match_inputs(args, P2P_OUTPUTS)
     rule = P2PAnchorConfig()
     rule = replace(rule, consistency=None if args.all_anchors else rule.consistency,
                    spread=None if args.no_spread else rule.spread)
@@ -290,11 +317,11 @@ def _cmd_match_p2p(args: argparse.Namespace) -> int:
     # earlier cuts fine-tuned on partial-to-partial pairs (docs/p2p.md)
     matcher = P2PMatcher(_features_from_args(args), anchors=rule, device=args.device,
                          repose=_repose_from_args(args, p2p=True))
-    _check_spectrum((s1, s2), (args.full, args.part), matcher.k_operators)
+    _check_spectrum((s1, s2), (args.full, args.part[0]), matcher.k_operators)
     res = matcher.match(s1, s2)
     files = res.save(args.out) if args.out else {}
     areas = [vertex_areas(m.vertices, m.faces) for m in res.shapes]
-    summary = {"shape1": str(args.full), "shape2": str(args.part),
+    summary = {"shape1": str(args.full), "shape2": str(args.part[0]),
                "region_vertices": [int(r.sum()) for r in res.regions],
                "region_area_fraction": [float(a[r].sum() / a.sum()) for a, r in zip(areas, res.regions)],
                "anchors": [int(m.sum()) for m in res.anchors], "seconds": res.seconds, "notes": res.notes,
@@ -493,7 +520,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
     s.add_argument("full", help="the full shape (.off/.ply/.obj)")
-    s.add_argument("part", help="the partial shape")
+    s.add_argument("part", nargs="+",
+                   help="the partial shape; several are matched one after another to FULL, whose features are "
+                        "computed once (its operators too, unless $PARTIALMATCH_CACHE is empty); with --out, each "
+                        "part's files go to OUT/<its file name without extension>; with --json, one line per part")
     _feature_args(s)
     s.add_argument("--no-field", action="store_true", help="skip the neural field: the anchors are the region")
     s.add_argument("--field", default="lbo", choices=["lbo", "rff"],
@@ -507,7 +537,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--zoomout", action="store_true",
                    help="add the ZoomOut-refined map's image to the anchors (partial-to-full; docs/anchors.md)")
     s.add_argument("--out", default=None, help="folder for region.txt, probabilities.npy, map.map, PLY, PNG")
-    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--json", action="store_true", help="print one JSON object (one line per part)")
     s.add_argument("--p2p", action="store_true",
                    help="partial-to-partial: FULL and PART are two partial shapes; find their overlap on both")
     s.set_defaults(func=_cmd_match)

@@ -23,6 +23,7 @@ import numpy as np
 from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, Distances, SpreadConfig,
                                   consistent_anchors, consistent_subset, find_anchors, map_distortion,
                                   pair_distances, similarity_stats, spread_anchors)
+from partialmatch.cache import Cache
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import Operators, get_operators, low_pass
@@ -639,6 +640,11 @@ class PartialMatcher:
         k_operators: eigenpairs computed per shape (at least what the features and
             the field need).
         device: ``"cpu"`` or ``"cuda"`` for the field (features use their own).
+        keep_full_features: keep the last full shape's features for the next pair with
+            the same full shape (the same vertex and face bytes after normalisation,
+            :meth:`full_features`): a template matched to many parts, or a benchmark's
+            class, pays for its feature pass once. The features are those of a fresh
+            pass, so results are unchanged (stop 33; before, every pair ran it).
     """
 
     def __init__(self, features: FeatureExtractor, anchors: AnchorConfig | None = None,
@@ -647,7 +653,8 @@ class PartialMatcher:
                  refine: ZoomOutConfig | None = None, spread: SpreadConfig | None = SpreadConfig(),
                  orientation: OrientationSearch | None = DEFAULT_ORIENTATION,
                  region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE,
-                 part_density: float | None = DEFAULT_PART_DENSITY, repose: RePose | None = DEFAULT_REPOSE):
+                 part_density: float | None = DEFAULT_PART_DENSITY, repose: RePose | None = DEFAULT_REPOSE,
+                 keep_full_features: bool = True):
         if part_density is not None and not part_density > 0:
             raise ValueError(f"part_density must be positive or None, got {part_density}")
         self.region_scale = region_bounds(region_scale)
@@ -667,6 +674,8 @@ class PartialMatcher:
             need.append(refine.k_end)
         self.k_operators = int(k_operators or max(need))
         self.cache = cache
+        self.keep_full_features = keep_full_features
+        self._full_features: tuple[str, np.ndarray] | None = None    # (key, features) of the last full shape
 
     @classmethod
     def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu", **kw) -> "PartialMatcher":
@@ -677,6 +686,20 @@ class PartialMatcher:
 
     def operators(self, mesh: Mesh) -> Operators:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)
+
+    def full_features(self, full: Mesh, ops: Operators) -> np.ndarray:
+        """``(n_full, d)`` features of the full shape, read-only: with
+        ``keep_full_features``, those of the previous call on the same mesh (its vertex
+        and face bytes, and ``ops``' number of eigenpairs) and feature extractor, else
+        computed (and kept: one full shape, the last)."""
+        if not self.keep_full_features:
+            return self.features(full, ops)
+        key = Cache.key("full-features", str(id(self.features)), full.vertices, full.faces, k=ops.k)
+        if self._full_features is None or self._full_features[0] != key:
+            F = np.asarray(self.features(full, ops))
+            F.flags.writeable = False
+            self._full_features = (key, F)
+        return self._full_features[1]
 
     def prepare(self, full: Mesh, part: Mesh, normalize: bool = True) -> "Prepared":
         """Operators and features of a pair (the stages before the anchors). Both
@@ -691,7 +714,7 @@ class PartialMatcher:
         ops_f, ops_p = self.operators(full), self.operators(part)
         sec["operators"] = time.perf_counter() - t
         t = time.perf_counter()
-        F_f = self.features(full, ops_f)
+        F_f = self.full_features(full, ops_f)
         if self.orientation is None or getattr(self.features, "rotation_invariant", False):
             F_p = self.features(part, ops_p)
             sec["features"] = time.perf_counter() - t
