@@ -15,9 +15,14 @@ alike. Variants:
 * ``cached``: operators (eigenpairs, gradient operators) from ``$PARTIALMATCH_CACHE``,
   as the benchmark runs them;
 * ``computed``: the same with an empty cache made for this run, as on a user's first
-  run: every part's operators are computed (a searched part's gradient operators in
-  each orientation tried), and each full shape's once, on its class's first pair, then
-  read from that cache as a user matching many parts to one shape would;
+  run: every part's operators are computed (a searched part's gradient operators once,
+  since stop 33: each rotation's are the part's own), and each full shape's once, on its
+  class's first pair, then read from that cache as a user matching many parts to one
+  shape would;
+* ``computed_own``: as ``computed`` (in another empty cache), but a searched part's
+  gradient operators computed in each orientation tried, as until stop 32;
+* ``own_gradients``: cached operators, each orientation's gradient operators read from
+  the cache, as until stop 32;
 * ``unscreened``: cached operators, the orientation search without its screen; only
   on the pairs the search searched in the run ``--searched-in`` (its rows' notes; on
   the others the two variants run the same code);
@@ -41,18 +46,21 @@ alike. Variants:
   (``OrientationSearch.spread``, stop 32);
 * ``stop32``: cached operators, the full shape's feature pass run for every pair, as
   until stop 32, where ``cached`` keeps the last full shape's features for the next
-  pair on it (``PartialMatcher(keep_full_features=True)``, stop 33).
+  pair on it (``PartialMatcher(keep_full_features=True)``, stop 33), and each
+  orientation's gradient operators read from the cache.
 
 The variants of stops 26 to 29 spread in float64, the orientation search's spreading
-too, as those stops did. Only ``cached``, ``computed`` and ``unscreened`` keep the full
-shape's features; the variants of earlier stops run its pass for every pair.
+too, as those stops did. The variants of earlier stops run the full shape's feature
+pass for every pair and get each orientation's gradient operators (the others keep the
+features, and only ``own_gradients`` and ``computed_own`` get the gradients per orientation).
 
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
 
 Prints and saves each variant's mean seconds per pair (and per stage), its mean over
-the searched and the other pairs, the median ratio to ``cached``, and on how many pairs
-its IoU equals ``cached``'s. Run it with the machine to itself. Each finished pair is
+the searched and the other pairs, the median ratio to ``cached``, on how many pairs
+its IoU equals ``cached``'s, and the size of the computed variants' caches (of an
+uninterrupted run). Run it with the machine to itself. Each finished pair is
 kept beside ``--json`` (``.partial.jsonl``) and skipped when the script is run again
 with the same settings: a pair's variants are always timed together.
 """
@@ -65,6 +73,7 @@ import json
 import os
 import shutil
 import tempfile
+from pathlib import Path
 from dataclasses import replace
 
 import numpy as np
@@ -136,6 +145,23 @@ def stop28_code():
         GraphDistances.__init__, fmaps.nearest_rows, matching.nearest_rows = saved
 
 
+def own_gradients(checkpoint: str):
+    """:class:`~partialmatch.matching.NetworkFeatures` whose calls take no gradient
+    operators, so that the orientation search gets each orientation's own (through the
+    cache), as until stop 32."""
+    from partialmatch.matching import NetworkFeatures
+
+    class OwnGradients(NetworkFeatures):
+        takes_gradients = False
+
+    return OwnGradients(checkpoint)
+
+
+def folder_bytes(root: str) -> int:
+    """The bytes of the files under ``root``."""
+    return sum(p.stat().st_size for p in Path(root).rglob("*") if p.is_file())
+
+
 @contextlib.contextmanager
 def cache_at(root: str | None):
     """``$PARTIALMATCH_CACHE`` set to ``root`` inside the block (unchanged for ``None``)."""
@@ -190,8 +216,8 @@ def main() -> None:
     ap.add_argument("--data-dir", default=None)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
-                    help="of cached, computed, unscreened, torch, stop25, stop26, stop27, stop28, stop29, stop31, stop32 "
-                         "(cached always runs)")
+                    help="of cached, computed, computed_own, own_gradients, unscreened, torch, stop25, stop26, stop27, "
+                         "stop28, stop29, stop31, stop32 (cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -200,12 +226,14 @@ def main() -> None:
     is_searched = {r["name"]: searched(r, "lbo") for r in ref["pairs"] if "lbo" in r["methods"]}
     names = read_name_lines(args.pairs, 1, "pair-name list") if args.pairs else list_pairs("shrec16-cuts",
                                                                                           args.data_dir)
-    empty = tempfile.mkdtemp(prefix="partialmatch-ab-cache-")
+    empty, empty_own = (tempfile.mkdtemp(prefix="partialmatch-ab-cache-") for _ in range(2))
     spread, spread64 = SpreadConfig(), SpreadConfig(precision="float64")
     search64 = DEFAULT_ORIENTATION.with_spread_precision("float64")
     # variant -> (orientation search, cache root, context, spreading, re-posing)
     every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext, spread, DEFAULT_REPOSE),
+             "computed_own": (DEFAULT_ORIENTATION, empty_own, contextlib.nullcontext, spread, DEFAULT_REPOSE),
+             "own_gradients": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "unscreened": (replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None), None,
                             contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "torch": (DEFAULT_ORIENTATION, None, torch_similarity, spread, DEFAULT_REPOSE),
@@ -217,7 +245,8 @@ def main() -> None:
              "stop29": (search64, None, contextlib.nullcontext, spread64, DEFAULT_REPOSE),
              "stop31": (search64, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
              "stop32": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE)}
-    keeping = ("cached", "computed", "unscreened")          # the others: the full shape's pass every pair
+    keeping = ("cached", "computed", "unscreened", "computed_own", "own_gradients")   # the full shape's features
+    reusing = ("cached", "computed", "unscreened")           # one gradient operator per searched part
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:
@@ -239,7 +268,8 @@ def main() -> None:
         for v in todo[n % len(todo):] + todo[:n % len(todo)]:
             orientation, root, context, spread, repose = variants[v]
             if (ckpt, v) not in matchers:
-                matchers[ckpt, v] = PartialMatcher(NetworkFeatures(ckpt), orientation=orientation, spread=spread,
+                net = NetworkFeatures(ckpt) if v in reusing else own_gradients(ckpt)
+                matchers[ckpt, v] = PartialMatcher(net, orientation=orientation, spread=spread,
                                                    repose=repose, keep_full_features=v in keeping)
             with cache_at(root), context():
                 res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
@@ -248,15 +278,21 @@ def main() -> None:
         append_row(partial, row, settings)
     order = {n: i for i, n in enumerate(names)}
     rows.sort(key=lambda r: order[r["name"]])
-    shutil.rmtree(empty, ignore_errors=True)          # the "computed" variant's cache (about 1 GB for all 120)
+    cache_bytes = {v: folder_bytes(root) for v, root in (("computed", empty), ("computed_own", empty_own))
+                   if v in variants}
+    for root in (empty, empty_own):                      # the computed variants' caches
+        shutil.rmtree(root, ignore_errors=True)
     summary = summarise(rows, list(variants))
     for v, s in summary.items():
         print(f"{v:<11} {s['pairs']:4d} pairs  {s['mean']:6.2f} s/pair  searched {s['mean_searched']:6.2f}  "
               f"others {s['mean_unsearched']:5.2f}  median ratio to cached {s['ratio_median']:.3f}  "
               f"IoU as cached on {s['same_iou']}  stages " +
               ", ".join(f"{k} {x:.2f}" for k, x in s["stages"].items()))
+    for v, n in cache_bytes.items():      # a resumed run's cache holds only the pairs of its last invocation
+        print(f"{v}: its cache took {n / 2 ** 20:.0f} MiB")
     if args.json:
-        write_result(args.json, {"threads": args.threads, "summary": summary, "rows": rows})
+        write_result(args.json, {"threads": args.threads, "summary": summary, "cache_bytes": cache_bytes,
+                                 "rows": rows})
 
 
 if __name__ == "__main__":

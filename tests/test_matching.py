@@ -678,3 +678,37 @@ def test_the_full_shapes_features_are_kept_for_the_next_pair_on_it(orientation):
     assert len(fresh.sizes) - len(kept.sizes) == 1
     prep = m_kept.prepare(lumpier, cap)                        # the last full shape's, read-only
     assert not prep.F_full.flags.writeable and kept.sizes.count(full.n_verts) == 2
+
+
+def test_a_rotated_parts_gradient_operators_are_its_own_and_the_search_gets_them_once(monkeypatch):
+    """A rotation about the centroid moves the tangent frames with the mesh: its gradient
+    operators equal the part's own up to rounding, and so do the network's features with
+    either. The search gets them once and passes them to every rotation's pass."""
+    import partialmatch.matching as matching
+    from partialmatch.geometry import get_operators, gradient_operators
+    from partialmatch.matching import NetworkFeatures, _rotated_features
+
+    part = submesh(icosphere(3), icosphere(3).vertices[:, 2] > -0.4)
+    R = octahedral_rotations()[9]
+    moved = rotated_about_centroid(part, R)
+    own, base = gradient_operators(moved), gradient_operators(part)
+    np.testing.assert_allclose(own.grad_x.toarray(), base.grad_x.toarray(), atol=1e-9 * abs(base.grad_x).max())
+    np.testing.assert_allclose(own.grad_y.toarray(), base.grad_y.toarray(), atol=1e-9 * abs(base.grad_y).max())
+    net = NetworkFeatures("synthetic")
+    ops = get_operators(part, k=net.k_operators, cache=False)
+    F_own, F_base = net(moved, ops, gradients=own), net(moved, ops, gradients=base)
+    np.testing.assert_allclose(F_base, F_own, rtol=0, atol=1e-5 * np.abs(F_own).max())
+
+    asked, given = [], []
+    monkeypatch.setattr(matching, "get_gradient_operators", lambda mesh: asked.append(mesh) or base)
+
+    class Recording(_XYZ):
+        takes_gradients = True
+
+        def __call__(self, mesh, ops, gradients=None):
+            given.append(gradients)
+            return super().__call__(mesh, ops)
+
+    got = list(_rotated_features(Recording(), part, ops, octahedral_rotations()))
+    assert len(got) == 24 and len(asked) == 1 and all(g is base for g in given)
+    np.testing.assert_allclose(asked[0].vertices, part.vertices, atol=1e-12)      # the part as given

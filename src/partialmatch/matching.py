@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, Dist
 from partialmatch.cache import Cache
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
-from partialmatch.geometry import Operators, get_operators, low_pass
+from partialmatch.geometry import GradientOperators, Operators, get_gradient_operators, get_operators, low_pass
 from partialmatch.mesh import Mesh, decimate, normalize_pair, rotated_about_centroid, total_area, vertex_density
 
 
@@ -117,6 +117,9 @@ class NetworkFeatures:
     checkpoint: str | Path | list | tuple | None = None
     device: str = "cpu"
     name: str = "diffusionnet"
+    #: the call takes ``gradients=`` (:func:`~partialmatch.training.extract_features`):
+    #: the orientation search passes the part's own to each of its rotations
+    takes_gradients: ClassVar[bool] = True
 
     def __post_init__(self):
         from partialmatch.training import checkpoint_list, load_feature_extractor
@@ -128,14 +131,15 @@ class NetworkFeatures:
     def k_operators(self) -> int:
         return max(int(m.cfg.k_eig) for m in self.models)
 
-    def __call__(self, mesh: Mesh, ops: Operators) -> np.ndarray:
+    def __call__(self, mesh: Mesh, ops: Operators, gradients: GradientOperators | None = None) -> np.ndarray:
         """``(n_verts, C)`` raw features of one model; ``(n_verts, sum of C)`` unit-length
-        ensemble features of several."""
+        ensemble features of several. ``gradients``: the mesh's gradient operators, or
+        those of a rigidly moved copy, to reuse (else got through the cache)."""
         from partialmatch.training import extract_features
 
         if len(self.models) == 1:
-            return extract_features(self.model, mesh, ops=ops)
-        parts = [unit_rows(extract_features(m, mesh, ops=ops)) for m in self.models]
+            return extract_features(self.model, mesh, ops=ops, gradients=gradients)
+        parts = [unit_rows(extract_features(m, mesh, ops=ops, gradients=gradients)) for m in self.models]
         return np.concatenate(parts, axis=1) / np.sqrt(len(parts))
 
 
@@ -503,11 +507,17 @@ def _rotated_features(features: "FeatureExtractor", part: Mesh, ops_part: Operat
     those of passes one by one; grouped, the network (torch) and the similarity passes
     (numpy) take turns a few times instead of 23, and each turn costs while the other
     library's threads are still spinning (docs/status.md, stop 26)."""
-    F = features(rotated_about_centroid(part, rotations[0]), ops_part)
+    first = rotated_about_centroid(part, rotations[0])
+    # a rotation about the centroid moves the tangent frames with the part, so each
+    # rotation's gradient operators are the part's own up to rounding: got once, not once
+    # per rotation (stop 33; on every rotation of the 31 searched CUTS parts the features
+    # were bit for bit those with each rotation's own operators)
+    kw = {"gradients": get_gradient_operators(first)} if getattr(features, "takes_gradients", False) else {}
+    F = features(first, ops_part, **kw)
     yield 0, F
     group = max(1, int(group_bytes // max(F.nbytes, 1)))
     for s in range(1, len(rotations), group):
-        batch = [features(rotated_about_centroid(part, R), ops_part) for R in rotations[s:s + group]]
+        batch = [features(rotated_about_centroid(part, R), ops_part, **kw) for R in rotations[s:s + group]]
         yield from zip(range(s, s + len(batch)), batch)
 
 

@@ -467,13 +467,17 @@ def load_feature_extractor(path: str | os.PathLike | None = None) -> DiffusionNe
     return _model_from_state(load_checkpoint(path), path)
 
 
-def extract_features(model: DiffusionNet, mesh: Mesh, ops=None, cache=True) -> np.ndarray:
+def extract_features(model: DiffusionNet, mesh: Mesh, ops=None, cache=True, gradients=None) -> np.ndarray:
     """Per-vertex features ``(n_verts, C)`` float64 of ``mesh`` (not normalised).
 
     ``ops``: a :class:`MeshTensors` of the mesh, or a :class:`partialmatch.geometry.Operators`
     (Neumann, at least ``model.cfg.k_eig`` eigenpairs) to reuse; otherwise computed
-    (through the cache). Meshes should be scaled like the training data (full shape
-    of area 1, :func:`partialmatch.mesh.normalize_pair`).
+    (through the cache). With an ``Operators``, ``gradients``: the mesh's
+    :class:`~partialmatch.geometry.GradientOperators` to reuse (else got through the
+    cache); those of a rigidly moved copy serve as well, as its tangent frames move with
+    it (:func:`~partialmatch.geometry.tangent_frames`), so the matrices are the same up
+    to rounding. Meshes should be scaled like the training data (full shape of area 1,
+    :func:`partialmatch.mesh.normalize_pair`).
     """
     k = model.cfg.k_eig
     if isinstance(ops, MeshTensors):
@@ -483,7 +487,7 @@ def extract_features(model: DiffusionNet, mesh: Mesh, ops=None, cache=True) -> n
 
         if ops.k < k:
             raise ValueError(f"operators have {ops.k} eigenpairs, the model needs {k}")
-        g = get_gradient_operators(mesh, cache=cache)
+        g = gradients if gradients is not None else get_gradient_operators(mesh, cache=cache)
         mt = MeshTensors.from_arrays(mesh.vertices, ops.mass, ops.evals[:k], ops.evecs[:, :k], g.grad_x, g.grad_y)
     else:
         mt = MeshTensors.from_mesh(mesh, k=k, cache=cache)
