@@ -73,7 +73,10 @@ def unit_rows(F: np.ndarray) -> np.ndarray:
 
 
 class FeatureExtractor(Protocol):
-    """Per-vertex features of a mesh: ``(mesh, ops) -> (n_verts, d)``."""
+    """Per-vertex features of a mesh: ``(mesh, ops) -> (n_verts, d)``. Optional
+    attributes: ``rotation_invariant = True`` (no orientation search), and
+    ``takes_gradients = True`` for a call that also takes ``gradients=`` (the mesh's
+    gradient operators, which the orientation search then gets once per part)."""
 
     name: str
     k_operators: int
@@ -685,7 +688,7 @@ class PartialMatcher:
         self.k_operators = int(k_operators or max(need))
         self.cache = cache
         self.keep_full_features = keep_full_features
-        self._full_features: tuple[str, np.ndarray] | None = None    # (key, features) of the last full shape
+        self._full_features: tuple | None = None    # (key, extractor, features) of the last full shape
 
     @classmethod
     def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu", **kw) -> "PartialMatcher":
@@ -704,12 +707,13 @@ class PartialMatcher:
         computed (and kept: one full shape, the last)."""
         if not self.keep_full_features:
             return self.features(full, ops)
-        key = Cache.key("full-features", str(id(self.features)), full.vertices, full.faces, k=ops.k)
-        if self._full_features is None or self._full_features[0] != key:
+        key = Cache.key("full-features", "", full.vertices, full.faces, k=ops.k)
+        kept = self._full_features
+        if kept is None or kept[0] != key or kept[1] is not self.features:
             F = np.asarray(self.features(full, ops))
             F.flags.writeable = False
-            self._full_features = (key, F)
-        return self._full_features[1]
+            self._full_features = kept = (key, self.features, F)
+        return kept[2]
 
     def prepare(self, full: Mesh, part: Mesh, normalize: bool = True) -> "Prepared":
         """Operators and features of a pair (the stages before the anchors). Both
