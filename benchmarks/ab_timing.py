@@ -73,8 +73,8 @@ import json
 import os
 import shutil
 import tempfile
-from pathlib import Path
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
