@@ -46,7 +46,7 @@ alike. Variants:
   (``OrientationSearch.spread``, stop 32);
 * ``stop32``: cached operators, the full shape's feature pass run for every pair, as
   until stop 32, where ``cached`` keeps the last full shape's features for the next
-  pair on it (``PartialMatcher(keep_full_features=True)``, stop 33), and each
+  pair on it (``PartialMatcher(keep_full_shape=True)``, stop 33), and each
   orientation's gradient operators read from the cache.
 
 The variants of stops 26 to 29 spread in float64, the orientation search's spreading
@@ -270,7 +270,7 @@ def main() -> None:
             if (ckpt, v) not in matchers:
                 net = NetworkFeatures(ckpt) if v in reusing else own_gradients(ckpt)
                 matchers[ckpt, v] = PartialMatcher(net, orientation=orientation, spread=spread,
-                                                   repose=repose, keep_full_features=v in keeping)
+                                                   repose=repose, keep_full_shape=v in keeping)
             with cache_at(root), context():
                 res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
             row[v] = {k: res[k] for k in ("seconds", "stage_seconds", "iou")}

@@ -667,7 +667,7 @@ def test_the_full_shapes_features_are_kept_for_the_next_pair_on_it(orientation):
     lumpier = full.with_vertices(full.vertices * 1.1)
     kept, fresh = Counting(), Counting()
     m_kept = PartialMatcher(kept, orientation=orientation, cache=False)
-    m_fresh = PartialMatcher(fresh, orientation=orientation, cache=False, keep_full_features=False)
+    m_fresh = PartialMatcher(fresh, orientation=orientation, cache=False, keep_full_shape=False)
     for f, p in ((full, cap), (full, other), (lumpier, cap)):
         a, b = m_kept.match(f, p), m_fresh.match(f, p)
         np.testing.assert_array_equal(a.region, b.region)
@@ -712,3 +712,19 @@ def test_a_rotated_parts_gradient_operators_are_its_own_and_the_search_gets_them
     got = list(_rotated_features(Recording(), part, ops, octahedral_rotations()))
     assert len(got) == 24 and len(asked) == 1 and all(g is base for g in given)
     np.testing.assert_allclose(asked[0].vertices, part.vertices, atol=1e-12)      # the part as given
+
+
+def test_the_full_shapes_operators_are_kept_without_a_disk_cache_too(monkeypatch):
+    """Without the disk cache, two parts of one full shape compute its operators once
+    (and each part's its own); another full shape's are computed afresh."""
+    import partialmatch.matching as matching
+
+    computed = []
+    real = matching.get_operators
+    monkeypatch.setattr(matching, "get_operators", lambda mesh, **kw: computed.append(mesh.n_verts) or real(mesh, **kw))
+    full, cap = _lumpy_sphere_and_cap()
+    other = submesh(full, full.vertices[:, 2] > 0.2)
+    m = PartialMatcher(_XYZ(), orientation=None, cache=False)
+    for f, p in ((full, cap), (full, other), (full.with_vertices(full.vertices * 1.1), cap)):
+        m.prepare(f, p)
+    assert computed.count(full.n_verts) == 2 and len(computed) == 5

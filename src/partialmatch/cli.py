@@ -521,8 +521,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
     s.add_argument("full", help="the full shape (.off/.ply/.obj)")
     s.add_argument("part", nargs="+",
-                   help="the partial shape; several are matched one after another to FULL, whose features are "
-                        "computed once (its operators too, unless $PARTIALMATCH_CACHE is empty); with --out, each "
+                   help="the partial shape; several are matched one after another to FULL, whose operators and "
+                        "features are computed once; with --out, each "
                         "part's files go to OUT/<its file name without extension>; with --json, one line per part")
     _feature_args(s)
     s.add_argument("--no-field", action="store_true", help="skip the neural field: the anchors are the region")

@@ -653,11 +653,13 @@ class PartialMatcher:
         k_operators: eigenpairs computed per shape (at least what the features and
             the field need).
         device: ``"cpu"`` or ``"cuda"`` for the field (features use their own).
-        keep_full_features: keep the last full shape's features for the next pair with
-            the same full shape (the same vertex and face bytes after normalisation,
-            :meth:`full_features`): a template matched to many parts, or a benchmark's
-            class, pays for its feature pass once. The features are those of a fresh
-            pass, so results are unchanged (stop 33; before, every pair ran it).
+        keep_full_shape: keep the last full shape's operators and features for the next
+            pair with the same full shape (the same vertex and face bytes after
+            normalisation, :meth:`kept_full`): a template matched to many parts, or a
+            benchmark's class, pays for its feature pass once, and for its operators
+            once even without the disk cache. They are what a fresh call gives, so
+            results are unchanged (stop 33; before, every pair ran the feature pass and
+            got the operators).
     """
 
     def __init__(self, features: FeatureExtractor, anchors: AnchorConfig | None = None,
@@ -667,7 +669,7 @@ class PartialMatcher:
                  orientation: OrientationSearch | None = DEFAULT_ORIENTATION,
                  region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE,
                  part_density: float | None = DEFAULT_PART_DENSITY, repose: RePose | None = DEFAULT_REPOSE,
-                 keep_full_features: bool = True):
+                 keep_full_shape: bool = True):
         if part_density is not None and not part_density > 0:
             raise ValueError(f"part_density must be positive or None, got {part_density}")
         self.region_scale = region_bounds(region_scale)
@@ -687,8 +689,8 @@ class PartialMatcher:
             need.append(refine.k_end)
         self.k_operators = int(k_operators or max(need))
         self.cache = cache
-        self.keep_full_features = keep_full_features
-        self._full_features: tuple | None = None    # (key, extractor, features) of the last full shape
+        self.keep_full_shape = keep_full_shape
+        self._kept_full: dict = {}        # the last full shape's "key", "operators" and "features"
 
     @classmethod
     def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu", **kw) -> "PartialMatcher":
@@ -700,20 +702,24 @@ class PartialMatcher:
     def operators(self, mesh: Mesh) -> Operators:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)
 
-    def full_features(self, full: Mesh, ops: Operators) -> np.ndarray:
-        """``(n_full, d)`` features of the full shape, read-only: with
-        ``keep_full_features``, those of the previous call on the same mesh (its vertex
-        and face bytes, and ``ops``' number of eigenpairs) and feature extractor, else
-        computed (and kept: one full shape, the last)."""
-        if not self.keep_full_features:
-            return self.features(full, ops)
-        key = Cache.key("full-features", "", full.vertices, full.faces, k=ops.k)
-        kept = self._full_features
-        if kept is None or kept[0] != key or kept[1] is not self.features:
-            F = np.asarray(self.features(full, ops))
-            F.flags.writeable = False
-            self._full_features = kept = (key, self.features, F)
-        return kept[2]
+    def kept_full(self, full: Mesh, what: str, make):
+        """``make()`` for the full shape ``full``: with ``keep_full_shape``, what it gave
+        on the previous call for the same full shape (its vertex and face bytes), the
+        same ``k_operators`` and feature extractor; ``what`` (``"operators"``,
+        ``"features"``) names it. One full shape is kept, the last."""
+        if not self.keep_full_shape:
+            return make()
+        key = (Cache.key("full-shape", "", full.vertices, full.faces), self.k_operators, id(self.features))
+        if self._kept_full.get("key") != key:        # the extractor is kept too, so its id is not reused
+            self._kept_full = {"key": key, "extractor": self.features}
+        if what not in self._kept_full:
+            self._kept_full[what] = make()
+        return self._kept_full[what]
+
+    def _read_only_features(self, mesh: Mesh, ops: Operators) -> np.ndarray:
+        F = np.asarray(self.features(mesh, ops))
+        F.flags.writeable = False                    # kept for later pairs: no caller may change it
+        return F
 
     def prepare(self, full: Mesh, part: Mesh, normalize: bool = True) -> "Prepared":
         """Operators and features of a pair (the stages before the anchors). Both
@@ -725,10 +731,11 @@ class PartialMatcher:
         t = time.perf_counter()
         source, (part, to_part, notes) = part, self.coarsened(full, part)
         source = source if to_part is not None else None         # kept only when ``part`` is its decimated copy
-        ops_f, ops_p = self.operators(full), self.operators(part)
+        ops_f = self.kept_full(full, "operators", lambda: self.operators(full))
+        ops_p = self.operators(part)
         sec["operators"] = time.perf_counter() - t
         t = time.perf_counter()
-        F_f = self.full_features(full, ops_f)
+        F_f = self.kept_full(full, "features", lambda: self._read_only_features(full, ops_f))
         if self.orientation is None or getattr(self.features, "rotation_invariant", False):
             F_p = self.features(part, ops_p)
             sec["features"] = time.perf_counter() - t
