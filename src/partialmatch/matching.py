@@ -84,7 +84,7 @@ class FeatureExtractor(Protocol):
     def __call__(self, mesh: Mesh, ops: Operators) -> np.ndarray: ...
 
 
-@dataclass
+@dataclass(frozen=True)
 class WKSFeatures:
     """Wave kernel signatures (Aubry et al. 2011) as features: no training, isometry
     invariant, but blind to symmetry and disturbed near a partial shape's cuts."""
@@ -459,6 +459,63 @@ def repose_option(text: str | None, default: RePose | None = DEFAULT_REPOSE) -> 
     return replace(default or RePose(), k=k, rounds=rounds)
 
 
+@dataclass(frozen=True)
+class WKSStart:
+    """A second start for parts on which the network's features fail even after
+    re-posing (not in the paper; stop 34). The xyz-input network fails on parts in poses
+    far from the full shape's (a crouching or lying body, CUTS victoria), and re-posing
+    cannot mend that: its first map is wrong, and the part is moved to the wrong place.
+    Wave kernel signatures do not see the pose. So when the last re-posed pass finds
+    fewer than ``gate`` of the part's vertices in mutual nearest-neighbour pairs, a pass
+    with WKS features (:class:`WKSFeatures`; anchors, filter and spreading as the
+    matcher's first pass, no field) gives a map, the part is re-posed along it
+    (:class:`RePose`, the matcher's), and its network features are extracted again.
+    If those find more mutual pairs than the network's own re-posed pass, the pair is
+    matched from them (``rounds`` further re-posed rounds, then the field) and the
+    result's notes say so; else the network's result stands. WKS cannot tell left from
+    right, but the network on the re-posed part can, where the WKS map brought it near
+    the right pose.
+
+    Attributes:
+        gate: the fraction of partial vertices in mutual pairs (cosine, the last
+            re-posed pass) below which the WKS start is tried.
+        rounds: re-posed rounds after the WKS one (``0``: the field is fitted to the
+            anchors of the part re-posed along the WKS map).
+        features: the WKS descriptors of the start.
+    """
+
+    gate: float = 0.05
+    rounds: int = 0
+    features: WKSFeatures = WKSFeatures()
+
+    def __post_init__(self):
+        if not 0.0 < self.gate <= 1.0:
+            raise ValueError(f"WKSStart.gate must lie in (0, 1], not {self.gate}")
+        if self.rounds < 0:
+            raise ValueError(f"WKSStart.rounds must be at least 0, not {self.rounds}")
+
+
+#: the default pipeline's WKS start (:class:`PartialMatcher`'s ``wks_start``; ``None``: none)
+DEFAULT_WKS_START: WKSStart | None = None
+
+
+def wks_start_option(text: str | None, default: WKSStart | None = DEFAULT_WKS_START) -> WKSStart | None:
+    """The WKS start of ``--wks-start``: ``"G"`` (tried below a mutual fraction ``G``),
+    ``"GxR"`` (then ``R`` re-posed rounds) or ``"off"``; ``None``: ``default``
+    (:data:`DEFAULT_WKS_START`). Raises ``ValueError`` on anything else."""
+    if text is None:
+        return default
+    text = text.strip().lower()
+    if text == "off":
+        return None
+    g, x, rounds = text.partition("x")
+    try:
+        return WKSStart(gate=float(g), rounds=int(rounds if x else 0))
+    except ValueError as e:
+        raise ValueError(f"expected G, GxR or off ({e})" if "WKSStart" in str(e)
+                         else f"expected G, GxR or off, got {text!r}") from None
+
+
 def mutual_stats(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> dict:
     """:func:`~partialmatch.anchors.similarity_stats` in cosine similarity without the
     softmax mass: what :func:`mutual_fraction` and the default anchor rule (mutual
@@ -650,6 +707,10 @@ class PartialMatcher:
             features are extracted again with its coordinates moved along the first
             map, and the pair matched again. Not for rotation-invariant features.
             ``match --repose``.
+        wks_start: where the network's features find too few mutual pairs even after
+            re-posing, re-pose the part along a WKS match instead and keep that if its
+            features then find more (:class:`WKSStart`; ``None``: never). Only with
+            re-posing and the field. ``match --wks-start``.
         k_operators: eigenpairs computed per shape (at least what the features and
             the field need).
         device: ``"cpu"`` or ``"cuda"`` for the field (features use their own).
@@ -669,12 +730,13 @@ class PartialMatcher:
                  orientation: OrientationSearch | None = DEFAULT_ORIENTATION,
                  region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE,
                  part_density: float | None = DEFAULT_PART_DENSITY, repose: RePose | None = DEFAULT_REPOSE,
-                 keep_full_shape: bool = True):
+                 keep_full_shape: bool = True, wks_start: WKSStart | None = DEFAULT_WKS_START):
         if part_density is not None and not part_density > 0:
             raise ValueError(f"part_density must be positive or None, got {part_density}")
         self.region_scale = region_bounds(region_scale)
         self.part_density = part_density
         self.repose = repose
+        self.wks_start = wks_start
         self.features = features
         self.orientation = orientation
         self.anchor_config = anchors or AnchorConfig()
@@ -829,11 +891,13 @@ class PartialMatcher:
                        refine: ZoomOutConfig | None | str = "default",
                        consistency: ConsistencyConfig | None | str = "default",
                        spread: SpreadConfig | None | str = "default",
-                       repose: RePose | None | str = "default") -> MatchResult:
+                       repose: RePose | None | str = "default",
+                       wks_start: WKSStart | None | str = "default") -> MatchResult:
         """Anchors, field, region and map of a prepared pair, then as many re-posed
-        passes as ``repose`` says. ``anchors``, ``field``, ``refine``, ``consistency``,
-        ``spread`` and ``repose`` override the matcher's settings for this call
-        (``None``: that stage off)."""
+        passes as ``repose`` says, and the :class:`WKSStart` where ``wks_start`` asks for
+        it. ``anchors``, ``field``, ``refine``, ``consistency``, ``spread``, ``repose``
+        and ``wks_start`` override the matcher's settings for this call (``None``: that
+        stage off)."""
         sec = dict(prep.seconds)
         notes: list[str] = list(prep.notes)
         full, part = prep.full, prep.part
@@ -842,26 +906,24 @@ class PartialMatcher:
         cc = self.consistency_config if isinstance(consistency, str) else consistency
         sc = self.spread_config if isinstance(spread, str) else spread
         rp = repose_for(self.features, self.repose if isinstance(repose, str) else repose)
+        ws = self.wks_start if isinstance(wks_start, str) else wks_start
         full_area, target = total_area(full), total_area(part if prep.part_source is None else prep.part_source)
         if target > full_area:
             notes.append(f"the part's area is {target / full_area:.2f}× the full shape's: "
                          "the whole full shape is taken as the target")
             target = full_area
         rule, source, to_part = anchors or self.anchor_config, prep.part_source, prep.to_part
-        passes = 1 + (rp.rounds if rp is not None else 0)
-        for i in range(passes):
-            if i > 0:                # the part moved along the last pass's map (made with spread_i, no field)
-                prep, seconds = prep.reposed((rule, cc, spread_i, rc), out.map, rp, self.features)
-                sec["repose"] = sec.get("repose", 0.0) + seconds
-            last = i == passes - 1
-            spread_i = rp.first_spread if not last and rp.first_spread != "matcher" and sc is not None else sc
-            out = self._one_pass(prep, rule, fc if last else None, rc, cc, spread_i, target)
-            for k, v in out.seconds.items():
-                sec[k] = sec.get(k, 0.0) + v
+        settings = (rule, fc, rc, cc, sc, rp, target)
+        last, out = self._passes(prep, settings, rp.rounds if rp is not None else 0, sec)
+        started, wks_note = (self._wks_started(prep, last, settings, ws, sec)
+                             if ws is not None and rp is not None and fc is not None else (None, None))
+        out = started or out
         notes.extend(out.notes)
         if rp is not None:
             notes.append(f"re-posed {rp.rounds}×: the part's features extracted again with its coordinates moved "
                          f"{rp.strength:g}× along the map (low-passed on {rp.k} eigenvectors)")
+        if wks_note is not None:
+            notes.append(wks_note)
         pmap, refined = out.map, out.refined
         if to_part is not None:                  # from the decimated part back to the part's own vertices
             t = time.perf_counter()
@@ -872,6 +934,56 @@ class PartialMatcher:
         return MatchResult(region=out.region, probabilities=out.probabilities, anchors=out.anchors, map=pmap,
                            seconds=sec, target_area=target / full_area, notes=notes, full=full, part=part,
                            refined_map=refined)
+
+    def _passes(self, prep: "Prepared", settings: tuple, rounds: int, sec: dict[str, float]
+                ) -> tuple["Prepared", "_Pass"]:
+        """``1 + rounds`` passes from ``prep``, each after the first on the part re-posed
+        along the previous pass's map (made without the field); the last fits the field.
+        ``settings``: ``(rule, field, refine, consistency, spread, repose, target area)``
+        of :meth:`match_prepared`. Each pass's seconds are added into ``sec``. Returns the
+        last pass's prepared pair and the pass."""
+        rule, fc, rc, cc, sc, rp, target = settings
+        for i in range(rounds + 1):
+            if i > 0:                # the part moved along the last pass's map (made with spread_i, no field)
+                prep, seconds = prep.reposed((rule, cc, spread_i, rc), out.map, rp, self.features)
+                sec["repose"] = sec.get("repose", 0.0) + seconds
+            last = i == rounds
+            spread_i = rp.first_spread if not last and rp.first_spread != "matcher" and sc is not None else sc
+            out = self._one_pass(prep, rule, fc if last else None, rc, cc, spread_i, target)
+            for k, v in out.seconds.items():
+                sec[k] = sec.get(k, 0.0) + v
+        return prep, out
+
+    def _wks_started(self, first: "Prepared", last: "Prepared", settings: tuple, start: WKSStart,
+                     sec: dict[str, float]) -> tuple["_Pass | None", str | None]:
+        """The :class:`WKSStart` of a pair whose network passes ended on ``last`` (from
+        ``first``, the pair as prepared): the passes from the part re-posed along a WKS
+        match, or ``None`` where they are not tried or not better; and the note saying
+        which (``None`` where the gate passed the network's match). Its own seconds go to
+        ``sec["wks_start"]``, those of the passes it keeps to their stages. The WKS pass
+        and the re-posed features are computed once per pair and start."""
+        rule, fc, rc, cc, sc, rp, target = settings
+        given = last.mutual_fraction(rule)
+        if given >= start.gate:
+            return None, None
+        t = time.perf_counter()
+        full, part = first.full, first.part
+        spread_first = rp.first_spread if rp.first_spread != "matcher" and sc is not None else sc
+        key = ("wks", start.features, rule, cc, spread_first)
+        if key not in first._memo:     # the WKS pass's map, as the matcher's first pass makes it (no field)
+            W_full = self.kept_full(full, ("wks", start.features), lambda: start.features(full, first.ops_full))
+            wks = Prepared(full, part, first.ops_full, first.ops_part, W_full,
+                           start.features(part, first.ops_part), {}, distances=first.distances)
+            first._memo[key] = self._one_pass(wks, rule, None, None, cc, spread_first, target).map
+        moved, _ = first.reposed(key, first._memo[key], rp, self.features)
+        score = moved.mutual_fraction(rule)
+        sec["wks_start"] = time.perf_counter() - t
+        head = (f"WKS start: {given:.1%} of partial vertices in mutual pairs after re-posing (gate "
+                f"{start.gate:.0%}); re-posed along a WKS match instead, {score:.1%}")
+        if score <= given:
+            return None, head + ": kept the network's own re-posed match"
+        _, out = self._passes(moved, settings, start.rounds, sec)
+        return out, head + f": matched from there ({start.rounds} more re-posed rounds)"
 
     def _one_pass(self, prep: "Prepared", rule: AnchorConfig, fc: FieldConfig | None, rc: ZoomOutConfig | None,
                   cc: ConsistencyConfig | None, sc: SpreadConfig | None, target: float) -> "_Pass":
@@ -974,6 +1086,8 @@ class Prepared:
                                    seconds + time.perf_counter() - t)
             elif consistency is None:
                 t = time.perf_counter()
+                if uses_mutual_stats(rule) and self.similarity is None:    # kept: mutual_fraction reads them
+                    self.similarity = mutual_stats(self.F_full, self.F_part, rule.chunk_bytes)
                 stats = self.similarity if uses_mutual_stats(rule) else None
                 self._memo[key] = (find_anchors(self.F_full, self.F_part, rule, stats=stats),
                                    time.perf_counter() - t)
@@ -983,6 +1097,14 @@ class Prepared:
                 filtered = consistent_anchors(self.full, self.part, raw, consistency, self.distances)
                 self._memo[key] = (filtered, seconds + time.perf_counter() - t)
         return self._memo[key]
+
+    def mutual_fraction(self, rule: AnchorConfig) -> float:
+        """:func:`mutual_fraction` of this pair's features: from the similarity the
+        anchors under ``rule`` computed or will reuse (:func:`uses_mutual_stats`), which
+        are kept, else from a pass of its own."""
+        if self.similarity is None and uses_mutual_stats(rule):
+            self.similarity = mutual_stats(self.F_full, self.F_part, rule.chunk_bytes)
+        return mutual_fraction(self.F_full, self.F_part, stats=self.similarity)
 
     def reposed(self, key: tuple, part_map: np.ndarray, repose: RePose,
                 features: FeatureExtractor) -> tuple["Prepared", float]:
