@@ -728,3 +728,144 @@ def test_the_full_shapes_operators_are_kept_without_a_disk_cache_too(monkeypatch
     for f, p in ((full, cap), (full, other), (full.with_vertices(full.vertices * 1.1), cap)):
         m.prepare(f, p)
     assert computed.count(full.n_verts) == 2 and len(computed) == 5
+
+
+class _Near:
+    """Features that say where a vertex is in space (Gaussian bumps about a grid of
+    points): like the xyz-input network, they fail on a part moved away from its place."""
+
+    k_operators = 30
+
+    def __init__(self):
+        g = np.linspace(-1.5, 1.5, 8)
+        self.centres = np.stack(np.meshgrid(g, g, g), -1).reshape(-1, 3)
+
+    def __call__(self, mesh, ops):
+        return np.exp(-((mesh.vertices[:, None, :] - self.centres[None]) ** 2).sum(-1) / 0.05)
+
+
+class _PoseBlind:
+    """A stand-in for WKS that places every partial vertex right whatever the part's pose:
+    each vertex's features are the bumps of its true place on ``full`` (the part's
+    ``vertex_map``), as a pose-blind descriptor would on an ideal pair."""
+
+    k_operators = 30
+
+    def __init__(self, full):
+        self.full, self.near = full, _Near()
+
+    def __call__(self, mesh, ops):
+        at = self.full.vertices if mesh.n_verts == self.full.n_verts else self.full.vertices[mesh.vertex_map]
+        return self.near(mesh.with_vertices(at), ops)
+
+
+def _moved_cap():
+    """The lumpy sphere, its cap, and the cap moved off its place, where ``_Near`` puts it
+    wrong and re-posing along that map does not mend it."""
+    from partialmatch.mesh import Mesh
+
+    full, cap = _lumpy_sphere_and_cap()
+    return full, cap, Mesh(cap.vertices + [0.8, 0.0, 0.0], cap.faces, vertex_map=cap.vertex_map)
+
+
+def test_a_wks_start_matches_from_a_pose_blind_start_where_the_features_fail():
+    """Below its gate the start re-poses the part along the pose-blind match; the features
+    of that part find more mutual pairs, so the pair is matched from there, the map is
+    right, and the notes and seconds say so; its passes are computed once per pair."""
+    from partialmatch.fields import FieldConfig
+    from partialmatch.matching import WKSStart
+
+    full, cap, moved = _moved_cap()
+    kw = dict(orientation=None, cache=False, field=FieldConfig(steps=30, batch=None))
+    plain = PartialMatcher(_Near(), **kw).match(full, moved, normalize=False)
+    assert np.mean(plain.map == cap.vertex_map) < 0.1               # the features fail, re-posed or not
+    start = WKSStart(gate=1.0, features=_PoseBlind(full))
+    m = PartialMatcher(_Near(), wks_start=start, **kw)
+    prep = m.prepare(full, moved, normalize=False)
+    res = m.match_prepared(prep)
+    assert np.mean(res.map == cap.vertex_map) > 0.9
+    assert np.mean(res.region[cap.vertex_map]) > 0.9 and res.seconds["wks_start"] > 0
+    note = [n for n in res.notes if n.startswith("WKS start")]
+    assert len(note) == 1 and "matched from there (0 more re-posed rounds)" in note[0]
+    memo = len(prep._memo)
+    again = m.match_prepared(prep, wks_start=WKSStart(gate=1.0, rounds=1, features=start.features))
+    assert "matched from there (1 more re-posed rounds)" in again.notes[-1]
+    np.testing.assert_array_equal(m.match_prepared(prep).map, res.map)   # the start's passes were kept
+    assert len(prep._memo) == memo
+
+
+def test_a_wks_start_above_its_gate_or_not_better_changes_nothing():
+    """A part whose re-posed features find at least ``gate`` of its vertices in mutual
+    pairs is not started again, and a start whose features find fewer keeps the
+    network's match: the result is the one without it, and only the second says so."""
+    from partialmatch.fields import FieldConfig
+    from partialmatch.matching import WKSStart
+
+    full, cap, moved = _moved_cap()
+    kw = dict(orientation=None, cache=False, field=FieldConfig(steps=30, batch=None))
+    m = PartialMatcher(_Near(), **kw)
+    prep = m.prepare(full, moved, normalize=False)
+    off = m.match_prepared(prep, wks_start=None)
+    given = next(v[0] for k, v in prep._memo.items() if k[0] == "repose").mutual_fraction(m.anchor_config)
+    for start, says in ((WKSStart(gate=given, features=_PoseBlind(full)), False),
+                        (WKSStart(gate=1.0, features=_Near()), True)):      # the same features: no more pairs
+        res = m.match_prepared(prep, wks_start=start)
+        np.testing.assert_array_equal(res.region, off.region)
+        np.testing.assert_array_equal(res.map, off.map)
+        assert any("kept the network's own re-posed match" in n for n in res.notes) == says
+        assert ("wks_start" in res.seconds) == says
+    assert not any("WKS" in n for n in off.notes)
+
+
+def test_prepared_mutual_fraction_is_the_features_own_and_the_anchors_reuse_it():
+    from partialmatch.anchors import AnchorConfig, find_anchors
+    from partialmatch.matching import mutual_fraction
+
+    full, cap, moved = _moved_cap()
+    m = PartialMatcher(_Near(), orientation=None, cache=False, repose=None)
+    rule = AnchorConfig()
+    first, second = m.prepare(full, moved, normalize=False), m.prepare(full, moved, normalize=False)
+    assert first.mutual_fraction(rule) == mutual_fraction(first.F_full, first.F_part)
+    anchors, _ = second.anchors(rule, None)                   # the anchors compute the stats and keep them
+    assert second.similarity is not None and second.mutual_fraction(rule) == first.mutual_fraction(rule)
+    fresh = find_anchors(second.F_full, second.F_part, rule)
+    np.testing.assert_array_equal(anchors.mask, fresh.mask)
+    np.testing.assert_array_equal(first.anchors(rule, None)[0].mask, fresh.mask)
+
+
+def test_wks_start_option_and_its_cli_errors(capsys, tmp_path):
+    from partialmatch.cli import main
+    from partialmatch.io import write_mesh
+    from partialmatch.matching import DEFAULT_WKS_START, WKSStart, wks_start_option
+
+    assert wks_start_option(None) == DEFAULT_WKS_START and wks_start_option("off") is None
+    assert wks_start_option("0.05") == WKSStart(gate=0.05) and wks_start_option("0.1x1") == WKSStart(0.1, rounds=1)
+    for bad in ("five", "0", "1.5", "0.05x-1", "0.05x"):
+        with pytest.raises(ValueError):
+            wks_start_option(bad)
+    mesh = tmp_path / "s.off"
+    write_mesh(mesh, icosphere(1))
+    for argv in (["match", str(mesh), str(mesh), "--wks-start", "five"],
+                 ["match", str(mesh), str(mesh), "--p2p", "--wks-start", "0.05"]):
+        _assert_one_line_error(capsys, main(argv), "--wks-start")
+
+
+def test_wks_start_rule_rows_are_the_matchers_own_results():
+    """``tune_wks_start``'s variants are what its docstring says: ``off`` the default
+    pipeline, the others :class:`WKSStart` with their gate and rounds."""
+    from partialmatch.matching import WKSStart
+    from partialmatch.metrics import region_scores
+
+    tune = load_benchmark("tune_wks_start")
+    pair = _tuning_pair()
+    matcher = PartialMatcher(_XYZ(), orientation=None, cache=False)
+    row = tune.pair_row(matcher, pair, tune.VARIANTS)
+    assert list(row["iou"]) == list(tune.VARIANTS) == list(row["started"]) and tune.DEFAULT == "off"
+    assert set(row["started"].values()) <= {"not tried", "kept", "switched"} and row["started"]["off"] == "not tried"
+
+    def iou(start):
+        res = PartialMatcher(_XYZ(), orientation=None, cache=False, wks_start=start).match(pair.full, pair.part,
+                                                                                            normalize=False)
+        return region_scores(res.region, pair.gt_region(), pair.full_areas)["iou"]
+
+    assert row["iou"]["off"] == iou(None) and row["iou"]["g10x1"] == iou(WKSStart(gate=0.10, rounds=1))

@@ -32,7 +32,8 @@ from partialmatch.errors import CheckpointError, DatasetError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
 from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY, DEFAULT_REGION_SCALE, DEFAULT_REPOSE,
-                                   NetworkFeatures, OrientationSearch, PartialMatcher, RePose, WKSFeatures)
+                                   DEFAULT_WKS_START, NetworkFeatures, OrientationSearch, PartialMatcher, RePose,
+                                   WKSFeatures, WKSStart)
 from partialmatch.metrics import geodesic_errors, region_scores
 
 METHODS = ("anchors", "lbo", "lbo-nospread", "lbo-all", "rff", "wks+lbo")
@@ -84,6 +85,7 @@ class BenchConfig:
     #                                              field's level set, or one fixed scale (PartialMatcher; --region-scale)
     part_density: float | None = DEFAULT_PART_DENSITY   # decimate denser parts (PartialMatcher; --part-density)
     repose: RePose | None = DEFAULT_REPOSE   # the network methods' re-posing (PartialMatcher; --repose)
+    wks_start: WKSStart | None = DEFAULT_WKS_START   # the network methods' WKS start (PartialMatcher; --wks-start)
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -347,7 +349,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
             matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
                                             field=config.field, device=config.device, spread=config.spread,
                                             orientation=config.orientation, region_scale=config.region_scale,
-                                            part_density=config.part_density, repose=config.repose)
+                                            part_density=config.part_density, repose=config.repose,
+                                            wks_start=config.wks_start)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
         row["weights"] = weights_id(ckpt, ids) if ckpt else None

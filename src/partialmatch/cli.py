@@ -122,7 +122,7 @@ def _spread_from_args(args: argparse.Namespace):
 PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
                          ("--region-scale", "region_scale"), ("--part-density", "part_density"),
                          ("--spread-rounds", "spread_rounds"), ("--spread-landmarks", "spread_landmarks"),
-                         ("--spread-precision", "spread_precision"))
+                         ("--spread-precision", "spread_precision"), ("--wks-start", "wks_start"))
 
 
 def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
@@ -163,6 +163,17 @@ def _repose_from_args(args: argparse.Namespace, p2p: bool = False):
         raise PartialMatchError(f"--repose: {e}") from None
 
 
+def _wks_start_from_args(args: argparse.Namespace):
+    """--wks-start ``G``, ``GxR`` (R more re-posed rounds) or ``off``; when not given
+    :data:`~partialmatch.matching.DEFAULT_WKS_START`."""
+    from partialmatch.matching import wks_start_option
+
+    try:
+        return wks_start_option(getattr(args, "wks_start", None))
+    except ValueError as e:
+        raise PartialMatchError(f"--wks-start: {e}") from None
+
+
 def _orientation_from_args(args: argparse.Namespace):
     """The OrientationSearch of --orientation-search: ``gated`` (the default,
     DEFAULT_ORIENTATION), ``always`` (the flag alone) or ``off`` (None); with
@@ -189,7 +200,8 @@ def _matcher_from_args(args: argparse.Namespace):
     orientation = _orientation_from_args(args)
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
                           refine=refine, spread=spread, orientation=orientation, region_scale=_region_scale_from_args(args),
-                          part_density=_part_density_from_args(args), repose=_repose_from_args(args))
+                          part_density=_part_density_from_args(args), repose=_repose_from_args(args),
+                          wks_start=_wks_start_from_args(args))
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -376,7 +388,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                          orientation=_orientation_from_args(args),
                          region_scale=_region_scale_from_args(args),
                          part_density=_part_density_from_args(args),
-                         repose=_repose_from_args(args))
+                         repose=_repose_from_args(args),
+                         wks_start=_wks_start_from_args(args))
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -509,6 +522,11 @@ def build_parser() -> argparse.ArgumentParser:
                             "chosen on training pairs in stop 28 (docs/anchors.md). Partial-to-partial (--p2p, "
                             "bench cp2p): shape 2 is moved along its placement on shape 1; default 10x2, two rounds, "
                             "chosen on training pairs in stop 31 (docs/p2p.md, table K)")
+        s.add_argument("--wks-start", default=None, metavar="G|GxR|off",
+                       help="partial-to-full, network features with re-posing: where the re-posed part has under "
+                            "G of its vertices in mutual pairs, re-pose it along a WKS match instead (WKS does not "
+                            "see the pose) and match from there if its features then find more; GxR: R more "
+                            "re-posed rounds before the field; off: never (default: off; docs/anchors.md)")
         s.add_argument("--orientation-search", nargs="?", const="always", default=None,
                        choices=("gated", "always", "off"), metavar="gated|always|off",   # matching.ORIENTATION_MODES
                        help="partial-to-full, network features: try the part's features in 24 orientations, for a "
