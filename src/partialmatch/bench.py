@@ -116,6 +116,7 @@ def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> 
         s["seconds"] = float(res.seconds["total"])  # as if this method ran alone, operators included
         s["stage_seconds"] = {k: round(float(v), 4) for k, v in res.seconds.items() if k != "total"}
         s["anchors"] = int(res.anchors.sum())
+        s["mutual_fraction"] = res.mutual_fraction           # the features' agreement: a confidence
         if method in GEODESIC_METHODS and config.geodesic_samples:
             err = geodesic_errors(pair.full.vertices, pair.full.faces, res.map, pair.corr.nearest_vertex(),
                                   max_sources=config.geodesic_samples, seed=0)

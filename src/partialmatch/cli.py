@@ -301,14 +301,15 @@ def _cmd_match(args: argparse.Namespace) -> int:
         summary = {
             "full": str(args.full), "part": str(path),
             "region_vertices": int(res.region.sum()), "anchors": int(res.anchors.sum()),
-            "target_area": res.target_area, "seconds": res.seconds, "notes": res.notes,
-            "files": {k: str(v) for k, v in files.items()},
+            "target_area": res.target_area, "mutual_fraction": res.mutual_fraction, "seconds": res.seconds,
+            "notes": res.notes, "files": {k: str(v) for k, v in files.items()},
         }
         if args.json:                        # one object per line, a line per part
             print(json.dumps(summary), flush=True)
             continue
         print(f"region: {summary['region_vertices']} of {res.full.n_verts} full-shape vertices "
-              f"({summary['anchors']} anchors; part area {res.target_area:.3f} of the full shape's)")
+              f"({summary['anchors']} anchors; part area {res.target_area:.3f} of the full shape's; "
+              f"{res.mutual_fraction:.1%} of partial vertices in mutual pairs)")
         _print_outcome(res.seconds, res.notes, files)
     return 0
 

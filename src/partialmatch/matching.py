@@ -166,6 +166,11 @@ class MatchResult:
             anchors, field and map of every pass added up).
         target_area: the part's area relative to the full shape's (after normalisation).
         notes: fallbacks and warnings worth telling the user.
+        mutual_fraction: the fraction of partial vertices whose most similar full vertex
+            (cosine) has them as its most similar partial vertex, in the pass that made
+            the result (the last re-posed one): how well the features agree on this pair,
+            a confidence the user can check without a ground truth. Few mutual pairs
+            go with failed matches (:data:`LOW_MUTUAL_FRACTION`, docs/status.md).
     """
 
     region: np.ndarray
@@ -178,6 +183,7 @@ class MatchResult:
     full: Mesh | None = None
     part: Mesh | None = None
     refined_map: np.ndarray | None = None
+    mutual_fraction: float | None = None
 
     def original_region(self) -> np.ndarray:
         """``region`` on the full shape's original (file) vertices, 0 where a vertex was removed."""
@@ -493,6 +499,19 @@ class WKSStart:
             raise ValueError(f"WKSStart.gate must lie in (0, 1], not {self.gate}")
         if self.rounds < 0:
             raise ValueError(f"WKSStart.rounds must be at least 0, not {self.rounds}")
+
+
+#: below this fraction of partial vertices in mutual pairs (:attr:`MatchResult.mutual_fraction`)
+#: a match's notes warn that it is likely wrong (``None``: no warning). Chosen on pairs that
+#: are no model's test pairs (``benchmarks/confidence.py``, docs/status.md).
+LOW_MUTUAL_FRACTION: float | None = None
+
+
+def low_confidence_note(mutual: float) -> str:
+    """The note of a match below :data:`LOW_MUTUAL_FRACTION`."""
+    return (f"low confidence: only {mutual:.1%} of partial vertices are in mutual nearest-neighbour pairs "
+            f"(below {LOW_MUTUAL_FRACTION:.0%}); such matches were mostly wrong on the tuning pairs "
+            "(docs/status.md, \"How sure a match is\")")
 
 
 #: the default pipeline's WKS start (:class:`PartialMatcher`'s ``wks_start``; ``None``: none)
@@ -917,13 +936,16 @@ class PartialMatcher:
         last, out = self._passes(prep, settings, rp.rounds if rp is not None else 0, sec)
         started, wks_note = (self._wks_started(prep, last, settings, ws, sec)
                              if ws is not None and rp is not None and fc is not None else (None, None))
-        out = started or out
+        last, out = started or (last, out)
         notes.extend(out.notes)
+        mutual = last.mutual_fraction(rule)
         if rp is not None:
             notes.append(f"re-posed {rp.rounds}×: the part's features extracted again with its coordinates moved "
                          f"{rp.strength:g}× along the map (low-passed on {rp.k} eigenvectors)")
         if wks_note is not None:
             notes.append(wks_note)
+        if LOW_MUTUAL_FRACTION is not None and mutual < LOW_MUTUAL_FRACTION:
+            notes.append(low_confidence_note(mutual))
         pmap, refined = out.map, out.refined
         if to_part is not None:                  # from the decimated part back to the part's own vertices
             t = time.perf_counter()
@@ -933,7 +955,7 @@ class PartialMatcher:
         sec["total"] = sum(sec.values())
         return MatchResult(region=out.region, probabilities=out.probabilities, anchors=out.anchors, map=pmap,
                            seconds=sec, target_area=target / full_area, notes=notes, full=full, part=part,
-                           refined_map=refined)
+                           refined_map=refined, mutual_fraction=mutual)
 
     def _passes(self, prep: "Prepared", settings: tuple, rounds: int, sec: dict[str, float]
                 ) -> tuple["Prepared", "_Pass"]:
@@ -955,10 +977,11 @@ class PartialMatcher:
         return prep, out
 
     def _wks_started(self, first: "Prepared", last: "Prepared", settings: tuple, start: WKSStart,
-                     sec: dict[str, float]) -> tuple["_Pass | None", str | None]:
+                     sec: dict[str, float]) -> tuple[tuple["Prepared", "_Pass"] | None, str | None]:
         """The :class:`WKSStart` of a pair whose network passes ended on ``last`` (from
-        ``first``, the pair as prepared): the passes from the part re-posed along a WKS
-        match, or ``None`` where they are not tried or not better; and the note saying
+        ``first``, the pair as prepared): the last prepared pair and pass of the passes
+        from the part re-posed along a WKS match, or ``None`` where they are not tried or
+        not better; and the note saying
         which (``None`` where the gate passed the network's match). Its own seconds go to
         ``sec["wks_start"]``, those of the passes it keeps to their stages. The WKS pass
         and the re-posed features are computed once per pair and start."""
@@ -982,8 +1005,8 @@ class PartialMatcher:
                 f"{start.gate:.0%}); re-posed along a WKS match instead, {score:.1%}")
         if score <= given:
             return None, head + ": kept the network's own re-posed match"
-        _, out = self._passes(moved, settings, start.rounds, sec)
-        return out, head + f": matched from there ({start.rounds} more re-posed rounds)"
+        note = head + f": matched from there ({start.rounds} more re-posed rounds)"
+        return self._passes(moved, settings, start.rounds, sec), note
 
     def _one_pass(self, prep: "Prepared", rule: AnchorConfig, fc: FieldConfig | None, rc: ZoomOutConfig | None,
                   cc: ConsistencyConfig | None, sc: SpreadConfig | None, target: float) -> "_Pass":
