@@ -869,3 +869,47 @@ def test_wks_start_rule_rows_are_the_matchers_own_results():
         return region_scores(res.region, pair.gt_region(), pair.full_areas)["iou"]
 
     assert row["iou"]["off"] == iou(None) and row["iou"]["g10x1"] == iou(WKSStart(gate=0.10, rounds=1))
+
+
+def test_a_results_mutual_fraction_is_that_of_the_pass_that_made_it(monkeypatch):
+    """One pass: the fraction of the pair's features; re-posed: of the re-posed part's;
+    below ``LOW_MUTUAL_FRACTION`` the notes warn, and ``match --json`` reports it."""
+    import partialmatch.matching as matching
+    from partialmatch.matching import RePose, mutual_fraction
+
+    full, cap, moved = _moved_cap()
+    m = PartialMatcher(_Near(), orientation=None, cache=False, repose=None)
+    prep = m.prepare(full, moved, normalize=False)
+    assert m.match_prepared(prep).mutual_fraction == mutual_fraction(prep.F_full, prep.F_part)
+    res = m.match_prepared(prep, repose=RePose())
+    child = next(v[0] for k, v in prep._memo.items() if k[0] == "repose")
+    assert res.mutual_fraction == mutual_fraction(child.F_full, child.F_part) != mutual_fraction(prep.F_full,
+                                                                                                   prep.F_part)
+    assert not any(n.startswith("low confidence") for n in res.notes)
+    monkeypatch.setattr(matching, "LOW_MUTUAL_FRACTION", res.mutual_fraction + 0.01)
+    warned = m.match_prepared(prep, repose=RePose())
+    assert warned.notes[-1].startswith(f"low confidence: only {res.mutual_fraction:.1%}")
+
+
+def test_confidence_rule_takes_the_threshold_of_the_best_f1_and_reads_bench_rows(tmp_path):
+    import json
+
+    conf = load_benchmark("confidence")
+    iou = np.array([0.1, 0.2, 0.9, 0.3, 0.95, 0.8])
+    mutual = np.array([0.02, 0.04, 0.05, 0.09, 0.2, 0.3])
+    s = conf.flag_scores(iou, mutual, 0.045)                      # warns the first two, both failed
+    assert (s["failed"], s["flagged"], s["flagged_failed"]) == (3, 2, 2)
+    assert s["precision"] == 1.0 and s["recall"] == pytest.approx(2 / 3) and s["f1"] == pytest.approx(0.8)
+    rows = [{"name": str(i), "iou": a, "mutual_fraction": b} for i, (a, b) in enumerate(zip(iou, mutual))]
+    pick, table = conf.choose(rows)
+    f1 = {r["threshold"]: r["f1"] for r in table}
+    assert f1[0.05] == pytest.approx(0.8) and f1[0.1] == f1[0.15] == pytest.approx(6 / 7)   # all three failures
+    assert pick == 0.1                                           # the best F1, ties to the smaller threshold
+    assert conf.choose([{**r, "iou": 0.9} for r in rows])[0] is None   # no failures: no warning
+    bench = {"pairs": [{"name": "a", "methods": {"lbo": {"iou": 0.4, "mutual_fraction": 0.03}}}]}
+    (tmp_path / "b.json").write_text(json.dumps(bench))
+    assert conf.read_rows(str(tmp_path / "b.json")) == [{"name": "a", "iou": 0.4, "mutual_fraction": 0.03}]
+    del bench["pairs"][0]["methods"]["lbo"]["mutual_fraction"]
+    (tmp_path / "b.json").write_text(json.dumps(bench))
+    with pytest.raises(SystemExit, match="mutual_fraction"):
+        conf.read_rows(str(tmp_path / "b.json"))

@@ -502,16 +502,19 @@ class WKSStart:
 
 
 #: below this fraction of partial vertices in mutual pairs (:attr:`MatchResult.mutual_fraction`)
-#: a match's notes warn that it is likely wrong (``None``: no warning). Chosen on pairs that
-#: are no model's test pairs (``benchmarks/confidence.py``, docs/status.md).
-LOW_MUTUAL_FRACTION: float | None = None
+#: a match's notes warn that it is likely wrong (``None``: no warning). Chosen by a rule
+#: written before its rows (``benchmarks/confidence.py``, stop 34): of 0.02–0.15, the best
+#: F1 for finding the matches under IoU 0.5 among the 40 FAUST validation pairs and 40 CUTS
+#: training pairs of each fold model: 8 of the 9 matches it warned of there had failed, of
+#: 14 failures (docs/status.md, "How sure a match is").
+LOW_MUTUAL_FRACTION: float | None = 0.06
 
 
 def low_confidence_note(mutual: float) -> str:
     """The note of a match below :data:`LOW_MUTUAL_FRACTION`."""
     return (f"low confidence: only {mutual:.1%} of partial vertices are in mutual nearest-neighbour pairs "
-            f"(below {LOW_MUTUAL_FRACTION:.0%}); such matches were mostly wrong on the tuning pairs "
-            "(docs/status.md, \"How sure a match is\")")
+            f"(below {LOW_MUTUAL_FRACTION:.0%}): such matches are mostly wrong (8 of 9 on the tuning pairs "
+            "scored IoU under 0.5; docs/status.md, \"How sure a match is\")")
 
 
 #: the default pipeline's WKS start (:class:`PartialMatcher`'s ``wks_start``; ``None``: none)
@@ -981,8 +984,8 @@ class PartialMatcher:
         """The :class:`WKSStart` of a pair whose network passes ended on ``last`` (from
         ``first``, the pair as prepared): the last prepared pair and pass of the passes
         from the part re-posed along a WKS match, or ``None`` where they are not tried or
-        not better; and the note saying
-        which (``None`` where the gate passed the network's match). Its own seconds go to
+        not better; and the note saying which (``None`` where the gate passed the
+        network's match). Its own seconds go to
         ``sec["wks_start"]``, those of the passes it keeps to their stages. The WKS pass
         and the re-posed features are computed once per pair and start."""
         rule, fc, rc, cc, sc, rp, target = settings
@@ -1109,10 +1112,7 @@ class Prepared:
                                    seconds + time.perf_counter() - t)
             elif consistency is None:
                 t = time.perf_counter()
-                if uses_mutual_stats(rule) and self.similarity is None:    # kept: mutual_fraction reads them
-                    self.similarity = mutual_stats(self.F_full, self.F_part, rule.chunk_bytes)
-                stats = self.similarity if uses_mutual_stats(rule) else None
-                self._memo[key] = (find_anchors(self.F_full, self.F_part, rule, stats=stats),
+                self._memo[key] = (find_anchors(self.F_full, self.F_part, rule, stats=self._mutual_stats(rule)),
                                    time.perf_counter() - t)
             else:
                 raw, seconds = self.anchors(rule, None)
@@ -1121,13 +1121,20 @@ class Prepared:
                 self._memo[key] = (filtered, seconds + time.perf_counter() - t)
         return self._memo[key]
 
-    def mutual_fraction(self, rule: AnchorConfig) -> float:
-        """:func:`mutual_fraction` of this pair's features: from the similarity the
-        anchors under ``rule`` computed or will reuse (:func:`uses_mutual_stats`), which
-        are kept, else from a pass of its own."""
-        if self.similarity is None and uses_mutual_stats(rule):
+    def _mutual_stats(self, rule: AnchorConfig) -> dict | None:
+        """:func:`mutual_stats` of this pair's features where the anchors under ``rule``
+        use them (:func:`uses_mutual_stats`; else ``None``), computed once and kept in
+        :attr:`similarity` for the anchors and :meth:`mutual_fraction` alike."""
+        if not uses_mutual_stats(rule):
+            return None
+        if self.similarity is None:
             self.similarity = mutual_stats(self.F_full, self.F_part, rule.chunk_bytes)
-        return mutual_fraction(self.F_full, self.F_part, stats=self.similarity)
+        return self.similarity
+
+    def mutual_fraction(self, rule: AnchorConfig) -> float:
+        """:func:`mutual_fraction` of this pair's features, from the statistics its anchors
+        under ``rule`` compute or reuse (:meth:`_mutual_stats`), else from a pass of its own."""
+        return mutual_fraction(self.F_full, self.F_part, stats=self._mutual_stats(rule) or self.similarity)
 
     def reposed(self, key: tuple, part_map: np.ndarray, repose: RePose,
                 features: FeatureExtractor) -> tuple["Prepared", float]:
