@@ -71,14 +71,17 @@ def read_rows(path: str) -> list[dict]:
 
 def flag_scores(iou: np.ndarray, mutual: np.ndarray, threshold: float) -> dict:
     """The warning ``mutual < threshold`` as a detector of failures (``iou`` under
-    :data:`FAILED_BELOW`): counts, precision, recall and F1 (0 where undefined)."""
+    :data:`FAILED_BELOW`): counts, precision, recall and F1 (0 where undefined), and the
+    mean IoU of the warned matches and of the others (NaN where there are none)."""
     failed, flagged = iou < FAILED_BELOW, mutual < threshold
     hit = int((failed & flagged).sum())
     precision = hit / flagged.sum() if flagged.any() else 0.0
     recall = hit / failed.sum() if failed.any() else 0.0
     f1 = 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
+    mean = lambda m: float(iou[m].mean()) if m.any() else float("nan")
     return {"pairs": len(iou), "failed": int(failed.sum()), "flagged": int(flagged.sum()), "flagged_failed": hit,
-            "precision": float(precision), "recall": float(recall), "f1": float(f1)}
+            "precision": float(precision), "recall": float(recall), "f1": float(f1),
+            "mean_iou_flagged": mean(flagged), "mean_iou_others": mean(~flagged)}
 
 
 def choose(rows: list[dict]) -> tuple[float | None, list[dict]]:
@@ -101,15 +104,21 @@ def _print_table(table: list[dict]) -> None:
 
 def report(paths: list[str], threshold: float, plot: str | None = None) -> list[dict]:
     """Print and return each file's :func:`flag_scores` at ``threshold`` (and all files
-    pooled); with ``plot``, the fraction against the IoU, a panel per file."""
+    pooled) and the Spearman correlation of the fraction with the IoU; with ``plot``, the
+    fraction against the IoU, a panel per file."""
+    from scipy.stats import spearmanr
+
     sets = [(p, read_rows(p)) for p in paths]
     table = []
     for p, rows in sets + [("all", [r for _, rs in sets for r in rs])]:
         s = flag_scores(np.array([r["iou"] for r in rows]), np.array([r["mutual_fraction"] for r in rows]),
                         threshold)
+        s["spearman"] = float(spearmanr([r["mutual_fraction"] for r in rows], [r["iou"] for r in rows])[0])
         table.append({"set": p, "threshold": threshold, **s})
         print(f"{p}: {s['pairs']} pairs, {s['failed']} under IoU {FAILED_BELOW}; {s['flagged']} warned, "
-              f"{s['flagged_failed']} of them failed (precision {s['precision']:.2f}, recall {s['recall']:.2f})")
+              f"{s['flagged_failed']} of them failed (precision {s['precision']:.2f}, recall {s['recall']:.2f}); "
+              f"mean IoU {s['mean_iou_flagged']:.3f} warned, {s['mean_iou_others']:.3f} the others; "
+              f"Spearman {s['spearman']:.2f} between the fraction and the IoU")
         flagged = [r["name"] for r in rows if r["mutual_fraction"] < threshold]
         if p != "all" and flagged:
             print("  warned: " + ", ".join(f"{r['name']} ({r['iou']:.2f})" for r in rows
@@ -119,6 +128,7 @@ def report(paths: list[str], threshold: float, plot: str | None = None) -> list[
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        from matplotlib.ticker import FixedLocator, NullFormatter, PercentFormatter
 
         fig, axes = plt.subplots(1, len(sets), figsize=(4.2 * len(sets), 3.8), squeeze=False, sharey=True)
         for ax, (p, rows) in zip(axes[0], sets):
@@ -128,8 +138,13 @@ def report(paths: list[str], threshold: float, plot: str | None = None) -> list[
             ax.axvline(threshold, color="tab:red", lw=1, ls="--")
             ax.axhline(FAILED_BELOW, color="grey", lw=0.8, ls=":")
             ax.set_xscale("log")
+            ax.xaxis.set_major_locator(FixedLocator([0.01, 0.02, 0.05, 0.1, 0.2, 0.5]))
+            ax.xaxis.set_major_formatter(PercentFormatter(1.0, decimals=0))
+            ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel("partial vertices in mutual pairs")
-            ax.set_title(p.rsplit("/", 1)[-1].removesuffix(".json"), fontsize=9)
+            warned = int((x < threshold).sum())
+            ax.set_title(f"{p.rsplit('/', 1)[-1].removesuffix('.json')}: {len(rows)} pairs, {warned} warned",
+                         fontsize=9)
         axes[0][0].set_ylabel("IoU")
         fig.tight_layout()
         fig.savefig(plot, dpi=110)

@@ -906,9 +906,13 @@ def test_confidence_rule_takes_the_threshold_of_the_best_f1_and_reads_bench_rows
     assert f1[0.05] == pytest.approx(0.8) and f1[0.1] == f1[0.15] == pytest.approx(6 / 7)   # all three failures
     assert pick == 0.1                                           # the best F1, ties to the smaller threshold
     assert conf.choose([{**r, "iou": 0.9} for r in rows])[0] is None   # no failures: no warning
-    bench = {"pairs": [{"name": "a", "methods": {"lbo": {"iou": 0.4, "mutual_fraction": 0.03}}}]}
+    assert s["mean_iou_flagged"] == pytest.approx(0.15) and s["mean_iou_others"] == pytest.approx(0.7375)
+    bench = {"pairs": [{"name": "a", "methods": {"lbo": {"iou": 0.4, "mutual_fraction": 0.03}}},
+                       {"name": "b", "methods": {"lbo": {"iou": 0.9, "mutual_fraction": 0.2}}}]}
     (tmp_path / "b.json").write_text(json.dumps(bench))
-    assert conf.read_rows(str(tmp_path / "b.json")) == [{"name": "a", "iou": 0.4, "mutual_fraction": 0.03}]
+    assert conf.read_rows(str(tmp_path / "b.json"))[0] == {"name": "a", "iou": 0.4, "mutual_fraction": 0.03}
+    table = conf.report([str(tmp_path / "b.json")], 0.05, plot=str(tmp_path / "c.png"))
+    assert (tmp_path / "c.png").stat().st_size > 0 and [t["flagged_failed"] for t in table] == [1, 1]
     del bench["pairs"][0]["methods"]["lbo"]["mutual_fraction"]
     (tmp_path / "b.json").write_text(json.dumps(bench))
     with pytest.raises(SystemExit, match="mutual_fraction"):

@@ -23,7 +23,7 @@ def run_demo(out: str | Path = "partialmatch-demo", features: str = "network", c
              device: str = "cpu") -> int:
     from partialmatch.datasets.synthetic import make_pair
     from partialmatch.io import write_mesh
-    from partialmatch.matching import NetworkFeatures, PartialMatcher, WKSFeatures
+    from partialmatch.matching import LOW_MUTUAL_FRACTION, NetworkFeatures, PartialMatcher, WKSFeatures
     from partialmatch.metrics import region_scores
 
     out = Path(out)
@@ -49,6 +49,8 @@ def run_demo(out: str | Path = "partialmatch-demo", features: str = "network", c
     s = region_scores(res.region, gt, a)
     print(f"anchors alone:   precision {s_anchor['precision']:.3f}  recall {s_anchor['recall']:.3f}  IoU {s_anchor['iou']:.3f}")
     print(f"anchors + field: precision {s['precision']:.3f}  recall {s['recall']:.3f}  IoU {s['iou']:.3f}")
+    print(f"confidence: {res.mutual_fraction:.1%} of the part's vertices in mutual nearest-neighbour pairs"
+          + (f" (under {LOW_MUTUAL_FRACTION:.0%}: likely wrong)" if LOW_MUTUAL_FRACTION is not None else ""))
     print("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in res.seconds.items()))
     for n in res.notes:
         print(f"note: {n}")

@@ -505,16 +505,17 @@ class WKSStart:
 #: a match's notes warn that it is likely wrong (``None``: no warning). Chosen by a rule
 #: written before its rows (``benchmarks/confidence.py``, stop 34): of 0.02–0.15, the best
 #: F1 for finding the matches under IoU 0.5 among the 40 FAUST validation pairs and 40 CUTS
-#: training pairs of each fold model: 8 of the 9 matches it warned of there had failed, of
-#: 14 failures (docs/status.md, "How sure a match is").
+#: training pairs of each fold model (8 of the 9 it warned of had failed, of 14 failures);
+#: held out, it warned of 12 of 204 CUTS, HOLES and PFARM matches, of mean IoU 0.45 against
+#: 0.83 for the others (docs/status.md, "How sure a match is").
 LOW_MUTUAL_FRACTION: float | None = 0.06
 
 
 def low_confidence_note(mutual: float) -> str:
     """The note of a match below :data:`LOW_MUTUAL_FRACTION`."""
     return (f"low confidence: only {mutual:.1%} of partial vertices are in mutual nearest-neighbour pairs "
-            f"(below {LOW_MUTUAL_FRACTION:.0%}): such matches are mostly wrong (8 of 9 on the tuning pairs "
-            "scored IoU under 0.5; docs/status.md, \"How sure a match is\")")
+            f"(below {LOW_MUTUAL_FRACTION:.0%}): matches this unsure are often wrong "
+            "(docs/status.md, \"How sure a match is\")")
 
 
 #: the default pipeline's WKS start (:class:`PartialMatcher`'s ``wks_start``; ``None``: none)
