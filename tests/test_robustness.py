@@ -1090,3 +1090,19 @@ def test_run_script_turns_project_errors_into_exit_2(capsys):
     with pytest.raises(SystemExit) as e:
         run_script(lambda: 0)
     assert e.value.code == 0
+
+
+def test_bench_means_count_the_warned_matches_and_the_table_shows_them():
+    """A method whose rows carry ``mutual_fraction`` gets ``warned``, the matches under
+    ``LOW_MUTUAL_FRACTION``; rows without it (partial-to-partial) get none."""
+    from partialmatch.bench import format_table, method_means
+    from partialmatch.matching import LOW_MUTUAL_FRACTION
+
+    low, high = LOW_MUTUAL_FRACTION / 2, LOW_MUTUAL_FRACTION * 2
+    row = lambda f: {"methods": {"lbo": {"precision": 1.0, "recall": 1.0, "iou": 1.0, "seconds": 1.0,
+                                         "mutual_fraction": f}}}
+    means = method_means([row(low), row(high), row(low)], "lbo")
+    assert means["warned"] == 2
+    table = format_table({"dataset": "d", "n_pairs": 3, "methods": {"lbo": means}}).splitlines()
+    assert table[1].split()[-1] == "warned" and table[2].split()[-1] == "2"
+    assert "warned" not in method_means([row(None)], "lbo")

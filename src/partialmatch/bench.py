@@ -32,7 +32,7 @@ from partialmatch.errors import CheckpointError, DatasetError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
 from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY, DEFAULT_REGION_SCALE, DEFAULT_REPOSE,
-                                   DEFAULT_WKS_START, NetworkFeatures, OrientationSearch, PartialMatcher, RePose,
+                                   DEFAULT_WKS_START, LOW_MUTUAL_FRACTION, NetworkFeatures, OrientationSearch, PartialMatcher, RePose,
                                    WKSFeatures, WKSStart)
 from partialmatch.metrics import geodesic_errors, region_scores
 
@@ -130,8 +130,10 @@ def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> 
 
 def method_means(rows: list[dict], method: str, per_shape: tuple[str, ...] = ()) -> dict:
     """Means over ``rows`` of ``method``'s precision, recall, IoU and seconds (and its
-    geodesic error where measured); for each key in ``per_shape`` (the partial-to-partial
-    rows' ``shape1``/``shape2``) the means of that sub-dict's scores. ``{}`` without rows."""
+    geodesic error where measured, and ``warned``, how many of its matches the notes
+    warned of, :data:`~partialmatch.matching.LOW_MUTUAL_FRACTION`, where the rows carry
+    ``mutual_fraction``); for each key in ``per_shape`` (the partial-to-partial rows'
+    ``shape1``/``shape2``) the means of that sub-dict's scores. ``{}`` without rows."""
     vals = [r["methods"][method] for r in rows if method in r["methods"]]
     if not vals:
         return {}
@@ -139,6 +141,9 @@ def method_means(rows: list[dict], method: str, per_shape: tuple[str, ...] = ())
     errs = [v["geodesic_error"] for v in vals if "geodesic_error" in v]
     if errs:
         out["geodesic_error"] = float(np.mean(errs))
+    mutual = [v["mutual_fraction"] for v in vals if v.get("mutual_fraction") is not None]
+    if mutual and LOW_MUTUAL_FRACTION is not None:
+        out["warned"] = int(sum(f < LOW_MUTUAL_FRACTION for f in mutual))
     for sh in per_shape:
         out[sh] = {k: float(np.mean([v[sh][k] for v in vals])) for k in ("precision", "recall", "iou")}
     return out
@@ -403,7 +408,7 @@ def method_table(methods: dict[str, dict], columns: list[tuple[str, str, int, in
 
 #: the columns of :func:`format_table`
 TABLE_COLUMNS = [("precision", "precision", 9, 3), ("recall", "recall", 9, 3), ("IoU", "iou", 9, 3),
-                 ("s/pair", "seconds", 8, 2), ("geo. err", "geodesic_error", 9, 4)]
+                 ("s/pair", "seconds", 8, 2), ("geo. err", "geodesic_error", 9, 4), ("warned", "warned", 7, 0)]
 
 
 def format_table(result: dict) -> str:
