@@ -16,8 +16,8 @@ A probe before this rule (``runs/``, not committed), on the 40 CUTS training pai
 independent of the choice to try it; the held-out CUTS folds, HOLES and PFARM are),
 re-posed along the WKS matcher's whole match (with its field) and found: 0.807 → 0.817
 (fold 0) and 0.857 → 0.861 (fold 1) with a gate of 0.05, from 2 and 1 switched pairs
-(victoria parts 10, 12, 14 and 7; `cuts_dog_shape_14`). Which map WKS gives, the gate
-and the rounds are therefore left to this rule.
+(fold 0: victoria parts 10 and 14; fold 1: victoria part 14). Which map WKS gives, the
+gate and the rounds are therefore left to this rule.
 
 Each pair is prepared once with the default pipeline; each variant then matches it:
 
