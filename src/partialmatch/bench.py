@@ -32,8 +32,8 @@ from partialmatch.errors import CheckpointError, DatasetError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
 from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY, DEFAULT_REGION_SCALE, DEFAULT_REPOSE,
-                                   DEFAULT_WKS_START, LOW_MUTUAL_FRACTION, NetworkFeatures, OrientationSearch, PartialMatcher, RePose,
-                                   WKSFeatures, WKSStart)
+                                   DEFAULT_WKS_START, LOW_MUTUAL_FRACTION, NetworkFeatures, OrientationSearch,
+                                   PartialMatcher, RePose, WKSFeatures, WKSStart)
 from partialmatch.metrics import geodesic_errors, region_scores
 
 METHODS = ("anchors", "lbo", "lbo-nospread", "lbo-all", "rff", "wks+lbo")
