@@ -73,7 +73,7 @@ import json
 import os
 import shutil
 import tempfile
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +157,22 @@ def own_gradients(checkpoint: str):
     return OwnGradients(checkpoint)
 
 
+@dataclass(frozen=True)
+class Variant:
+    """What one variant runs: the matcher's orientation search, spreading and re-posing,
+    the cache root (``None``: ``$PARTIALMATCH_CACHE``), the context the pair runs in,
+    whether the matcher keeps the full shape's features (stop 33) and whether a searched
+    part's gradient operators are got once (stop 33) or in each orientation."""
+
+    orientation: object
+    spread: object
+    repose: object
+    root: str | None = None
+    context: object = contextlib.nullcontext
+    keep_full_shape: bool = True
+    gradients_once: bool = True
+
+
 def folder_bytes(root: str) -> int:
     """The bytes of the files under ``root``."""
     return sum(p.stat().st_size for p in Path(root).rglob("*") if p.is_file())
@@ -229,24 +245,21 @@ def main() -> None:
     empty, empty_own = (tempfile.mkdtemp(prefix="partialmatch-ab-cache-") for _ in range(2))
     spread, spread64 = SpreadConfig(), SpreadConfig(precision="float64")
     search64 = DEFAULT_ORIENTATION.with_spread_precision("float64")
-    # variant -> (orientation search, cache root, context, spreading, re-posing)
-    every = {"cached": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
-             "computed": (DEFAULT_ORIENTATION, empty, contextlib.nullcontext, spread, DEFAULT_REPOSE),
-             "computed_own": (DEFAULT_ORIENTATION, empty_own, contextlib.nullcontext, spread, DEFAULT_REPOSE),
-             "own_gradients": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
-             "unscreened": (replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None), None,
-                            contextlib.nullcontext, spread, DEFAULT_REPOSE),
-             "torch": (DEFAULT_ORIENTATION, None, torch_similarity, spread, DEFAULT_REPOSE),
-             "stop25": (DEFAULT_ORIENTATION, None, stop25_code, spread, DEFAULT_REPOSE),
-             "stop26": (search64, None, contextlib.nullcontext,
-                        SpreadConfig(landmarks=32, rounds=2, precision="float64"), None),
-             "stop27": (search64, None, contextlib.nullcontext, spread64, None),
-             "stop28": (search64, None, stop28_code, spread64, DEFAULT_REPOSE),
-             "stop29": (search64, None, contextlib.nullcontext, spread64, DEFAULT_REPOSE),
-             "stop31": (search64, None, contextlib.nullcontext, spread, DEFAULT_REPOSE),
-             "stop32": (DEFAULT_ORIENTATION, None, contextlib.nullcontext, spread, DEFAULT_REPOSE)}
-    keeping = ("cached", "computed", "unscreened", "computed_own", "own_gradients")   # the full shape's features
-    reusing = ("cached", "computed", "unscreened")           # one gradient operator per searched part
+    now = Variant(DEFAULT_ORIENTATION, spread, DEFAULT_REPOSE)
+    before33 = dict(keep_full_shape=False, gradients_once=False)      # the variants of earlier stops' code
+    every = {"cached": now,
+             "computed": replace(now, root=empty),
+             "computed_own": replace(now, root=empty_own, gradients_once=False),
+             "own_gradients": replace(now, gradients_once=False),
+             "unscreened": replace(now, orientation=replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None)),
+             "torch": replace(now, context=torch_similarity, **before33),
+             "stop25": replace(now, context=stop25_code, **before33),
+             "stop26": Variant(search64, SpreadConfig(landmarks=32, rounds=2, precision="float64"), None, **before33),
+             "stop27": Variant(search64, spread64, None, **before33),
+             "stop28": Variant(search64, spread64, DEFAULT_REPOSE, context=stop28_code, **before33),
+             "stop29": Variant(search64, spread64, DEFAULT_REPOSE, **before33),
+             "stop31": Variant(search64, spread, DEFAULT_REPOSE, **before33),
+             "stop32": replace(now, **before33)}
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:
@@ -266,12 +279,12 @@ def main() -> None:
         row = {"name": pair.name, "searched": bool(is_searched.get(pair.name, False))}
         todo = [v for v in variants if v != "unscreened" or row["searched"]]
         for v in todo[n % len(todo):] + todo[:n % len(todo)]:
-            orientation, root, context, spread, repose = variants[v]
+            var = variants[v]
             if (ckpt, v) not in matchers:
-                net = NetworkFeatures(ckpt) if v in reusing else own_gradients(ckpt)
-                matchers[ckpt, v] = PartialMatcher(net, orientation=orientation, spread=spread,
-                                                   repose=repose, keep_full_shape=v in keeping)
-            with cache_at(root), context():
+                net = NetworkFeatures(ckpt) if var.gradients_once else own_gradients(ckpt)
+                matchers[ckpt, v] = PartialMatcher(net, orientation=var.orientation, spread=var.spread,
+                                                   repose=var.repose, keep_full_shape=var.keep_full_shape)
+            with cache_at(var.root), var.context():
                 res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
             row[v] = {k: res[k] for k in ("seconds", "stage_seconds", "iou")}
         rows.append(row)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import ClassVar, Protocol
+from typing import ClassVar, Hashable, Protocol
 
 import numpy as np
 
@@ -421,6 +421,11 @@ class RePose:
         if not isinstance(self.first_spread, SpreadConfig) and self.first_spread != "matcher":
             raise ValueError(f"RePose.first_spread must be 'matcher' or a SpreadConfig, not {self.first_spread!r}")
 
+    def spread_before_last(self, spread: SpreadConfig | None) -> SpreadConfig | None:
+        """The spreading of the passes before the last, for a matcher that spreads as
+        ``spread`` (``None``: not at all, and then neither do they)."""
+        return self.first_spread if self.first_spread != "matcher" and spread is not None else spread
+
     def moved(self, part: Mesh, full: Mesh, part_map: np.ndarray, ops_part: Operators) -> Mesh:
         """``part`` with its vertices moved by ``strength`` × the low-passed displacement
         to their images ``full.vertices[part_map]`` (``part_map (n_part,)``, -1: no image,
@@ -447,22 +452,31 @@ def repose_for(features: "FeatureExtractor", repose: RePose | None) -> RePose | 
     return None if getattr(features, "rotation_invariant", False) else repose
 
 
-def repose_option(text: str | None, default: RePose | None = DEFAULT_REPOSE) -> RePose | None:
-    """The re-posing of ``--repose``: ``"K"`` (``K`` eigenvectors, one round), ``"KxR"``
-    (``R`` rounds) or ``"off"``; ``None``: ``default`` (:data:`DEFAULT_REPOSE`, the
-    partial-to-full one). The other settings are the default's (or :class:`RePose`'s).
-    Raises ``ValueError`` on anything else."""
+def _rounds_option(text: str | None, default, value, make, form: str):
+    """A command-line setting ``"V"``, ``"VxR"`` (``R`` rounds) or ``"off"`` (``None``);
+    ``None``: ``default``. ``value`` reads ``V`` (``int``, ``float``); ``make(v, r)``
+    builds the setting, ``r`` ``None`` without ``xR``, and its own checks raise what
+    is wrong with the numbers. ``form`` names the forms in the error (``"K, KxR"``)."""
     if text is None:
         return default
     text = text.strip().lower()
     if text == "off":
         return None
-    k, x, rounds = text.partition("x")
+    v, x, rounds = text.partition("x")
     try:
-        k, rounds = int(k), int(rounds if x else 1)
+        v, rounds = value(v), int(rounds) if x else None
     except ValueError:
-        raise ValueError(f"expected K, KxR or off, got {text!r}") from None
-    return replace(default or RePose(), k=k, rounds=rounds)
+        raise ValueError(f"expected {form} or off, got {text!r}") from None
+    return make(v, rounds)
+
+
+def repose_option(text: str | None, default: RePose | None = DEFAULT_REPOSE) -> RePose | None:
+    """The re-posing of ``--repose``: ``"K"`` (``K`` eigenvectors, one round), ``"KxR"``
+    (``R`` rounds) or ``"off"``; ``None``: ``default`` (:data:`DEFAULT_REPOSE`, the
+    partial-to-full one). The other settings are the default's (or :class:`RePose`'s).
+    Raises ``ValueError`` on anything else."""
+    return _rounds_option(text, default, int,
+                          lambda k, r: replace(default or RePose(), k=k, rounds=1 if r is None else r), "K, KxR")
 
 
 @dataclass(frozen=True)
@@ -526,17 +540,8 @@ def wks_start_option(text: str | None, default: WKSStart | None = DEFAULT_WKS_ST
     """The WKS start of ``--wks-start``: ``"G"`` (tried below a mutual fraction ``G``),
     ``"GxR"`` (then ``R`` re-posed rounds) or ``"off"``; ``None``: ``default``
     (:data:`DEFAULT_WKS_START`). Raises ``ValueError`` on anything else."""
-    if text is None:
-        return default
-    text = text.strip().lower()
-    if text == "off":
-        return None
-    g, x, rounds = text.partition("x")
-    try:
-        return WKSStart(gate=float(g), rounds=int(rounds if x else 0))
-    except ValueError as e:
-        raise ValueError(f"expected G, GxR or off ({e})" if "WKSStart" in str(e)
-                         else f"expected G, GxR or off, got {text!r}") from None
+    return _rounds_option(text, default, float,
+                          lambda g, r: WKSStart(gate=g, rounds=0 if r is None else r), "G, GxR")
 
 
 def mutual_stats(F_full: np.ndarray, F_part: np.ndarray, chunk_bytes: int = 256 * 2 ** 20) -> dict:
@@ -787,11 +792,12 @@ class PartialMatcher:
     def operators(self, mesh: Mesh) -> Operators:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)
 
-    def kept_full(self, full: Mesh, what: str, make):
+    def kept_full(self, full: Mesh, what: Hashable, make):
         """``make()`` for the full shape ``full``: with ``keep_full_shape``, what it gave
         on the previous call for the same full shape (its vertex and face bytes), the
         same ``k_operators`` and feature extractor; ``what`` (``"operators"``,
-        ``"features"``) names it. One full shape is kept, the last."""
+        ``"features"``, a WKS start's ``("wks", its features)``) names it. One full shape
+        is kept, the last."""
         if not self.keep_full_shape:
             return make()
         key = (Cache.key("full-shape", "", full.vertices, full.faces), self.k_operators, id(self.features))
@@ -938,11 +944,12 @@ class PartialMatcher:
         rule, source, to_part = anchors or self.anchor_config, prep.part_source, prep.to_part
         settings = (rule, fc, rc, cc, sc, rp, target)
         last, out = self._passes(prep, settings, rp.rounds if rp is not None else 0, sec)
-        started, wks_note = (self._wks_started(prep, last, settings, ws, sec)
-                             if ws is not None and rp is not None and fc is not None else (None, None))
-        last, out = started or (last, out)
+        mutual, wks_note = last.mutual_fraction(rule), None
+        if ws is not None and rp is not None and fc is not None and mutual < ws.gate:
+            started, wks_note = self._wks_started(prep, mutual, settings, ws, sec)
+            if started is not None:
+                (last, out), mutual = started, started[0].mutual_fraction(rule)
         notes.extend(out.notes)
-        mutual = last.mutual_fraction(rule)
         if rp is not None:
             notes.append(f"re-posed {rp.rounds}×: the part's features extracted again with its coordinates moved "
                          f"{rp.strength:g}× along the map (low-passed on {rp.k} eigenvectors)")
@@ -974,28 +981,24 @@ class PartialMatcher:
                 prep, seconds = prep.reposed((rule, cc, spread_i, rc), out.map, rp, self.features)
                 sec["repose"] = sec.get("repose", 0.0) + seconds
             last = i == rounds
-            spread_i = rp.first_spread if not last and rp.first_spread != "matcher" and sc is not None else sc
+            spread_i = sc if last else rp.spread_before_last(sc)
             out = self._one_pass(prep, rule, fc if last else None, rc, cc, spread_i, target)
             for k, v in out.seconds.items():
                 sec[k] = sec.get(k, 0.0) + v
         return prep, out
 
-    def _wks_started(self, first: "Prepared", last: "Prepared", settings: tuple, start: WKSStart,
-                     sec: dict[str, float]) -> tuple[tuple["Prepared", "_Pass"] | None, str | None]:
-        """The :class:`WKSStart` of a pair whose network passes ended on ``last`` (from
-        ``first``, the pair as prepared): the last prepared pair and pass of the passes
-        from the part re-posed along a WKS match, or ``None`` where they are not tried or
-        not better; and the note saying which (``None`` where the gate passed the
-        network's match). Its own seconds go to
-        ``sec["wks_start"]``, those of the passes it keeps to their stages. The WKS pass
-        and the re-posed features are computed once per pair and start."""
+    def _wks_started(self, first: "Prepared", given: float, settings: tuple, start: WKSStart,
+                     sec: dict[str, float]) -> tuple[tuple["Prepared", "_Pass"] | None, str]:
+        """The :class:`WKSStart` of a pair (``first``, as prepared) whose network passes
+        ended with ``given`` of its partial vertices in mutual pairs, below the start's
+        gate: the last prepared pair and pass of the passes from the part re-posed along
+        a WKS match, or ``None`` where they are not better; and the note saying which.
+        Its own seconds go to ``sec["wks_start"]``, those of the passes it keeps to their
+        stages. The WKS pass and the re-posed features are computed once per pair and start."""
         rule, fc, rc, cc, sc, rp, target = settings
-        given = last.mutual_fraction(rule)
-        if given >= start.gate:
-            return None, None
         t = time.perf_counter()
         full, part = first.full, first.part
-        spread_first = rp.first_spread if rp.first_spread != "matcher" and sc is not None else sc
+        spread_first = rp.spread_before_last(sc)
         key = ("wks", start.features, rule, cc, spread_first)
         if key not in first._memo:     # the WKS pass's map, as the matcher's first pass makes it (no field)
             W_full = self.kept_full(full, ("wks", start.features), lambda: start.features(full, first.ops_full))
@@ -1113,7 +1116,8 @@ class Prepared:
                                    seconds + time.perf_counter() - t)
             elif consistency is None:
                 t = time.perf_counter()
-                self._memo[key] = (find_anchors(self.F_full, self.F_part, rule, stats=self._mutual_stats(rule)),
+                stats = self._kept_mutual_stats(rule.chunk_bytes) if uses_mutual_stats(rule) else None
+                self._memo[key] = (find_anchors(self.F_full, self.F_part, rule, stats=stats),
                                    time.perf_counter() - t)
             else:
                 raw, seconds = self.anchors(rule, None)
@@ -1122,20 +1126,18 @@ class Prepared:
                 self._memo[key] = (filtered, seconds + time.perf_counter() - t)
         return self._memo[key]
 
-    def _mutual_stats(self, rule: AnchorConfig) -> dict | None:
-        """:func:`mutual_stats` of this pair's features where the anchors under ``rule``
-        use them (:func:`uses_mutual_stats`; else ``None``), computed once and kept in
-        :attr:`similarity` for the anchors and :meth:`mutual_fraction` alike."""
-        if not uses_mutual_stats(rule):
-            return None
+    def _kept_mutual_stats(self, chunk_bytes: int) -> dict:
+        """:func:`mutual_stats` of this pair's features, computed once and kept in
+        :attr:`similarity` for the anchors (where their rule uses them) and
+        :meth:`mutual_fraction` alike."""
         if self.similarity is None:
-            self.similarity = mutual_stats(self.F_full, self.F_part, rule.chunk_bytes)
+            self.similarity = mutual_stats(self.F_full, self.F_part, chunk_bytes)
         return self.similarity
 
     def mutual_fraction(self, rule: AnchorConfig) -> float:
-        """:func:`mutual_fraction` of this pair's features, from the statistics its anchors
-        under ``rule`` compute or reuse (:meth:`_mutual_stats`), else from a pass of its own."""
-        return mutual_fraction(self.F_full, self.F_part, stats=self._mutual_stats(rule) or self.similarity)
+        """:func:`mutual_fraction` of this pair's features (the statistics in ``rule``'s
+        chunks, kept: :meth:`_kept_mutual_stats`)."""
+        return mutual_fraction(self.F_full, self.F_part, stats=self._kept_mutual_stats(rule.chunk_bytes))
 
     def reposed(self, key: tuple, part_map: np.ndarray, repose: RePose,
                 features: FeatureExtractor) -> tuple["Prepared", float]:
