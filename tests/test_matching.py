@@ -871,6 +871,28 @@ def test_wks_start_rule_rows_are_the_matchers_own_results():
     assert row["iou"]["off"] == iou(None) and row["iou"]["g10x1"] == iou(WKSStart(gate=0.10, rounds=1))
 
 
+def test_field_recheck_rows_are_the_matchers_own_results():
+    """``recheck_field``'s ``base`` is the default pipeline, a field variant the matcher
+    with that field, and ``b1-1.5`` (the default bounds) the same region as ``base``."""
+    from partialmatch.metrics import region_scores
+
+    check = load_benchmark("recheck_field")
+    pair = _tuning_pair()
+    # the network's matchers hold its own eigenvectors (64), enough for every k tried
+    matcher = PartialMatcher(_XYZ(), orientation=None, cache=False, k_operators=30)
+    row = check.pair_row(matcher, pair, check.VARIANTS)
+    assert list(row["iou"]) == list(check.VARIANTS) and check.DEFAULT == "base"
+    assert row["iou"]["b1-1.5"] == row["iou"]["base"] and row["recall"]["b1-2"] >= row["recall"]["b1-1.2"]
+
+    def iou(**field):
+        m = PartialMatcher(_XYZ(), orientation=None, cache=False, k_operators=30,
+                           field=matcher.field_config.with_(**field))
+        res = m.match(pair.full, pair.part, normalize=False)
+        return region_scores(res.region, pair.gt_region(), pair.full_areas)["iou"]
+
+    assert row["iou"]["base"] == iou() and row["iou"]["k30"] == iou(k=30)
+
+
 def test_a_results_mutual_fraction_is_that_of_the_pass_that_made_it(monkeypatch):
     """One pass: the fraction of the pair's features; re-posed: of the re-posed part's;
     below ``LOW_MUTUAL_FRACTION`` the notes warn, and ``match --json`` reports it."""
