@@ -335,7 +335,10 @@ def variant_pair(pair, variant: str, remesh: RemeshConfig = RemeshConfig()):
 class Matchers:
     """One matcher per feature extractor, built on first use, all with the same settings
     (``all_anchors``: neither the geometric-consistency filter nor the spreading of the
-    anchors, the pipeline before both existed)."""
+    anchors, the pipeline before both existed). The shapes are matched as given
+    (``max_verts=None``): the benchmark measures the method's own response to the
+    discretisation, and its subdivided parts (up to 35,000 vertices) would otherwise be
+    decimated back (``DEFAULT_MAX_VERTS``, stop 35; every run before it matched them so)."""
 
     device: str = "cpu"
     all_anchors: bool = False
@@ -358,7 +361,7 @@ class Matchers:
                                              consistency=None if self.all_anchors else ConsistencyConfig(),
                                              spread=None if self.all_anchors else SpreadConfig(),
                                              region_scale=self.region_scale,
-                                             orientation=orientation_option(self.orientation))
+                                             orientation=orientation_option(self.orientation), max_verts=None)
         return {"wks": self._made[key], "net": None} if features == "wks" else {"net": self._made[key], "wks": None}
 
 

@@ -16,7 +16,9 @@ Then, with ``--match``, the real command in a child process::
     partialmatch match full.ply part.ply --features wks --json
 
 (``--match-features network``: the default pipeline instead, the shipped network's
-features, the orientation search, which a pair this size skips, and re-posing), where
+features, the orientation search, which a pair this size skips, and re-posing;
+``--match-max-verts N``: the match's ``--max-verts``, default ``off``, the shapes as
+given, as the runs before stop 35 matched them), where
 ``part.ply`` is the cap ``z >= z_cut`` of the full shape holding ``--part-fraction`` of
 its vertices; the child's wall and CPU time, its own
 per-stage (wall) seconds from its JSON and its peak RSS (``RUSAGE_CHILDREN``) are
@@ -99,6 +101,8 @@ def main(argv=None) -> int:
     p.add_argument("--match", action="store_true", help="also run `partialmatch match --features wks` on it")
     p.add_argument("--match-features", choices=("wks", "network"), default="wks",
                    help="the match's features (network: the default pipeline, re-posing included)")
+    p.add_argument("--match-max-verts", default="off", metavar="N|off",
+                   help="the match's --max-verts (default off: the shapes as given, as until stop 35)")
     p.add_argument("--part-fraction", type=float, default=0.25, help="the part's share of the full vertices")
     p.add_argument("--match-timeout", type=float, default=900.0, help="seconds before the match is stopped")
     p.add_argument("--json", default=None, help="also write the numbers here")
@@ -161,7 +165,7 @@ def main(argv=None) -> int:
             pply = Path(tmp) / "part.ply"
             write_mesh(pply, part)
             cmd = [str(Path(sys.executable).with_name("partialmatch")), "match", str(ply), str(pply),
-                   "--features", args.match_features, "--json"]
+                   "--features", args.match_features, "--max-verts", args.match_max_verts, "--json"]
             env = dict(os.environ, PARTIALMATCH_CACHE="")  # no cache: every eigenpair is computed
             print(f"match: full {m.n_verts} vertices, part {part.n_verts} vertices: {' '.join(cmd[1:4])} ...",
                   flush=True)
@@ -172,7 +176,8 @@ def main(argv=None) -> int:
                 ch = resource.getrusage(resource.RUSAGE_CHILDREN)
                 out = json.loads(r.stdout) if r.returncode == 0 else None
                 result["match"] = {
-                    "command": f"partialmatch match full.ply part.ply --features {args.match_features} --json",
+                    "command": f"partialmatch match full.ply part.ply --features {args.match_features} "
+                               f"--max-verts {args.match_max_verts} --json",
                     "n_full": m.n_verts, "n_part": part.n_verts, "returncode": r.returncode,
                     "wall_s": round(wall, 1), "cpu_s": round(ch.ru_utime + ch.ru_stime, 1),
                     "peak_rss_mib": round(_peak_mib(resource.RUSAGE_CHILDREN)),

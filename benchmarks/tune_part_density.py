@@ -63,7 +63,9 @@ def main(argv=None) -> int:
     ap.add_argument("--settings", default=",".join(SETTINGS))
     args = ap.parse_args(argv)
     features = NetworkFeatures(args.checkpoint)
-    matchers = {k: PartialMatcher(features, part_density=SETTINGS[k]) for k in args.settings.split(",")}
+    # max_verts=None: the parts as the rule measured them (subdivided ones reach 35,000
+    # vertices, which the matcher's default since stop 35 would decimate)
+    matchers = {k: PartialMatcher(features, part_density=SETTINGS[k], max_verts=None) for k in args.settings.split(",")}
     rows = tuning_rows(args, None, lambda _, pair: pair_row(matchers, pair, args.variant))
     report_rows(args, rows, list(matchers), variant=args.variant, settings=list(matchers))
     return 0

@@ -417,6 +417,76 @@ def test_a_denser_part_is_matched_decimated_and_its_map_carried_back_to_its_vert
     assert np.isclose(res.target_area * 4 * np.pi, 0.5 * (1 - 0.3) * 4 * np.pi, rtol=0.05)   # the given part's area
 
 
+def _fine_sphere_and_cap():
+    """A 2,562-vertex sphere and its cap of about 900 vertices, and the cap's mask."""
+    full = icosphere(4)
+    keep = full.vertices @ (np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)) > 0.3
+    return full, submesh(full, keep), keep
+
+
+def test_shapes_over_max_verts_are_matched_decimated_and_the_results_carried_back():
+    from partialmatch.mesh import mean_edge_length, vertex_areas
+    from partialmatch.metrics import region_scores
+
+    full, cap, keep = _fine_sphere_and_cap()
+    assert full.n_verts > 2000 and 700 < cap.n_verts < 1100
+    areas = vertex_areas(full.vertices, full.faces)
+    given = PartialMatcher(_XYZ(), orientation=None, cache=False, max_verts=None).match(full, cap, normalize=False)
+    matcher = PartialMatcher(_XYZ(), orientation=None, cache=False, max_verts=642)
+    prep = matcher.prepare(full, cap, normalize=False)
+    assert prep.full_source is full and prep.full.n_verts <= 700 and prep.to_full.shape == (full.n_verts,)
+    assert prep.from_full.shape == (prep.full.n_verts,) and prep.part.n_verts <= 700   # the part too
+    res = matcher.match_prepared(prep)
+    assert res.full is full and res.part is cap
+    assert res.region.shape == res.probabilities.shape == res.anchors.shape == (full.n_verts,)
+    assert res.map.shape == (cap.n_verts,) and res.map.min() >= 0 and res.map.max() < full.n_verts
+    # each given vertex takes its nearest decimated vertex's values
+    np.testing.assert_array_equal(res.probabilities, matcher.match_prepared(prep).probabilities)
+    groups, first = np.unique(prep.to_full, return_index=True)
+    coarse = np.full(prep.full.n_verts, np.nan)
+    coarse[groups] = res.probabilities[first]
+    np.testing.assert_array_equal(res.probabilities, coarse[prep.to_full])
+    assert len(groups) > 0.9 * prep.full.n_verts         # nearly every decimated vertex is someone's nearest
+    iou = region_scores(res.region, keep, areas)["iou"]
+    assert iou > 0.8 and iou > region_scores(given.region, keep, areas)["iou"] - 0.1, iou
+    # xyz features: each partial vertex goes to a full vertex near it, within the coarse mesh's resolution
+    assert np.median(np.linalg.norm(full.vertices[res.map] - cap.vertices, axis=1)) < 3 * mean_edge_length(full)
+    assert any("matched decimated to" in n for n in res.notes) and any("decimated from" in n for n in res.notes)
+    assert np.isclose(res.target_area, given.target_area, rtol=0.02)
+
+
+def test_max_verts_leaves_smaller_shapes_alone_and_keeps_a_templates_copy():
+    full, cap, _ = _fine_sphere_and_cap()
+    for limit in (None, full.n_verts):
+        prep = PartialMatcher(_XYZ(), field=None, orientation=None, cache=False,
+                              max_verts=limit).prepare(full, cap, normalize=False)
+        assert prep.full is full and prep.to_full is None and prep.part is cap and not prep.notes
+    matcher = PartialMatcher(_XYZ(), field=None, orientation=None, cache=False, max_verts=1000)
+    first, again = (matcher.prepare(full, cap, normalize=False) for _ in range(2))
+    assert first.full is again.full and first.full is not full and first.part is cap   # the part is under 1000
+    for bad in (0, -5, 1.5, "20000"):
+        with pytest.raises(ValueError, match="max_verts"):
+            PartialMatcher(_XYZ(), max_verts=bad)
+
+
+def test_max_verts_option_reads_a_count_or_off(tmp_path, capsys):
+    from types import SimpleNamespace
+
+    from partialmatch.cli import _max_verts_from_args, main
+    from partialmatch.io import write_mesh
+    from partialmatch.matching import DEFAULT_MAX_VERTS
+
+    assert _max_verts_from_args(SimpleNamespace()) == DEFAULT_MAX_VERTS == 20_000
+    assert _max_verts_from_args(SimpleNamespace(max_verts="off")) is None
+    assert _max_verts_from_args(SimpleNamespace(max_verts="5000")) == 5000
+    mesh = tmp_path / "s.off"
+    write_mesh(mesh, icosphere(1))
+    for argv in (["match", str(mesh), str(mesh), "--max-verts", "many"],
+                 ["match", str(mesh), str(mesh), "--max-verts", "0"],
+                 ["match", str(mesh), str(mesh), "--p2p", "--max-verts", "5000"]):
+        _assert_one_line_error(capsys, main(argv), "--max-verts")
+
+
 def test_a_part_no_denser_than_the_bound_is_matched_as_given():
     full, cap = _sphere_and_cap()
     for density in (1.5, None):

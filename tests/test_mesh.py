@@ -43,3 +43,19 @@ def test_normalize_pair_gives_unit_area_and_inverts():
     assert total_area(pn) / total_area(fn) == pytest.approx(total_area(part) / total_area(full))
     np.testing.assert_allclose(norm.invert(pn.vertices), part.vertices, atol=1e-12)
     np.testing.assert_array_equal(pn.faces, part.faces)
+
+
+def test_decimate_keeps_the_surface_and_takes_read_only_arrays():
+    """A mesh's arrays may be read-only (features kept for later pairs, a library's
+    cache); fast-simplification takes only writable ones, so decimate copies them."""
+    from partialmatch.mesh import decimate, total_area
+    from partialmatch.synthetic import icosphere
+
+    m = icosphere(4)
+    m.vertices.flags.writeable = False
+    m.faces.flags.writeable = False
+    d = decimate(m, 642)
+    assert 600 <= d.n_verts <= 700 and d is not m
+    assert abs(total_area(d) / total_area(m) - 1) < 0.02
+    assert np.allclose(np.linalg.norm(d.vertices, axis=1), 1.0, atol=0.02)   # still on the unit sphere
+    assert decimate(m, m.n_verts) is m

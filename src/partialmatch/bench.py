@@ -31,7 +31,8 @@ from partialmatch.anchors import AnchorConfig, SpreadConfig
 from partialmatch.errors import CheckpointError, DatasetError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
-from partialmatch.matching import (DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY, DEFAULT_REGION_SCALE, DEFAULT_REPOSE,
+from partialmatch.matching import (DEFAULT_MAX_VERTS, DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY, DEFAULT_REGION_SCALE,
+                                   DEFAULT_REPOSE,
                                    DEFAULT_WKS_START, LOW_MUTUAL_FRACTION, NetworkFeatures, OrientationSearch,
                                    PartialMatcher, RePose, WKSFeatures, WKSStart)
 from partialmatch.metrics import geodesic_errors, region_scores
@@ -84,6 +85,7 @@ class BenchConfig:
     region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE   # region area / part area: bounds on the
     #                                              field's level set, or one fixed scale (PartialMatcher; --region-scale)
     part_density: float | None = DEFAULT_PART_DENSITY   # decimate denser parts (PartialMatcher; --part-density)
+    max_verts: int | None = DEFAULT_MAX_VERTS   # decimate larger shapes (PartialMatcher; --max-verts)
     repose: RePose | None = DEFAULT_REPOSE   # the network methods' re-posing (PartialMatcher; --repose)
     wks_start: WKSStart | None = DEFAULT_WKS_START   # the network methods' WKS start (PartialMatcher; --wks-start)
 
@@ -346,7 +348,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
     wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device,
-                         spread=config.spread, region_scale=config.region_scale, part_density=config.part_density)
+                         spread=config.spread, region_scale=config.region_scale, part_density=config.part_density,
+                         max_verts=config.max_verts)
     rows = [done[n] for n in all_names if n in done]
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
@@ -356,7 +359,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
                                             field=config.field, device=config.device, spread=config.spread,
                                             orientation=config.orientation, region_scale=config.region_scale,
                                             part_density=config.part_density, repose=config.repose,
-                                            wks_start=config.wks_start)
+                                            wks_start=config.wks_start, max_verts=config.max_verts)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
         row["weights"] = weights_id(ckpt, ids) if ckpt else None

@@ -121,6 +121,7 @@ def _spread_from_args(args: argparse.Namespace):
 #: flags that only partial-to-full matching uses: (flag, argparse attribute)
 PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
                          ("--region-scale", "region_scale"), ("--part-density", "part_density"),
+                         ("--max-verts", "max_verts"),
                          ("--spread-rounds", "spread_rounds"), ("--spread-landmarks", "spread_landmarks"),
                          ("--spread-precision", "spread_precision"), ("--wks-start", "wks_start"))
 
@@ -148,6 +149,20 @@ def _part_density_from_args(args: argparse.Namespace) -> float | None:
     if not value > 0:
         raise PartialMatchError(f"--part-density must be a positive number or off, got {text!r}")
     return value
+
+
+def _max_verts_from_args(args: argparse.Namespace) -> int | None:
+    """--max-verts ``N`` or ``off`` (:data:`~partialmatch.matching.DEFAULT_MAX_VERTS` when not given)."""
+    from partialmatch.matching import DEFAULT_MAX_VERTS
+
+    text = getattr(args, "max_verts", None)
+    if text is None:
+        return DEFAULT_MAX_VERTS
+    if text.strip().lower() == "off":
+        return None
+    if not text.strip().isdigit() or int(text) < 1:
+        raise PartialMatchError(f"--max-verts must be a positive whole number or off, got {text!r}")
+    return int(text)
 
 
 def _repose_from_args(args: argparse.Namespace, p2p: bool = False):
@@ -201,7 +216,7 @@ def _matcher_from_args(args: argparse.Namespace):
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
                           refine=refine, spread=spread, orientation=orientation, region_scale=_region_scale_from_args(args),
                           part_density=_part_density_from_args(args), repose=_repose_from_args(args),
-                          wks_start=_wks_start_from_args(args))
+                          wks_start=_wks_start_from_args(args), max_verts=_max_verts_from_args(args))
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -389,6 +404,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                          orientation=_orientation_from_args(args),
                          region_scale=_region_scale_from_args(args),
                          part_density=_part_density_from_args(args),
+                         max_verts=_max_verts_from_args(args),
                          repose=_repose_from_args(args),
                          wks_start=_wks_start_from_args(args))
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
@@ -516,6 +532,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="partial-to-full: decimate a part whose vertex density is above X times the full "
                             "shape's to that density before matching, the map carried back to its own vertices "
                             "(dense scans); off: the part as given (default: off)")
+        s.add_argument("--max-verts", default=None, metavar="N|off",
+                       help="partial-to-full: match a shape of more than N vertices as a decimated copy of N, the "
+                            "region, field and map carried back to its own vertices by nearest vertex (large scans; "
+                            "default 20000, above every benchmark's shapes; docs/robustness.md); off: as given")
         s.add_argument("--repose", default=None, metavar="K|KxR|off",
                        help="network features: after a first match, move the part's input coordinates along the "
                             "map (the displacement low-passed on K eigenvectors), extract its features again and "

@@ -38,6 +38,14 @@ DEFAULT_REGION_SCALE = (1.0, 1.5)
 #: shape's (:class:`PartialMatcher`'s ``part_density``; ``None``: never)
 DEFAULT_PART_DENSITY: float | None = None
 
+#: the most vertices a shape is matched with (:class:`PartialMatcher`'s ``max_verts``;
+#: ``None``: no limit): a larger one is decimated to this many and the results carried
+#: back to its own vertices. Twice the largest full shape of the benchmarks (SHREC'16:
+#: 10,000 vertices; PFARM's SMPL shape 6,890, its scans up to 12,349), so no benchmark
+#: result depends on it; what it does to larger meshes is measured by
+#: ``benchmarks/large_pairs.py`` (docs/robustness.md, "Large meshes").
+DEFAULT_MAX_VERTS: int | None = 20_000
+
 
 def region_bounds(scale: float | str | tuple[float, float] | list[float]) -> tuple[float, float]:
     """``(low, high)`` from a ``region_scale``: one number ``s`` is ``(s, s)`` (a region
@@ -735,6 +743,16 @@ class PartialMatcher:
             features are extracted again with its coordinates moved along the first
             map, and the pair matched again. Not for rotation-invariant features.
             ``match --repose``.
+        max_verts: a shape with more vertices than this is matched as a quadric-decimated
+            copy of this many (:func:`~partialmatch.mesh.decimate`), and the results are
+            carried back to its own vertices by nearest vertex: the full shape's region,
+            probabilities and anchors (each vertex takes its nearest decimated vertex's)
+            and the map (each decimated vertex's nearest given vertex); the part's map
+            as with ``part_density``. The operators, the features and the anchor stage's
+            similarity pass grow with the vertex counts (a 200k-vertex shape and a
+            50k-vertex part took 10 minutes as given, docs/robustness.md); the default,
+            :data:`DEFAULT_MAX_VERTS`, lies above every benchmark's shapes. ``None``: as
+            given. ``match --max-verts``.
         wks_start: where the network's features find too few mutual pairs even after
             re-posing, re-pose the part along a WKS match instead and keep that if its
             features then find more (:class:`WKSStart`; ``None``: never). Only with
@@ -758,9 +776,13 @@ class PartialMatcher:
                  orientation: OrientationSearch | None = DEFAULT_ORIENTATION,
                  region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE,
                  part_density: float | None = DEFAULT_PART_DENSITY, repose: RePose | None = DEFAULT_REPOSE,
-                 keep_full_shape: bool = True, wks_start: WKSStart | None = DEFAULT_WKS_START):
+                 keep_full_shape: bool = True, wks_start: WKSStart | None = DEFAULT_WKS_START,
+                 max_verts: int | None = DEFAULT_MAX_VERTS):
         if part_density is not None and not part_density > 0:
             raise ValueError(f"part_density must be positive or None, got {part_density}")
+        if max_verts is not None and not (isinstance(max_verts, (int, np.integer)) and max_verts > 0):
+            raise ValueError(f"max_verts must be a positive integer or None, got {max_verts!r}")
+        self.max_verts = None if max_verts is None else int(max_verts)
         self.region_scale = region_bounds(region_scale)
         self.part_density = part_density
         self.repose = repose
@@ -781,6 +803,7 @@ class PartialMatcher:
         self.cache = cache
         self.keep_full_shape = keep_full_shape
         self._kept_full: dict = {}        # the last full shape's "key", "operators" and "features"
+        self._coarse_full: dict = {}      # the last full shape's decimated copy (:meth:`coarse_full`)
 
     @classmethod
     def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu", **kw) -> "PartialMatcher":
@@ -820,8 +843,12 @@ class PartialMatcher:
         if normalize:
             full, part, _ = normalize_pair(full, part)
         t = time.perf_counter()
-        source, (part, to_part, notes) = part, self.coarsened(full, part)
+        full_source, (full, to_full, from_full, notes) = full, self.coarse_full(full)
+        source, (part, to_part, part_notes) = part, self.coarsened(full, part)
         source = source if to_part is not None else None         # kept only when ``part`` is its decimated copy
+        notes = notes + part_notes
+        given = dict(part_source=source, to_part=to_part, full_source=full_source if to_full is not None else None,
+                     to_full=to_full, from_full=from_full)
         ops_f = self.kept_full(full, "operators", lambda: self.operators(full))
         ops_p = self.operators(part)
         sec["operators"] = time.perf_counter() - t
@@ -830,7 +857,7 @@ class PartialMatcher:
         if self.orientation is None or getattr(self.features, "rotation_invariant", False):
             F_p = self.features(part, ops_p)
             sec["features"] = time.perf_counter() - t
-            return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes, part_source=source, to_part=to_part)
+            return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes, **given)
         cfg = self.orientation
         scores, cands = orientation_candidates(self.features, full, part, ops_p, F_f, cfg,
                                                top=cfg.top if cfg.rerank else 1)
@@ -845,28 +872,69 @@ class PartialMatcher:
             sec["features"] -= prep.anchors(self.anchor_config, self.consistency_config,
                                             self.spread_config if same else None)[1]
         prep.notes, prep.orientation = notes + orientation_notes, cands[choice][0]
-        prep.part_source, prep.to_part = source, to_part
+        for k, v in given.items():
+            setattr(prep, k, v)
         return prep
 
-    def coarsened(self, full: Mesh, part: Mesh) -> tuple[Mesh, np.ndarray | None, list[str]]:
-        """``part`` decimated as ``part_density`` says: the mesh to match, each of the
-        given part's vertices' nearest vertex on it ``(n_part,)`` (``None`` when not
-        decimated) and the note saying so."""
-        if self.part_density is None:
-            return part, None, []
-        ratio = vertex_density(part) / vertex_density(full)
-        n = max(int(round(part.n_verts * self.part_density / ratio)), 4 * self.k_operators)
-        if ratio <= self.part_density or n >= part.n_verts:
-            return part, None, []
+    def _decimated(self, mesh: Mesh, n: int) -> tuple[Mesh, np.ndarray] | None:
+        """``mesh`` decimated to about ``n`` vertices (at least 4× ``k_operators``) and each
+        of its vertices' nearest decimated vertex ``(n_verts,)``; ``None`` where that
+        would not decimate it (or no decimation backend is installed)."""
+        n = max(int(n), 4 * self.k_operators)
+        if n >= mesh.n_verts:
+            return None
         from scipy.spatial import cKDTree
 
-        coarse = decimate(part, n)
-        if coarse is part:                      # no decimation backend
+        coarse = decimate(mesh, n)
+        if coarse is mesh:                      # no decimation backend
+            return None
+        return coarse, cKDTree(coarse.vertices).query(mesh.vertices)[1].astype(np.int64)
+
+    def coarse_full(self, full: Mesh) -> tuple[Mesh, np.ndarray | None, np.ndarray | None, list[str]]:
+        """``full`` decimated as ``max_verts`` says: the mesh to match, each given
+        vertex's nearest vertex on it ``(n_full,)`` and each of its vertices' nearest
+        given vertex ``(n_coarse,)`` (both ``None`` when not decimated), and the note
+        saying so. With ``keep_full_shape`` the last full shape's copy is kept, so a
+        template matched to many parts is decimated once."""
+        if self.max_verts is None or full.n_verts <= self.max_verts:
+            return full, None, None, []
+        key = (Cache.key("full-shape", "", full.vertices, full.faces), self.max_verts, self.k_operators)
+        if self._coarse_full.get("key") != key:
+            done = self._decimated(full, self.max_verts)
+            if done is None:
+                out = (full, None, None, [])
+            else:
+                from scipy.spatial import cKDTree
+
+                coarse, to_full = done
+                from_full = cKDTree(full.vertices).query(coarse.vertices)[1].astype(np.int64)
+                out = (coarse, to_full, from_full,
+                       [f"the full shape has {full.n_verts} vertices: matched decimated to {coarse.n_verts} "
+                        f"(max_verts {self.max_verts}); region, field and map carried back by nearest vertex"])
+            self._coarse_full = {"key": key, "value": out} if self.keep_full_shape else {}
+            return out
+        return self._coarse_full["value"]
+
+    def coarsened(self, full: Mesh, part: Mesh) -> tuple[Mesh, np.ndarray | None, list[str]]:
+        """``part`` decimated as ``part_density`` and ``max_verts`` say (to the fewer
+        vertices of the two): the mesh to match, each of the given part's vertices'
+        nearest vertex on it ``(n_part,)`` (``None`` when not decimated) and the note
+        saying so. ``full``: the full shape as matched (after :meth:`coarse_full`)."""
+        n, why = part.n_verts, []
+        if self.part_density is not None:
+            ratio = vertex_density(part) / vertex_density(full)
+            if ratio > self.part_density:
+                n = min(n, int(round(part.n_verts * self.part_density / ratio)))
+                why.append(f"its vertex density is {ratio:.2f}× the full shape's (part_density {self.part_density:g})")
+        if self.max_verts is not None and part.n_verts > self.max_verts:
+            n = min(n, self.max_verts)
+            why.append(f"max_verts {self.max_verts}")
+        done = self._decimated(part, n) if why else None
+        if done is None:
             return part, None, []
-        to_part = cKDTree(coarse.vertices).query(part.vertices)[1].astype(np.int64)
-        return coarse, to_part, [f"the part's vertex density is {ratio:.2f}× the full shape's: matched decimated "
-                                 f"from {part.n_verts} to {coarse.n_verts} vertices (part_density "
-                                 f"{self.part_density:g}); the map is carried back by nearest vertex"]
+        coarse, to_part = done
+        return coarse, to_part, [f"the part was matched decimated from {part.n_verts} to {coarse.n_verts} vertices "
+                                 f"({'; '.join(why)}); the map is carried back by nearest vertex"]
 
     def _pick_orientation(self, scores: np.ndarray, index: list[int], preps: list["Prepared"]
                           ) -> tuple[int, list[str]]:
@@ -958,13 +1026,18 @@ class PartialMatcher:
         if LOW_MUTUAL_FRACTION is not None and mutual < LOW_MUTUAL_FRACTION:
             notes.append(low_confidence_note(mutual))
         pmap, refined = out.map, out.refined
+        region, probs, anchor_mask = out.region, out.probabilities, out.anchors
+        t = time.perf_counter()
         if to_part is not None:                  # from the decimated part back to the part's own vertices
-            t = time.perf_counter()
             pmap, part = pmap[to_part], source
             refined = None if refined is None else refined[to_part]
-            sec["map"] += time.perf_counter() - t
+        if prep.to_full is not None:             # from the decimated full shape back to its own vertices
+            region, probs, anchor_mask = region[prep.to_full], probs[prep.to_full], anchor_mask[prep.to_full]
+            pmap, full = prep.from_full[pmap], prep.full_source
+            refined = None if refined is None else prep.from_full[refined]
+        sec["map"] += time.perf_counter() - t
         sec["total"] = sum(sec.values())
-        return MatchResult(region=out.region, probabilities=out.probabilities, anchors=out.anchors, map=pmap,
+        return MatchResult(region=region, probabilities=probs, anchors=anchor_mask, map=pmap,
                            seconds=sec, target_area=target / full_area, notes=notes, full=full, part=part,
                            refined_map=refined, mutual_fraction=mutual)
 
@@ -1092,6 +1165,9 @@ class Prepared:
     orientation: int = 0          # the orientation search's pick: index into OrientationSearch.matrices()
     part_source: Mesh | None = None        # the part as given, when ``part`` is its decimated copy
     to_part: np.ndarray | None = None      # (n_source,) each given vertex's nearest vertex of ``part``
+    full_source: Mesh | None = None        # the full shape as given, when ``full`` is its decimated copy
+    to_full: np.ndarray | None = None      # (n_full_source,) each given vertex's nearest vertex of ``full``
+    from_full: np.ndarray | None = None    # (n_full,) each vertex of ``full``'s nearest given vertex
     #: the pair's graph distances (:func:`~partialmatch.anchors.pair_distances`; new ones
     #: when not given), shared with the prepared pairs of the same meshes (the orientation
     #: search's candidates, the re-posed pass), so each source's Dijkstra runs once per pair

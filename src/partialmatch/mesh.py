@@ -299,7 +299,8 @@ def decimate(mesh: Mesh, n_verts: int) -> Mesh:
         return mesh
     import trimesh
 
-    t = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    # copies: fast-simplification takes only writable arrays, and a mesh's may be read-only
+    t = trimesh.Trimesh(np.array(mesh.vertices, dtype=np.float64), np.array(mesh.faces, dtype=np.int64), process=False)
     try:
         d = t.simplify_quadric_decimation(face_count=int(round(mesh.n_faces * n_verts / mesh.n_verts)))
     except (ImportError, ModuleNotFoundError):

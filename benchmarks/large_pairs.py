@@ -1,0 +1,154 @@
+"""Large meshes, matched decimated (``PartialMatcher(max_verts=...)``, stop 35): SHREC'16
+CUTS pairs with both shapes subdivided, against the same pairs as given.
+
+Each pair's full shape and part are subdivided ``--subdivide`` times (1-to-4 midpoint
+subdivision, ``trimesh.remesh.subdivide``: the surfaces are the same, each round keeps
+the vertices and adds about 3× as many; two rounds take a 10,000-vertex CUTS shape to
+about 160,000), as a scanner or a remesher might give them. The default pipeline
+(the fold model that did not train on the pair, the paper's protocol) then matches:
+
+* ``given``: the pair as given (as ``partialmatch bench shrec16-cuts`` scores it);
+* ``large``: the subdivided pair, with the matcher's ``max_verts`` (``--max-verts``,
+  default :data:`~partialmatch.matching.DEFAULT_MAX_VERTS`): each shape above it is
+  decimated to it and the results are carried back to the subdivided shapes' vertices;
+* ``large-as-given`` (``--as-given``): the subdivided pair with ``max_verts=None``, the
+  cost without the limit (minutes per pair).
+
+The subdivided shapes keep the given vertices first, so each is scored on those: the
+region on the given full shape's vertices (area-weighted IoU against the pair's
+ground-truth region, with the given shape's vertex areas), and the map of the given
+partial vertices (each image taken to its nearest given full vertex) by its geodesic
+error, as the bench measures it (200 partial vertices per pair).
+
+    OMP_NUM_THREADS=2 OPENBLAS_NUM_THREADS=2 MKL_NUM_THREADS=2 .venv/bin/python benchmarks/large_pairs.py \\
+        --stride 5 --subdivide 2 --threads 2 --json docs/results/large_pairs.json
+    ... benchmarks/large_pairs.py --stride 5 --subdivide 2 --threads 2 --max-verts 20000 \\
+        --json docs/results/large_pairs_20k.json          # run while 20,000 was the default
+
+Prints the mean IoU, geodesic error and seconds per pair of each variant, and the
+vertex counts; finished pairs are kept beside ``--json`` and skipped when the same
+command is run again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+VARIANTS = ("given", "large", "large-as-given")
+
+
+def subdivided(mesh, times: int):
+    """``mesh`` after ``times`` 1-to-4 midpoint subdivisions; its vertices come first."""
+    import trimesh
+
+    from partialmatch.mesh import Mesh
+
+    V, F = mesh.vertices, mesh.faces
+    for _ in range(times):
+        V, F = trimesh.remesh.subdivide(V, F)
+    return Mesh(np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64), name=f"{mesh.name}-sub{times}")
+
+
+def scored(res, pair, samples: int) -> dict:
+    """IoU (and precision, recall) on the given full shape's vertices and the mean geodesic
+    error of the given partial vertices' map, of a result on ``pair`` or on its
+    subdivision (whose first vertices are the given ones)."""
+    from scipy.spatial import cKDTree
+
+    from partialmatch.metrics import geodesic_errors, region_scores
+
+    n_full, n_part = pair.full.n_verts, pair.part.n_verts
+    s = region_scores(res.region[:n_full], pair.gt_region(), pair.full_areas)
+    pmap = res.map[:n_part]
+    if res.full.n_verts > n_full:               # a subdivision's vertex: its nearest given vertex
+        pmap = cKDTree(pair.full.vertices).query(res.full.vertices[pmap])[1]
+    err = geodesic_errors(pair.full.vertices, pair.full.faces, pmap, pair.corr.nearest_vertex(),
+                          max_sources=samples, seed=0)
+    return {"iou": s["iou"], "precision": s["precision"], "recall": s["recall"],
+            "geodesic_error": float(np.mean(err)), "seconds": float(res.seconds["total"]),
+            "stage_seconds": {k: round(float(v), 3) for k, v in res.seconds.items() if k != "total"},
+            "n_full": int(res.full.n_verts), "n_part": int(res.part.n_verts), "notes": list(res.notes)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data-dir", default=None)
+    ap.add_argument("--stride", type=int, default=5, help="every K-th CUTS pair (default 5: 24 pairs)")
+    ap.add_argument("--limit", type=int, default=None)
+    ap.add_argument("--subdivide", type=int, default=2, help="1-to-4 subdivisions of both shapes (default 2)")
+    ap.add_argument("--max-verts", type=int, default=None, help="the large variant's max_verts (default the matcher's)")
+    ap.add_argument("--as-given", action="store_true", help="also match the subdivided pair with max_verts=None")
+    ap.add_argument("--geodesic-samples", type=int, default=200)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+
+    import torch
+    from tqdm import tqdm
+
+    from partialmatch.bench import (append_row, checkpoint_for_pair, finished_rows, run_settings, weights_id,
+                                    write_result)
+    from partialmatch.datasets import list_pairs, load_pairs
+    from partialmatch.matching import DEFAULT_MAX_VERTS, PartialMatcher
+    from partialmatch.training import default_split_path, read_split
+
+    torch.set_num_threads(args.threads)
+    variants = VARIANTS if args.as_given else VARIANTS[:2]
+    limit = args.max_verts or DEFAULT_MAX_VERTS
+    settings = run_settings(subdivide=args.subdivide, variants=list(variants), max_verts=limit,
+                            geodesic_samples=args.geodesic_samples)
+    names = list_pairs("shrec16-cuts", args.data_dir)[::max(args.stride, 1)][:args.limit]
+    split = read_split(default_split_path())
+    partial, done = finished_rows(args.json, True, lambda s: print(s, file=sys.stderr), settings)
+    todo = [n for n in names if n not in done]
+    matchers: dict[tuple, PartialMatcher] = {}
+    ids: dict[str, str] = {}
+    for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=todo) if todo else [], total=len(todo),
+                     desc="large pairs", unit="pair", file=sys.stderr):
+        ckpt = checkpoint_for_pair("shrec16-cuts", pair.name, None, split)
+        for m in {DEFAULT_MAX_VERTS, limit} | ({None} if args.as_given else set()):
+            if (ckpt, m) not in matchers:
+                matchers[ckpt, m] = PartialMatcher.from_pretrained(ckpt, max_verts=m)
+        t = time.perf_counter()
+        full, part = subdivided(pair.full, args.subdivide), subdivided(pair.part, args.subdivide)
+        row = {"name": pair.name, "checkpoint": ckpt, "weights": weights_id(ckpt, ids),
+               "subdivide_seconds": time.perf_counter() - t, "variants": {}}
+        for v in variants:
+            # the given pair (at most 12,349 vertices) with the default, as the bench matches it
+            m = matchers[ckpt, {"given": DEFAULT_MAX_VERTS, "large": limit, "large-as-given": None}[v]]
+            res = m.match(pair.full, pair.part, normalize=False) if v == "given" else m.match(full, part,
+                                                                                             normalize=False)
+            row["variants"][v] = scored(res, pair, args.geodesic_samples)
+        done[pair.name] = row
+        append_row(partial, row, settings)
+    rows = [done[n] for n in names]
+    means = {v: {k: float(np.mean([r["variants"][v][k] for r in rows]))
+                 for k in ("iou", "precision", "recall", "geodesic_error", "seconds", "n_full", "n_part")}
+             for v in variants}
+    print(f"SHREC'16 CUTS, {len(rows)} pairs, both shapes subdivided {args.subdivide}x "
+          f"(max_verts {limit}); {args.threads} thread(s)")
+    print(f"{'variant':<16}{'IoU':>7}{'P':>7}{'R':>7}{'geo. err':>10}{'s/pair':>9}{'full verts':>12}{'part verts':>12}")
+    for v, m in means.items():
+        print(f"{v:<16}{m['iou']:7.3f}{m['precision']:7.3f}{m['recall']:7.3f}{m['geodesic_error']:10.4f}"
+              f"{m['seconds']:9.1f}{m['n_full']:12.0f}{m['n_part']:12.0f}")
+        stages = {k: np.mean([r["variants"][v]["stage_seconds"].get(k, 0.0) for r in rows])
+                  for k in rows[0]["variants"][v]["stage_seconds"]}
+        print(f"{'':<16}seconds by stage: " + ", ".join(f"{k} {s:.2f}" for k, s in stages.items()))
+        count = {what: sum(any(n.startswith(what) for n in r["variants"][v]["notes"]) for r in rows)
+                 for what in ("orientation search", "low confidence")}
+        print(f"{'':<16}pairs searched {count['orientation search']}, warned of low confidence {count['low confidence']}")
+    d = np.array([r["variants"]["large"]["iou"] - r["variants"]["given"]["iou"] for r in rows])
+    print(f"large - given, per pair: mean {d.mean():+.4f}, min {d.min():+.3f}, max {d.max():+.3f}")
+    if args.json:
+        write_result(args.json, {"command": "python benchmarks/large_pairs.py " + " ".join(
+            argv if argv is not None else sys.argv[1:]), "settings": settings, "n_pairs": len(rows),
+            "means": means, "pairs": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
