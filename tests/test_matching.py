@@ -463,7 +463,10 @@ def test_max_verts_leaves_smaller_shapes_alone_and_keeps_a_templates_copy():
         assert prep.full is full and prep.to_full is None and prep.part is cap and not prep.notes
     matcher = PartialMatcher(_XYZ(), field=None, orientation=None, cache=False, max_verts=1000)
     first, again = (matcher.prepare(full, cap, normalize=False) for _ in range(2))
-    assert first.full is again.full and first.full is not full and first.part is cap   # the part is under 1000
+    assert first.full is again.full and first.full is not full
+    # the part, under 1000 vertices, is decimated with the full shape: their relative density kept
+    factor = first.full.n_verts / full.n_verts
+    assert first.part_source is cap and abs(first.part.n_verts / (factor * cap.n_verts) - 1) < 0.1
     for bad in (0, -5, 1.5, "20000"):
         with pytest.raises(ValueError, match="max_verts"):
             PartialMatcher(_XYZ(), max_verts=bad)
@@ -476,7 +479,7 @@ def test_max_verts_option_reads_a_count_or_off(tmp_path, capsys):
     from partialmatch.io import write_mesh
     from partialmatch.matching import DEFAULT_MAX_VERTS
 
-    assert _max_verts_from_args(SimpleNamespace()) == DEFAULT_MAX_VERTS == 20_000
+    assert _max_verts_from_args(SimpleNamespace()) == DEFAULT_MAX_VERTS == 12_500
     assert _max_verts_from_args(SimpleNamespace(max_verts="off")) is None
     assert _max_verts_from_args(SimpleNamespace(max_verts="5000")) == 5000
     mesh = tmp_path / "s.off"

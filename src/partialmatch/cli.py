@@ -535,7 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--max-verts", default=None, metavar="N|off",
                        help="partial-to-full: match a shape of more than N vertices as a decimated copy of N, the "
                             "region, field and map carried back to its own vertices by nearest vertex (large scans; "
-                            "default 20000, above every benchmark's shapes; docs/robustness.md); off: as given")
+                            "default 12500, just above every benchmark's shapes; docs/robustness.md); off: as given")
         s.add_argument("--repose", default=None, metavar="K|KxR|off",
                        help="network features: after a first match, move the part's input coordinates along the "
                             "map (the displacement low-passed on K eigenvectors), extract its features again and "

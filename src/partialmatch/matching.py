@@ -40,11 +40,16 @@ DEFAULT_PART_DENSITY: float | None = None
 
 #: the most vertices a shape is matched with (:class:`PartialMatcher`'s ``max_verts``;
 #: ``None``: no limit): a larger one is decimated to this many and the results carried
-#: back to its own vertices. Twice the largest full shape of the benchmarks (SHREC'16:
-#: 10,000 vertices; PFARM's SMPL shape 6,890, its scans up to 12,349), so no benchmark
-#: result depends on it; what it does to larger meshes is measured by
-#: ``benchmarks/large_pairs.py`` (docs/robustness.md, "Large meshes").
-DEFAULT_MAX_VERTS: int | None = 20_000
+#: back to its own vertices. Just above the largest shape of the benchmarks (SHREC'16:
+#: 10,000 vertices; PFARM's scans up to 12,349), so no benchmark result depends on it,
+#: and a large mesh is matched at a resolution the pipeline was measured at. Stop 35's
+#: first version (20,000, each shape decimated to it alone) matched CUTS pairs
+#: subdivided to ~150k / 66k vertices in 44 s per pair, and warned of low confidence on
+#: ten of 24 against one as given (a part denser than the full shape has fewer of its
+#: vertices in mutual pairs); this one, 12,500 with the part decimated by the full
+#: shape's factor, in 11 s, warning on four. Measured by ``benchmarks/large_pairs.py``
+#: (docs/robustness.md, "Large meshes").
+DEFAULT_MAX_VERTS: int | None = 12_500
 
 
 def region_bounds(scale: float | str | tuple[float, float] | list[float]) -> tuple[float, float]:
@@ -748,7 +753,9 @@ class PartialMatcher:
             carried back to its own vertices by nearest vertex: the full shape's region,
             probabilities and anchors (each vertex takes its nearest decimated vertex's)
             and the map (each decimated vertex's nearest given vertex); the part's map
-            as with ``part_density``. The operators, the features and the anchor stage's
+            as with ``part_density``. A decimated full shape's part is decimated by the
+            same factor (at most to ``max_verts``), so that both keep their relative
+            density. The operators, the features and the anchor stage's
             similarity pass grow with the vertex counts (a 200k-vertex shape and a
             50k-vertex part took 10 minutes as given, docs/robustness.md); the default,
             :data:`DEFAULT_MAX_VERTS`, lies above every benchmark's shapes. ``None``: as
@@ -844,7 +851,7 @@ class PartialMatcher:
             full, part, _ = normalize_pair(full, part)
         t = time.perf_counter()
         full_source, (full, to_full, from_full, notes) = full, self.coarse_full(full)
-        source, (part, to_part, part_notes) = part, self.coarsened(full, part)
+        source, (part, to_part, part_notes) = part, self.coarsened(full, part, full_source.n_verts)
         source = source if to_part is not None else None         # kept only when ``part`` is its decimated copy
         notes = notes + part_notes
         given = dict(part_source=source, to_part=to_part, full_source=full_source if to_full is not None else None,
@@ -915,12 +922,20 @@ class PartialMatcher:
             return out
         return self._coarse_full["value"]
 
-    def coarsened(self, full: Mesh, part: Mesh) -> tuple[Mesh, np.ndarray | None, list[str]]:
-        """``part`` decimated as ``part_density`` and ``max_verts`` say (to the fewer
-        vertices of the two): the mesh to match, each of the given part's vertices'
+    def coarsened(self, full: Mesh, part: Mesh, full_given: int | None = None
+                  ) -> tuple[Mesh, np.ndarray | None, list[str]]:
+        """``part`` decimated as ``part_density`` and ``max_verts`` say (to the fewest
+        vertices they ask for): the mesh to match, each of the given part's vertices'
         nearest vertex on it ``(n_part,)`` (``None`` when not decimated) and the note
-        saying so. ``full``: the full shape as matched (after :meth:`coarse_full`)."""
+        saying so. ``full``: the full shape as matched (after :meth:`coarse_full`), which
+        had ``full_given`` vertices as given: where it was decimated, the part is
+        decimated by the same factor, so that the two keep their relative density (a
+        part denser than the full shape has fewer of its vertices in mutual pairs, the
+        measure the orientation search's gate and the low-confidence warning rest on)."""
         n, why = part.n_verts, []
+        if full_given is not None and full_given > full.n_verts:
+            n = int(round(part.n_verts * full.n_verts / full_given))
+            why.append(f"as the full shape, by {full.n_verts / full_given:.3f}")
         if self.part_density is not None:
             ratio = vertex_density(part) / vertex_density(full)
             if ratio > self.part_density:
