@@ -133,36 +133,36 @@ def _refuse_partial_to_full_flags(args: argparse.Namespace, where: str) -> None:
         raise PartialMatchError(f"{', '.join(given)}: partial-to-full only, not with {where}")
 
 
+def _positive_or_off(args: argparse.Namespace, attr: str, default, whole: bool = False):
+    """The positive number (``whole``: integer) of the flag ``--attr`` (dashes for
+    underscores), ``None`` for ``off``, ``default`` when not given."""
+    text = getattr(args, attr, None)
+    if text is None:
+        return default
+    if text.strip().lower() == "off":
+        return None
+    try:
+        value = int(text) if whole else float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        kind = "whole number" if whole else "number"
+        raise PartialMatchError(f"--{attr.replace('_', '-')} must be a positive {kind} or off, got {text!r}")
+    return value
+
+
 def _part_density_from_args(args: argparse.Namespace) -> float | None:
     """--part-density ``X`` or ``off`` (:data:`~partialmatch.matching.DEFAULT_PART_DENSITY` when not given)."""
     from partialmatch.matching import DEFAULT_PART_DENSITY
 
-    text = getattr(args, "part_density", None)
-    if text is None:
-        return DEFAULT_PART_DENSITY
-    if text.strip().lower() == "off":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not value > 0:
-        raise PartialMatchError(f"--part-density must be a positive number or off, got {text!r}")
-    return value
+    return _positive_or_off(args, "part_density", DEFAULT_PART_DENSITY)
 
 
 def _max_verts_from_args(args: argparse.Namespace) -> int | None:
     """--max-verts ``N`` or ``off`` (:data:`~partialmatch.matching.DEFAULT_MAX_VERTS` when not given)."""
     from partialmatch.matching import DEFAULT_MAX_VERTS
 
-    text = getattr(args, "max_verts", None)
-    if text is None:
-        return DEFAULT_MAX_VERTS
-    if text.strip().lower() == "off":
-        return None
-    if not text.strip().isdigit() or int(text) < 1:
-        raise PartialMatchError(f"--max-verts must be a positive whole number or off, got {text!r}")
-    return int(text)
+    return _positive_or_off(args, "max_verts", DEFAULT_MAX_VERTS, whole=True)
 
 
 def _repose_from_args(args: argparse.Namespace, p2p: bool = False):
