@@ -42,15 +42,13 @@ VARIANTS = ("given", "large", "large-as-given")
 
 
 def subdivided(mesh, times: int):
-    """``mesh`` after ``times`` 1-to-4 midpoint subdivisions; its vertices come first."""
-    import trimesh
+    """``mesh`` after ``times`` 1-to-4 midpoint subdivisions (the discretisation
+    benchmark's :func:`~discretisation.subdivide`); its vertices come first."""
+    from discretisation import subdivide
 
-    from partialmatch.mesh import Mesh
-
-    V, F = mesh.vertices, mesh.faces
     for _ in range(times):
-        V, F = trimesh.remesh.subdivide(V, F)
-    return Mesh(np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64), name=f"{mesh.name}-sub{times}")
+        mesh = subdivide(mesh)
+    return mesh
 
 
 def scored(res, pair, samples: int) -> dict:

@@ -347,19 +347,17 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     drop_stale(done, checkpoint_of, partial_path, log, ids)
     todo = [n for n in all_names if n not in done]
     matchers: dict[tuple, PartialMatcher] = {}
-    wks = PartialMatcher(WKSFeatures(), anchors=config.anchors, field=config.field, device=config.device,
-                         spread=config.spread, region_scale=config.region_scale, part_density=config.part_density,
-                         max_verts=config.max_verts)
+    # the settings every method's matcher shares; the network's also search, re-pose and start
+    common = dict(anchors=config.anchors, field=config.field, device=config.device, spread=config.spread,
+                  region_scale=config.region_scale, part_density=config.part_density, max_verts=config.max_verts)
+    wks = PartialMatcher(WKSFeatures(), **common)
     rows = [done[n] for n in all_names if n in done]
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
         ckpt = checkpoint_of(pair.name)
         if ckpt is not None and ckpt not in matchers:
-            matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), anchors=config.anchors,
-                                            field=config.field, device=config.device, spread=config.spread,
-                                            orientation=config.orientation, region_scale=config.region_scale,
-                                            part_density=config.part_density, repose=config.repose,
-                                            wks_start=config.wks_start, max_verts=config.max_verts)
+            matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), orientation=config.orientation,
+                                            repose=config.repose, wks_start=config.wks_start, **common)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
         row["weights"] = weights_id(ckpt, ids) if ckpt else None

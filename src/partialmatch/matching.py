@@ -810,7 +810,6 @@ class PartialMatcher:
         self.cache = cache
         self.keep_full_shape = keep_full_shape
         self._kept_full: dict = {}        # the last full shape's "key", "operators" and "features"
-        self._coarse_full: dict = {}      # the last full shape's decimated copy (:meth:`coarse_full`)
 
     @classmethod
     def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu", **kw) -> "PartialMatcher":
@@ -823,11 +822,13 @@ class PartialMatcher:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)
 
     def kept_full(self, full: Mesh, what: Hashable, make):
-        """``make()`` for the full shape ``full``: with ``keep_full_shape``, what it gave
-        on the previous call for the same full shape (its vertex and face bytes), the
-        same ``k_operators`` and feature extractor; ``what`` (``"operators"``,
-        ``"features"``, a WKS start's ``("wks", its features)``) names it. One full shape
-        is kept, the last."""
+        """``make()`` for the full shape ``full`` as given (before :meth:`coarse_full`):
+        with ``keep_full_shape``, what it gave on the previous call for the same full
+        shape (its vertex and face bytes), the same ``k_operators`` and feature extractor;
+        ``what`` (``"decimated"``, ``"operators"``, ``"features"``, a WKS start's
+        ``("wks", its features)``) names it. What is kept may be of the shape's decimated
+        copy, which the shape and the matcher's settings fix. One full shape is kept, the
+        last."""
         if not self.keep_full_shape:
             return make()
         key = (Cache.key("full-shape", "", full.vertices, full.faces), self.k_operators, id(self.features))
@@ -856,11 +857,11 @@ class PartialMatcher:
         notes = notes + part_notes
         given = dict(part_source=source, to_part=to_part, full_source=full_source if to_full is not None else None,
                      to_full=to_full, from_full=from_full)
-        ops_f = self.kept_full(full, "operators", lambda: self.operators(full))
+        ops_f = self.kept_full(full_source, "operators", lambda: self.operators(full))
         ops_p = self.operators(part)
         sec["operators"] = time.perf_counter() - t
         t = time.perf_counter()
-        F_f = self.kept_full(full, "features", lambda: self._read_only_features(full, ops_f))
+        F_f = self.kept_full(full_source, "features", lambda: self._read_only_features(full, ops_f))
         if self.orientation is None or getattr(self.features, "rotation_invariant", False):
             F_p = self.features(part, ops_p)
             sec["features"] = time.perf_counter() - t
@@ -869,7 +870,7 @@ class PartialMatcher:
         scores, cands = orientation_candidates(self.features, full, part, ops_p, F_f, cfg,
                                                top=cfg.top if cfg.rerank else 1)
         dist = pair_distances(full, part)             # the candidates share the pair's graph distances
-        preps = [Prepared(full, part, ops_f, ops_p, F_f, F, sec, similarity=st, distances=dist)
+        preps = [Prepared(full, part, ops_f, ops_p, F_f, F, sec, similarity=st, distances=dist, **given)
                  for _, F, st in cands]
         choice, orientation_notes = self._pick_orientation(scores, [c[0] for c in cands], preps)
         prep = preps[choice]
@@ -879,8 +880,6 @@ class PartialMatcher:
             sec["features"] -= prep.anchors(self.anchor_config, self.consistency_config,
                                             self.spread_config if same else None)[1]
         prep.notes, prep.orientation = notes + orientation_notes, cands[choice][0]
-        for k, v in given.items():
-            setattr(prep, k, v)
         return prep
 
     def _decimated(self, mesh: Mesh, n: int) -> tuple[Mesh, np.ndarray] | None:
@@ -901,26 +900,24 @@ class PartialMatcher:
         """``full`` decimated as ``max_verts`` says: the mesh to match, each given
         vertex's nearest vertex on it ``(n_full,)`` and each of its vertices' nearest
         given vertex ``(n_coarse,)`` (both ``None`` when not decimated), and the note
-        saying so. With ``keep_full_shape`` the last full shape's copy is kept, so a
-        template matched to many parts is decimated once."""
+        saying so. Kept like the full shape's features (:meth:`kept_full`), so a template
+        matched to many parts is decimated once."""
         if self.max_verts is None or full.n_verts <= self.max_verts:
             return full, None, None, []
-        key = (Cache.key("full-shape", "", full.vertices, full.faces), self.max_verts, self.k_operators)
-        if self._coarse_full.get("key") != key:
+
+        def make():
             done = self._decimated(full, self.max_verts)
             if done is None:
-                out = (full, None, None, [])
-            else:
-                from scipy.spatial import cKDTree
+                return full, None, None, []
+            from scipy.spatial import cKDTree
 
-                coarse, to_full = done
-                from_full = cKDTree(full.vertices).query(coarse.vertices)[1].astype(np.int64)
-                out = (coarse, to_full, from_full,
-                       [f"the full shape has {full.n_verts} vertices: matched decimated to {coarse.n_verts} "
-                        f"(max_verts {self.max_verts}); region, field and map carried back by nearest vertex"])
-            self._coarse_full = {"key": key, "value": out} if self.keep_full_shape else {}
-            return out
-        return self._coarse_full["value"]
+            coarse, to_full = done
+            from_full = cKDTree(full.vertices).query(coarse.vertices)[1].astype(np.int64)
+            return (coarse, to_full, from_full,
+                    [f"the full shape has {full.n_verts} vertices: matched decimated to {coarse.n_verts} "
+                     f"(max_verts {self.max_verts}); region, field and map carried back by nearest vertex"])
+
+        return self.kept_full(full, "decimated", make)
 
     def coarsened(self, full: Mesh, part: Mesh, full_given: int | None = None
                   ) -> tuple[Mesh, np.ndarray | None, list[str]]:
@@ -1089,7 +1086,8 @@ class PartialMatcher:
         spread_first = rp.spread_before_last(sc)
         key = ("wks", start.features, rule, cc, spread_first)
         if key not in first._memo:     # the WKS pass's map, as the matcher's first pass makes it (no field)
-            W_full = self.kept_full(full, ("wks", start.features), lambda: start.features(full, first.ops_full))
+            W_full = self.kept_full(first.given_full, ("wks", start.features),
+                                    lambda: start.features(full, first.ops_full))
             wks = Prepared(full, part, first.ops_full, first.ops_part, W_full,
                            start.features(part, first.ops_part), {}, distances=first.distances)
             first._memo[key] = self._one_pass(wks, rule, None, None, cc, spread_first, target).map
@@ -1192,6 +1190,13 @@ class Prepared:
     def __post_init__(self):
         if self.distances is None:
             self.distances = pair_distances(self.full, self.part)
+
+    @property
+    def given_full(self) -> Mesh:
+        """The full shape as given to :meth:`PartialMatcher.prepare` (``full`` is its
+        decimated copy where ``full_source`` is set): what :meth:`PartialMatcher.kept_full`
+        keys on."""
+        return self.full if self.full_source is None else self.full_source
 
     def anchors(self, rule: AnchorConfig, consistency: ConsistencyConfig | None,
                 spread: SpreadConfig | None = None) -> tuple[Anchors, float]:
