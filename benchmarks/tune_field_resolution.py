@@ -14,7 +14,8 @@ smallest quarter of the pairs (fraction 0.13–0.29) and −0.001 to +0.003 on t
 and 200 steps +0.010 and +0.001 to +0.003. So these sets are not independent of the idea;
 the held-out CUTS folds, HOLES and PFARM are.
 
-Variants: ``k = min(k_max, max(15, round(15 · a0 / a)))`` for the part's area fraction ``a``
+Variants (``FieldConfig(k_area=a0, k_max=...)``, :meth:`~partialmatch.fields.FieldConfig.k_for`):
+``k = min(k_max, max(15, round(15 · a0 / a)))`` for the part's area fraction ``a``
 (of the full shape's area; the matcher's ``target_area``), so that the field keeps about
 as many eigenfunctions per unit of region area as ``k = 15`` gives a region of fraction ``a0``:
 
@@ -51,12 +52,6 @@ DEFAULT = "base"
 MARGIN, SET_LOSS = 0.005, 0.01
 
 
-def scaled_k(k: int, fraction: float, a0: float, k_max: int) -> int:
-    """``min(k_max, max(k, round(k · a0 / fraction)))``: ``k`` eigenvectors for a region of
-    area fraction ``a0`` and above, more for smaller ones (Weyl's law)."""
-    return int(min(k_max, max(k, round(k * a0 / max(fraction, 1e-9)))))
-
-
 def pair_row(matcher, pair, variants: dict) -> dict:
     """``{"name", "iou": {label: IoU}, "precision", "recall", "k": {label: k}, "fraction",
     "mutual"}`` of one pair, prepared once and matched with ``base`` first."""
@@ -69,8 +64,10 @@ def pair_row(matcher, pair, variants: dict) -> dict:
     row = {"name": pair.name, "iou": {}, "precision": {}, "recall": {}, "k": {},
            "fraction": float(base.target_area), "mutual": base.mutual_fraction}
     for label, setting in variants.items():
-        k = k0 if setting is None else scaled_k(k0, base.target_area, *setting)
-        res = base if k == k0 else matcher.match_prepared(prep, field=matcher.field_config.with_(k=k))
+        fc = matcher.field_config if setting is None else matcher.field_config.with_(k_area=setting[0],
+                                                                                    k_max=setting[1])
+        k = fc.k_for(base.target_area)       # FieldConfig.k_for, as the field takes it
+        res = base if k == k0 else matcher.match_prepared(prep, field=fc)
         s = region_scores(res.region, gt, areas)
         for key in ("iou", "precision", "recall"):
             row[key][label] = s[key]

@@ -315,3 +315,39 @@ def test_a_field_fit_does_not_import_torch_dynamo():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "False"
+
+
+def test_k_for_scales_the_eigenvectors_with_the_region_s_area():
+    """``k_area``: ``k`` down to the area fraction ``k_area``, ``k · k_area / fraction``
+    below it, at most ``k_max``; without it ``k`` whatever the fraction."""
+    assert FieldConfig().k_for(0.01) == 15
+    cfg = FieldConfig(k_area=0.5)
+    assert [cfg.k_for(a) for a in (1.0, 0.5, 0.25, 0.1, 0.01)] == [15, 15, 30, 60, 60]
+    assert FieldConfig(k_area=0.5, k_max=40).k_for(0.1) == 40
+    assert cfg.k_for(None) == 15
+
+
+def test_a_finer_field_draws_a_thin_band_that_fifteen_eigenvectors_blur(big_sphere):
+    """A band of 4 % of the sphere, every vertex of it labelled: 15 eigenvectors (harmonics
+    of degree 3 and less) cannot hold a level set that thin; the field scaled with the
+    band's area (``k_area = 0.5``: 60 eigenvectors) draws it."""
+    m, areas = big_sphere
+    gt = (m.vertices[:, 2] > 0.0) & (m.vertices[:, 2] < 0.12)
+    target = float(areas[gt].sum())
+    assert 0.03 < target / areas.sum() < 0.05
+    coarse = NeuralField(FieldConfig()).fit(m, gt, target_area=target)
+    fine = NeuralField(FieldConfig(k_area=0.5)).fit(m, gt, target_area=target)
+    assert (coarse.k_, fine.k_) == (15, 60)
+    assert _iou(fine.region_, gt, areas) >= 0.98
+    assert _iou(fine.region_, gt, areas) >= _iou(coarse.region_, gt, areas) + 0.04
+
+
+def test_k_area_takes_at_most_the_operators_eigenvectors(big_sphere):
+    m, areas = big_sphere
+    gt = (m.vertices[:, 2] > 0.0) & (m.vertices[:, 2] < 0.12)
+    ops = get_operators(m, k=30)
+    est = NeuralField(FieldConfig(k_area=0.5)).fit(ops, gt, target_area=float(areas[gt].sum()))
+    assert est.k_ == 30
+    # a region of half the shape or more keeps k
+    half = m.vertices[:, 2] > 0
+    assert NeuralField(FieldConfig(k_area=0.5)).fit(ops, half, target_area=float(areas[half].sum())).k_ == 15

@@ -1012,3 +1012,22 @@ def test_confidence_rule_takes_the_threshold_of_the_best_f1_and_reads_bench_rows
     (tmp_path / "b.json").write_text(json.dumps(bench))
     with pytest.raises(SystemExit, match="mutual_fraction"):
         conf.read_rows(str(tmp_path / "b.json"))
+
+
+def test_field_k_area_option_reaches_the_matcher_s_field(tmp_path, capsys):
+    from partialmatch.cli import _field_from_args, _matcher_from_args, build_parser, main
+    from partialmatch.io import write_mesh
+
+    def field(*flags):
+        return _field_from_args(build_parser().parse_args(["match", "a.off", "b.off", *flags]))
+
+    assert field().k_area is None and field("--field-k-area", "off").k_area is None
+    assert field("--field-k-area", "0.5").k_area == 0.5
+    assert field("--no-field", "--field-k-area", "0.5") is None
+    args = build_parser().parse_args(["match", "a.off", "b.off", "--features", "wks", "--field-k-area", "0.4"])
+    assert _matcher_from_args(args).field_config.k_area == 0.4
+    mesh = tmp_path / "s.off"
+    write_mesh(mesh, icosphere(1))
+    for argv in (["match", str(mesh), str(mesh), "--field-k-area", "-1"],
+                 ["match", str(mesh), str(mesh), "--p2p", "--field-k-area", "0.5"]):
+        _assert_one_line_error(capsys, main(argv), "--field-k-area")

@@ -121,7 +121,7 @@ def _spread_from_args(args: argparse.Namespace):
 #: flags that only partial-to-full matching uses: (flag, argparse attribute)
 PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
                          ("--region-scale", "region_scale"), ("--part-density", "part_density"),
-                         ("--max-verts", "max_verts"),
+                         ("--max-verts", "max_verts"), ("--field-k-area", "field_k_area"),
                          ("--spread-rounds", "spread_rounds"), ("--spread-landmarks", "spread_landmarks"),
                          ("--spread-precision", "spread_precision"), ("--wks-start", "wks_start"))
 
@@ -165,6 +165,16 @@ def _max_verts_from_args(args: argparse.Namespace) -> int | None:
     return _positive_or_off(args, "max_verts", DEFAULT_MAX_VERTS, whole=True)
 
 
+def _field_from_args(args: argparse.Namespace):
+    """The FieldConfig of --no-field (``None``), --field (the embedding) and --field-k-area
+    (``k_area``: a positive number or ``off``, the default)."""
+    from partialmatch.fields import FieldConfig
+
+    if getattr(args, "no_field", False):
+        return None
+    return FieldConfig(embedding=getattr(args, "field", "lbo"), k_area=_positive_or_off(args, "field_k_area", None))
+
+
 def _repose_from_args(args: argparse.Namespace, p2p: bool = False):
     """--repose ``K``, ``KxR`` (R rounds) or ``off``; when not given
     :data:`~partialmatch.matching.DEFAULT_REPOSE`, or with ``p2p``
@@ -204,11 +214,10 @@ def _matcher_from_args(args: argparse.Namespace):
     """The PartialMatcher a command's --features/--checkpoint/--no-field/--field/--all-anchors/--no-spread/
     --spread-rounds/--zoomout/--orientation-search/--device ask for."""
     from partialmatch.anchors import ConsistencyConfig
-    from partialmatch.fields import FieldConfig
     from partialmatch.fmaps import ZoomOutConfig
     from partialmatch.matching import PartialMatcher
 
-    field = None if getattr(args, "no_field", False) else FieldConfig(embedding=getattr(args, "field", "lbo"))
+    field = _field_from_args(args)
     consistency = None if getattr(args, "all_anchors", False) else ConsistencyConfig()
     refine = ZoomOutConfig() if getattr(args, "zoomout", False) else None
     spread = None if getattr(args, "no_spread", False) else _spread_from_args(args)
@@ -400,6 +409,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.fold_models is not None and args.dataset != "shrec16-cuts":
         raise PartialMatchError("--fold-models applies to shrec16-cuts and cp2p only (the fold protocols)")
     config = BenchConfig(methods=methods, device=args.device, fold_models=args.fold_models or BenchConfig.fold_models,
+                         field=_field_from_args(args),
                          spread=_spread_from_args(args),
                          orientation=_orientation_from_args(args),
                          region_scale=_region_scale_from_args(args),
@@ -536,6 +546,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="partial-to-full: match a shape of more than N vertices as a decimated copy of N, the "
                             "region, field and map carried back to its own vertices by nearest vertex (large scans; "
                             "default 12500, just above every benchmark's shapes; docs/robustness.md); off: as given")
+        s.add_argument("--field-k-area", default=None, metavar="A|off",
+                       help="partial-to-full: where the part covers less than A of the full shape's area, the LBO "
+                            "field takes 15 x A / (that fraction) eigenvectors instead of 15, at most 60 (a finer "
+                            "field for small parts; Weyl's law); off: 15 always (default: off; 0.5 gained +0.004 on "
+                            "the tuning sets, +0.03 on parts under a fifth of the area: docs/fields.md)")
         s.add_argument("--repose", default=None, metavar="K|KxR|off",
                        help="network features: after a first match, move the part's input coordinates along the "
                             "map (the displacement low-passed on K eigenvectors), extract its features again and "

@@ -44,7 +44,7 @@ import numpy as np
 
 from partialmatch.errors import PartialMatchError
 from partialmatch.geometry import Operators, get_operators
-from partialmatch.mesh import Mesh, vertex_areas
+from partialmatch.mesh import Mesh, total_area, vertex_areas
 
 Embedding = Literal["lbo", "rff", "xyz"]
 LossKind = Literal["paper", "pu", "labelled"]
@@ -63,6 +63,13 @@ class FieldConfig:
 
     embedding: Embedding = "lbo"
     k: int = 15                      # paper sec. 4.5: 15 LBO eigenvectors
+    #: the field's resolution scaled with the region's size (not in the paper; stop 36,
+    #: opt-in): where the target's area fraction ``a`` of the shape is below ``k_area``,
+    #: the ``lbo`` field takes :meth:`k_for` eigenvectors instead of ``k``. ``None``: ``k``
+    #: always (the default: on the tuning sets ``k_area = 0.5`` gained 0.0038, under
+    #: the rule's 0.005, though +0.031 on parts under a fifth of the area; docs/fields.md)
+    k_area: float | None = None
+    k_max: int = 60                  # the most eigenvectors k_area gives (a network's operators hold 64)
     boundary: Literal["neumann", "dirichlet"] = "neumann"
     laplacian_kind: Literal["cotan", "robust"] = "cotan"   # paper sec. 4.5: cotangent scheme
     rff_features: int = 64           # number of frequencies b_j (input dim 2·rff_features)
@@ -101,6 +108,17 @@ class FieldConfig:
 
     def with_(self, **changes) -> "FieldConfig":
         return replace(self, **changes)
+
+    def k_for(self, fraction: float | None) -> int:
+        """The eigenvectors of an ``lbo`` field whose region covers ``fraction`` of the
+        shape's area: ``k``, or with ``k_area`` set ``min(k_max, max(k, round(k · k_area /
+        fraction)))``. By Weyl's law the ``k``-th eigenfunction's wavelength on a surface
+        of area ``A`` is about ``sqrt(4πA / k)``, so a level set of ``k`` of them draws
+        regions down to an area of order ``A / k``; a part of a tenth of the shape gets a
+        field too smooth to hold it, and its region comes out too large."""
+        if self.k_area is None or fraction is None:
+            return self.k
+        return int(min(self.k_max, max(self.k, round(self.k * self.k_area / max(float(fraction), 1e-9)))))
 
 
 class FieldPrediction(NamedTuple):
@@ -204,6 +222,13 @@ def embed(config: FieldConfig, vertices: np.ndarray | None, ops: Operators | Non
     else:
         raise ValueError(f"unknown embedding {config.embedding!r} (use 'lbo', 'rff' or 'xyz')")
     return np.ascontiguousarray(X, dtype=np.float32)
+
+
+def _total_area(shape: Mesh | Operators) -> float:
+    """The surface area of a Mesh or of the shape of precomputed Operators (its lumped masses)."""
+    if isinstance(shape, Operators):
+        return float(np.sum(shape.mass))
+    return total_area(shape)
 
 
 def _shape_inputs(shape: Mesh | Operators, config: FieldConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -410,7 +435,8 @@ class NeuralField:
 
     After :meth:`fit`: ``probabilities_`` ``(n,)``, ``region_`` ``(n,)`` bool,
     ``threshold_`` (the ``f`` value separating the region), ``areas_`` ``(n,)``,
-    ``loss_history_`` (per step), ``fit_seconds_``.
+    ``loss_history_`` (per step), ``fit_seconds_``, ``k_`` (the eigenvectors an ``lbo``
+    field took: ``config.k``, or :meth:`FieldConfig.k_for` the target with ``k_area`` set).
     """
 
     def __init__(self, config: FieldConfig | None = None, **overrides):
@@ -428,6 +454,11 @@ class NeuralField:
 
         cfg = self.config
         t0 = time.perf_counter()
+        if cfg.k_area is not None and cfg.embedding == "lbo" and target_area is not None:
+            k = cfg.k_for(float(target_area) / _total_area(shape))
+            if isinstance(shape, Operators):
+                k = min(k, shape.k)             # at most what the operators hold
+            cfg = cfg.with_(k=max(k, 1))
         X, areas = _shape_inputs(shape, cfg)
         anchors = _check_anchors(anchors, X.shape[0])
         if not anchors.any():
@@ -447,6 +478,7 @@ class NeuralField:
             opt.step()
             hist[s] = float(loss.detach())
         self.net_ = net
+        self.k_ = cfg.k if cfg.embedding == "lbo" else None
         self.probabilities_ = _predict_probs(net, prob.X, cfg)
         self.areas_ = areas
         self.target_area_ = target_area
