@@ -966,6 +966,30 @@ def test_field_recheck_rows_are_the_matchers_own_results():
     assert row["iou"]["base"] == iou() and row["iou"]["k30"] == iou(k=30)
 
 
+def test_field_resolution_rule_rows_are_the_matchers_own_results():
+    """``tune_field_resolution``'s ``base`` is the default pipeline and each variant the
+    matcher whose field has that ``k_area`` and ``k_max``, the eigenvectors as
+    :meth:`FieldConfig.k_for` the part's area fraction gives them."""
+    from partialmatch.fields import FieldConfig
+    from partialmatch.metrics import region_scores
+
+    tune = load_benchmark("tune_field_resolution")
+    pair = _tuning_pair()
+    matcher = PartialMatcher(_XYZ(), orientation=None, cache=False, k_operators=64)
+    row = tune.pair_row(matcher, pair, tune.VARIANTS)
+    assert list(row["iou"]) == list(tune.VARIANTS) == list(row["k"]) and tune.DEFAULT == "base"
+    assert 0.2 < row["fraction"] < 0.4 and row["k"]["base"] == 15 and row["k"]["a0.5"] > 15
+
+    def iou(**field):
+        m = PartialMatcher(_XYZ(), orientation=None, cache=False, k_operators=64,
+                           field=matcher.field_config.with_(**field))
+        res = m.match(pair.full, pair.part, normalize=False)
+        return region_scores(res.region, pair.gt_region(), pair.full_areas)["iou"]
+
+    assert row["iou"]["base"] == iou() and row["iou"]["a0.5"] == iou(k_area=0.5, k_max=60)
+    assert row["k"]["a0.5"] == FieldConfig(k_area=0.5).k_for(row["fraction"])
+
+
 def test_a_results_mutual_fraction_is_that_of_the_pass_that_made_it(monkeypatch):
     """One pass: the fraction of the pair's features; re-posed: of the re-posed part's;
     below ``LOW_MUTUAL_FRACTION`` the notes warn, and ``match --json`` reports it."""
