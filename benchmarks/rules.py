@@ -39,6 +39,7 @@ def set_name(d: dict) -> str:
     optionally ``variant``, ``pairs``) names its set of pairs."""
     return (f"{d['dataset']} {d['checkpoint']}" + (f", parts {d['variant']}" if d.get("variant") else "")
             + ("" if d.get("train_of_fold") is None else f" (training shapes of fold {d['train_of_fold']})")
+            + (", the second set" if d.get("second_set") else "")
             + f", {len(d['pairs'])} pairs")
 
 
@@ -87,7 +88,8 @@ def report_rows(args, rows: list[dict], labels: list[str], **extra) -> None:
     from partialmatch.bench import write_result
 
     iou = np.array([[r["iou"][k] for k in labels] for r in rows])
-    head = {"dataset": args.dataset, "checkpoint": args.checkpoint, "train_of_fold": args.train_of_fold, **extra}
+    head = {"dataset": args.dataset, "checkpoint": args.checkpoint, "train_of_fold": args.train_of_fold,
+            **({"second_set": True} if getattr(args, "second_set", False) else {}), **extra}
     print(set_name({**head, "pairs": rows}))
     for j, k in enumerate(labels):
         d = iou[:, j] - iou[:, 0]

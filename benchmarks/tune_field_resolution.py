@@ -40,6 +40,28 @@ the four sets of each set's mean IoU replaces ``base`` if that mean is at least 
 above ``base``'s and it loses no more than 0.01 on any set; otherwise ``base`` stays
 (ties go to it). The held-out CUTS pairs are run once afterwards, only if the default
 changes.
+
+**Verdict of the four runs: ``base``** (``a0.5``, the best, +0.0038). Every CUTS training
+set gained 0.005–0.006 and the FAUST set lost 0.001; the gain is all on the parts under
+three tenths of the area, which the sets hold few of (51 of 160).
+
+**A second test, on fresh pairs**, written after that verdict and before any of its rows:
+the same four kinds of set, but pairs no rule has used (``--second-set``): the other 40
+training shapes of each fold model and FAUST pairs 40–79, with ``a0.5`` alone against
+``base`` (no other variant, no other setting). The same rule: ``a0.5`` becomes the default
+if its mean over these four sets is at least 0.005 above ``base``'s and it loses no more
+than 0.01 on any of them; then the held-out CUTS folds, HOLES and PFARM are run once with
+it and reported, whatever they give.
+
+    for F in 0 1 2; do
+        OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_field_resolution.py --dataset shrec16-cuts \
+            --checkpoint cuts-fold$F --train-of-fold $F --limit 40 --second-set --variants base,a0.5 \
+            --json docs/results/tune_field_resolution_second_cutstrain_fold$F.json
+    done
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_field_resolution.py --dataset faust-cuts \
+        --checkpoint cuts-fold0 --limit 40 --second-set --variants base,a0.5 \
+        --json docs/results/tune_field_resolution_second_faust_fold0.json
+    .venv/bin/python benchmarks/tune_field_resolution.py --verdict docs/results/tune_field_resolution_second_*.json
 """
 
 from __future__ import annotations

@@ -288,6 +288,9 @@ def tuning_parser(description: str):
     ap.add_argument("--train-of-fold", type=int, default=None, choices=[0, 1, 2],
                     help="shrec16-cuts: the training shapes of this fold's model (every other one)")
     ap.add_argument("--limit", type=int, default=40)
+    ap.add_argument("--second-set", action="store_true",
+                    help="the second set of tuning pairs, which no rule before stop 36 used: the fold model's "
+                         "other training shapes, or the --limit pairs after the first --limit")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--json", default=None)
     return ap
@@ -303,7 +306,8 @@ def tuning_rows(args, matcher: PartialMatcher, row: Callable) -> list[dict]:
     from partialmatch.training import tuning_names
 
     torch.set_num_threads(args.threads)
-    names = tuning_names(args.dataset, args.data_dir, args.train_of_fold, args.limit)
+    names = tuning_names(args.dataset, args.data_dir, args.train_of_fold, args.limit,
+                         second=getattr(args, "second_set", False))
     return [row(matcher, pair)
             for pair in tqdm(load_pairs(args.dataset, args.data_dir, names=names), total=len(names), desc="pairs")]
 

@@ -132,17 +132,25 @@ def held_out(state: dict) -> list[str]:
 
 
 def tuning_names(dataset: str, data_dir=None, train_of_fold: int | None = None,
-                 limit: int | None = None) -> list[str]:
+                 limit: int | None = None, second: bool = False) -> list[str]:
     """Pairs on which to choose a setting without touching a fold model's test pairs:
     the first ``limit`` pairs of ``dataset`` (e.g. ``faust-cuts``, which no CUTS model
     has seen) or, with ``train_of_fold`` F, every other CUTS shape outside fold F (the
-    fold-F model's training shapes, spread over the classes)."""
+    fold-F model's training shapes, spread over the classes).
+
+    ``second``: the second set of such pairs, which no rule before stop 36 used: the
+    other half of the fold-F model's training shapes (every other one from the second),
+    or the ``limit`` pairs after the first ``limit`` (``limit`` required)."""
     from partialmatch.datasets import list_pairs
 
     names = list_pairs(dataset, data_dir)
     if train_of_fold is not None:
         train = set(fold_names(read_split(default_split_path()), train_of_fold)[0])
-        names = [n for n in names if n in train][::2]
+        return [n for n in names if n in train][1 if second else 0::2][:limit]
+    if second:
+        if limit is None:
+            raise ValueError("the second set of a data set's pairs needs a limit (the first set's size)")
+        return names[limit:2 * limit]
     return names[:limit]
 
 
