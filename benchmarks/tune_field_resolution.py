@@ -62,6 +62,9 @@ it and reported, whatever they give.
         --checkpoint cuts-fold0 --limit 40 --second-set --variants base,a0.5 \
         --json docs/results/tune_field_resolution_second_faust_fold0.json
     .venv/bin/python benchmarks/tune_field_resolution.py --verdict docs/results/tune_field_resolution_second_*.json
+
+**Its verdict: ``base`` again** (``a0.5`` +0.0046: +0.0075, +0.0018, +0.0082 on the CUTS
+training sets, +0.0007 on FAUST), so the default stays and the held-out sets were not run.
 """
 
 from __future__ import annotations

@@ -368,14 +368,22 @@ def test_bench_runs_the_faust_validation_pairs(faust_data, tmp_path):
 @pytest.mark.data
 def test_tuning_names_never_include_a_fold_models_test_shapes(data_root):
     """The pairs for choosing a setting: with ``train_of_fold`` F, CUTS shapes outside
-    fold F only, spread over every class; otherwise the data set's first pairs."""
+    fold F only, spread over every class; otherwise the data set's first pairs. The
+    second set: the fold model's other training shapes, or the next pairs."""
     from partialmatch.datasets import list_pairs
     from partialmatch.training import tuning_names
 
     split = read_split(default_split_path())
     for f in (0, 1, 2):
         names = tuning_names("shrec16-cuts", data_root, train_of_fold=f, limit=40)
-        assert len(names) == 40 and len(set(names)) == 40
-        assert all(split[n] != f for n in names)
-        assert len({n.split("_")[1] for n in names}) == 8
+        second = tuning_names("shrec16-cuts", data_root, train_of_fold=f, limit=40, second=True)
+        for got in (names, second):
+            assert len(got) == 40 and len(set(got)) == 40
+            assert all(split[n] != f for n in got)
+            assert len({n.split("_")[1] for n in got}) == 8
+        assert not set(names) & set(second)
+        assert sorted(names + second) == sorted(n for n in split if split[n] != f)
     assert tuning_names("faust-cuts", data_root, limit=5) == list_pairs("faust-cuts", data_root)[:5]
+    assert tuning_names("faust-cuts", data_root, limit=5, second=True) == list_pairs("faust-cuts", data_root)[5:10]
+    with pytest.raises(ValueError, match="limit"):
+        tuning_names("faust-cuts", data_root, second=True)
