@@ -46,8 +46,10 @@ set gained 0.005–0.006 and the FAUST set lost 0.001; the gain is all on the pa
 three tenths of the area, which the sets hold few of (51 of 160).
 
 **A second test, on fresh pairs**, written after that verdict and before any of its rows:
-the same four kinds of set, but pairs no rule has used (``--second-set``): the other 40
-training shapes of each fold model and FAUST pairs 40–79, with ``a0.5`` alone against
+the same four kinds of set, but pairs that neither the first test nor the rules since stop
+28 used (``--second-set``; some earlier rules, of the anchors and the orientation search,
+took all of a fold model's training shapes): the other 40 training shapes of each fold
+model and FAUST pairs 40–79, with ``a0.5`` alone against
 ``base`` (no other variant, no other setting). The same rule: ``a0.5`` becomes the default
 if its mean over these four sets is at least 0.005 above ``base``'s and it loses no more
 than 0.01 on any of them; then the held-out CUTS folds, HOLES and PFARM are run once with

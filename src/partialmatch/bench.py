@@ -289,8 +289,8 @@ def tuning_parser(description: str):
                     help="shrec16-cuts: the training shapes of this fold's model (every other one)")
     ap.add_argument("--limit", type=int, default=40)
     ap.add_argument("--second-set", action="store_true",
-                    help="the second set of tuning pairs, which no rule before stop 36 used: the fold model's "
-                         "other training shapes, or the --limit pairs after the first --limit")
+                    help="the second set of tuning pairs, which the rules since stop 28 did not use: the fold "
+                         "model's other training shapes, or the --limit pairs after the first --limit")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--json", default=None)
     return ap

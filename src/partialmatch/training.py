@@ -138,9 +138,10 @@ def tuning_names(dataset: str, data_dir=None, train_of_fold: int | None = None,
     has seen) or, with ``train_of_fold`` F, every other CUTS shape outside fold F (the
     fold-F model's training shapes, spread over the classes).
 
-    ``second``: the second set of such pairs, which no rule before stop 36 used: the
-    other half of the fold-F model's training shapes (every other one from the second),
-    or the ``limit`` pairs after the first ``limit`` (``limit`` required)."""
+    ``second``: the second set of such pairs, which the rules since stop 28 did not use
+    (some earlier ones took all of a fold model's training shapes, or the first of each
+    class): the other half of the fold-F model's training shapes (every other one from
+    the second), or the ``limit`` pairs after the first ``limit`` (``limit`` required)."""
     from partialmatch.datasets import list_pairs
 
     names = list_pairs(dataset, data_dir)
