@@ -325,6 +325,9 @@ def test_k_for_scales_the_eigenvectors_with_the_region_s_area():
     assert [cfg.k_for(a) for a in (1.0, 0.5, 0.25, 0.1, 0.01)] == [15, 15, 30, 60, 60]
     assert FieldConfig(k_area=0.5, k_max=40).k_for(0.1) == 40
     assert cfg.k_for(None) == 15
+    assert (FieldConfig().most_k, cfg.most_k) == (15, 60)
+    # never fewer than k, even with k_max below it
+    assert FieldConfig(k=30, k_area=0.5, k_max=20).k_for(0.05) == 30 == FieldConfig(k=30, k_area=0.5, k_max=20).most_k
 
 
 def test_a_finer_field_draws_a_thin_band_that_fifteen_eigenvectors_blur(big_sphere):

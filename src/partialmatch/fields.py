@@ -111,14 +111,20 @@ class FieldConfig:
 
     def k_for(self, fraction: float | None) -> int:
         """The eigenvectors of an ``lbo`` field whose region covers ``fraction`` of the
-        shape's area: ``k``, or with ``k_area`` set ``min(k_max, max(k, round(k · k_area /
-        fraction)))``. By Weyl's law the ``k``-th eigenfunction's wavelength on a surface
+        shape's area: ``k``, or with ``k_area`` set ``round(k · k_area / fraction)`` held
+        between ``k`` and ``k_max`` (at most :attr:`most_k`). By Weyl's law the ``k``-th eigenfunction's wavelength on a surface
         of area ``A`` is about ``sqrt(4πA / k)``, so a level set of ``k`` of them draws
         regions down to an area of order ``A / k``; a part of a tenth of the shape gets a
         field too smooth to hold it, and its region comes out too large."""
         if self.k_area is None or fraction is None:
             return self.k
-        return int(min(self.k_max, max(self.k, round(self.k * self.k_area / max(float(fraction), 1e-9)))))
+        return int(max(self.k, min(self.k_max, round(self.k * self.k_area / max(float(fraction), 1e-9)))))
+
+    @property
+    def most_k(self) -> int:
+        """The most eigenvectors an ``lbo`` field of this configuration takes (what its
+        operators must hold): ``k``, or with ``k_area`` set ``max(k, k_max)``."""
+        return self.k if self.k_area is None else max(self.k, self.k_max)
 
 
 class FieldPrediction(NamedTuple):
@@ -458,7 +464,7 @@ class NeuralField:
             k = cfg.k_for(float(target_area) / _total_area(shape))
             if isinstance(shape, Operators):
                 k = min(k, shape.k)             # at most what the operators hold
-            cfg = cfg.with_(k=max(k, 1))
+            cfg = cfg.with_(k=k)
         X, areas = _shape_inputs(shape, cfg)
         anchors = _check_anchors(anchors, X.shape[0])
         if not anchors.any():

@@ -803,7 +803,7 @@ class PartialMatcher:
         self.field_config = field.with_(device=device) if field is not None else None
         need = [getattr(features, "k_operators", 0)]
         if field is not None and field.embedding == "lbo":
-            need.append(field.k if field.k_area is None else max(field.k, field.k_max))
+            need.append(field.most_k)
         if refine is not None:
             need.append(refine.k_end)
         self.k_operators = int(k_operators or max(need))
