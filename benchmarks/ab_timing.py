@@ -47,7 +47,9 @@ alike. Variants:
 * ``stop32``: cached operators, the full shape's feature pass run for every pair, as
   until stop 32, where ``cached`` keeps the last full shape's features for the next
   pair on it (``PartialMatcher(keep_full_shape=True)``, stop 33), and each
-  orientation's gradient operators read from the cache.
+  orientation's gradient operators read from the cache;
+* ``stop36``: cached operators, the nearest-signature search's products in torch (MKL),
+  as until stop 36, where ``cached`` takes them in numpy (OpenBLAS; stop 37).
 
 The variants of stops 26 to 29 spread in float64, the orientation search's spreading
 too, as those stops did. The variants of earlier stops run the full shape's feature
@@ -80,6 +82,19 @@ import numpy as np
 
 
 @contextlib.contextmanager
+def replaced(value, *where):
+    """Inside the block each ``(module, attribute)`` of ``where`` is ``value``."""
+    saved = [getattr(m, a) for m, a in where]
+    for m, a in where:
+        setattr(m, a, value)
+    try:
+        yield
+    finally:
+        for (m, a), old in zip(where, saved):
+            setattr(m, a, old)
+
+
+@contextlib.contextmanager
 def torch_similarity():
     """Inside the block the similarity passes run in torch on the CPU, as until stop 25
     (``anchors._similarity_stats_torch``), for every caller of ``similarity_stats``."""
@@ -90,12 +105,8 @@ def torch_similarity():
         Ff, Fp = anchors._prepare(F_full, normalize), anchors._prepare(F_part, normalize)
         return anchors._similarity_stats_torch(Ff, Fp, tau, chunk_bytes, with_mass)
 
-    saved = anchors.similarity_stats, matching.similarity_stats
-    anchors.similarity_stats = matching.similarity_stats = in_torch
-    try:
+    with replaced(in_torch, (anchors, "similarity_stats"), (matching, "similarity_stats")):
         yield
-    finally:
-        anchors.similarity_stats, matching.similarity_stats = saved
 
 
 @contextlib.contextmanager
@@ -106,12 +117,8 @@ def one_pass_at_a_time():
 
     import partialmatch.matching as matching
 
-    saved = matching._rotated_features
-    matching._rotated_features = functools.partial(saved, group_bytes=0)
-    try:
+    with replaced(functools.partial(matching._rotated_features, group_bytes=0), (matching, "_rotated_features")):
         yield
-    finally:
-        matching._rotated_features = saved
 
 
 @contextlib.contextmanager
@@ -132,17 +139,27 @@ def stop28_code():
 
     from timing_compare import torch_argmin_nearest
 
-    saved = GraphDistances.__init__, fmaps.nearest_rows, matching.nearest_rows
+    init = GraphDistances.__init__
 
     def keeping_none(self, mesh, **_):
-        saved[0](self, mesh, max_bytes=0)
+        init(self, mesh, max_bytes=0)
 
-    GraphDistances.__init__ = keeping_none
-    fmaps.nearest_rows = matching.nearest_rows = torch_argmin_nearest
-    try:
+    with replaced(keeping_none, (GraphDistances, "__init__")), \
+            replaced(torch_argmin_nearest, (fmaps, "nearest_rows"), (matching, "nearest_rows")):
         yield
-    finally:
-        GraphDistances.__init__, fmaps.nearest_rows, matching.nearest_rows = saved
+
+
+@contextlib.contextmanager
+def stop36_code():
+    """Inside the block ``fmaps.nearest_rows`` takes each block's product in torch (MKL),
+    as until stop 36, where the current code takes it in numpy (OpenBLAS; stop 37)."""
+    import partialmatch.fmaps as fmaps
+    import partialmatch.matching as matching
+
+    from timing_compare import torch_product_nearest
+
+    with replaced(torch_product_nearest, (fmaps, "nearest_rows"), (matching, "nearest_rows")):
+        yield
 
 
 def own_gradients(checkpoint: str):
@@ -233,7 +250,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
                     help="of cached, computed, computed_own, own_gradients, unscreened, torch, stop25, stop26, stop27, "
-                         "stop28, stop29, stop31, stop32 (cached always runs)")
+                         "stop28, stop29, stop31, stop32, stop36 (cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -259,7 +276,8 @@ def main() -> None:
              "stop28": Variant(search64, spread64, DEFAULT_REPOSE, context=stop28_code, **before33),
              "stop29": Variant(search64, spread64, DEFAULT_REPOSE, **before33),
              "stop31": Variant(search64, spread, DEFAULT_REPOSE, **before33),
-             "stop32": replace(now, **before33)}
+             "stop32": replace(now, **before33),
+             "stop36": replace(now, context=stop36_code)}
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:

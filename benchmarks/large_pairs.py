@@ -25,6 +25,16 @@ error, as the bench measures it (200 partial vertices per pair).
     ... benchmarks/large_pairs.py --stride 5 --subdivide 2 --threads 2 --max-verts 20000 \\
         --json docs/results/large_pairs_20k.json          # run while 20,000 was the default
 
+With ``--p2p`` the pairs are partial-to-partial (stop 37): every ``--stride``-th pair of
+the CP2P test list (``cp2p_seed0_test.txt``), both parts subdivided and matched by
+``P2PMatcher`` (its ``max_verts`` decimates both by one factor) with the fold model that
+held out both shapes, as ``partialmatch bench cp2p`` does, and scored on each part's
+given vertices against the pair's ground-truth overlap (the mean over the two shapes of
+the area-weighted scores, as the bench scores it; no map, so no geodesic error):
+
+    OMP_NUM_THREADS=2 OPENBLAS_NUM_THREADS=2 MKL_NUM_THREADS=2 .venv/bin/python benchmarks/large_pairs.py \\
+        --p2p --stride 5 --subdivide 2 --threads 2 --json docs/results/large_pairs_p2p.json
+
 Prints the mean IoU, geodesic error and seconds per pair of each variant, and the
 vertex counts; finished pairs are kept beside ``--json`` and skipped when the same
 command is run again.
@@ -72,10 +82,74 @@ def scored(res, pair, samples: int) -> dict:
             "n_full": int(res.full.n_verts), "n_part": int(res.part.n_verts), "notes": list(res.notes)}
 
 
+def p2p_scored(res, shapes, gts) -> dict:
+    """A partial-to-partial result on the given parts ``shapes`` or on their
+    subdivisions, scored on the given vertices against the overlaps ``gts`` as the CP2P
+    bench scores it (the mean over the two shapes of the area-weighted scores)."""
+    from partialmatch.mesh import vertex_areas
+    from partialmatch.p2p import _scores
+
+    regions = tuple(r[:m.n_verts] for r, m in zip(res.regions, shapes))
+    s = _scores(regions, gts, tuple(vertex_areas(m.vertices, m.faces) for m in shapes))
+    return {"iou": s["iou"], "precision": s["precision"], "recall": s["recall"],
+            "seconds": float(res.seconds["total"]),
+            "stage_seconds": {k: round(float(v), 3) for k, v in res.seconds.items() if k != "total"},
+            "n_full": int(res.shapes[0].n_verts), "n_part": int(res.shapes[1].n_verts), "notes": list(res.notes)}
+
+
+def cuts_rows(args, names: list[str], caps: dict):
+    """Each partial-to-full row of ``names`` (SHREC'16 CUTS pairs), as it is matched."""
+    from partialmatch.bench import checkpoint_for_pair, weights_id
+    from partialmatch.datasets import load_pairs
+    from partialmatch.matching import PartialMatcher
+    from partialmatch.training import default_split_path, read_split
+
+    split, matchers, ids = read_split(default_split_path()), {}, {}
+    for pair in load_pairs("shrec16-cuts", args.data_dir, names=names) if names else []:
+        ckpt = checkpoint_for_pair("shrec16-cuts", pair.name, None, split)
+        t = time.perf_counter()
+        full, part = subdivided(pair.full, args.subdivide), subdivided(pair.part, args.subdivide)
+        row = {"name": pair.name, "checkpoint": ckpt, "weights": weights_id(ckpt, ids),
+               "subdivide_seconds": time.perf_counter() - t, "variants": {}}
+        for v, cap in caps.items():
+            if (ckpt, cap) not in matchers:
+                matchers[ckpt, cap] = PartialMatcher.from_pretrained(ckpt, max_verts=cap)
+            # the given pair (at most 12,349 vertices) with the default, as the bench matches it
+            res = matchers[ckpt, cap].match(*((pair.full, pair.part) if v == "given" else (full, part)),
+                                            normalize=False)
+            row["variants"][v] = scored(res, pair, args.geodesic_samples)
+        yield row
+
+
+def p2p_rows(args, names: list[str], caps: dict):
+    """Each partial-to-partial row of ``names`` (``"A B"``, CP2P pairs), as it is matched."""
+    from partialmatch.bench import weights_id
+    from partialmatch.p2p import P2PMatcher, ShapeStore, _checkpoint_for, _features, gt_overlap
+    from partialmatch.training import default_split_path, read_split
+
+    store, split, matchers, ids = ShapeStore(args.data_dir), read_split(default_split_path()), {}, {}
+    for name in names:
+        a, b = name.split()
+        ckpt = _checkpoint_for(a, b, None, split, "cuts")
+        shapes, gts = (store.get(a).part, store.get(b).part), gt_overlap(store, a, b)
+        t = time.perf_counter()
+        big = tuple(subdivided(m, args.subdivide) for m in shapes)
+        row = {"name": name, "checkpoint": ckpt, "weights": weights_id(ckpt, ids),
+               "subdivide_seconds": time.perf_counter() - t, "variants": {}}
+        for v, cap in caps.items():
+            if (ckpt, cap) not in matchers:
+                matchers[ckpt, cap] = P2PMatcher(_features("network", ckpt), max_verts=cap)
+            res = matchers[ckpt, cap].match(*(shapes if v == "given" else big), normalize=False)
+            row["variants"][v] = p2p_scored(res, shapes, gts)
+        store.keep_only({a, b})
+        yield row
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data-dir", default=None)
-    ap.add_argument("--stride", type=int, default=5, help="every K-th CUTS pair (default 5: 24 pairs)")
+    ap.add_argument("--p2p", action="store_true", help="partial-to-partial: CP2P test pairs (default: CUTS pairs)")
+    ap.add_argument("--stride", type=int, default=5, help="every K-th pair (default 5: 24 CUTS pairs, 12 CP2P pairs)")
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--subdivide", type=int, default=2, help="1-to-4 subdivisions of both shapes (default 2)")
     ap.add_argument("--max-verts", type=int, default=None, help="the large variant's max_verts (default the matcher's)")
@@ -88,50 +162,36 @@ def main(argv=None) -> int:
     import torch
     from tqdm import tqdm
 
-    from partialmatch.bench import (append_row, checkpoint_for_pair, finished_rows, run_settings, weights_id,
-                                    write_result)
-    from partialmatch.datasets import list_pairs, load_pairs
-    from partialmatch.matching import DEFAULT_MAX_VERTS, PartialMatcher
-    from partialmatch.training import default_split_path, read_split
+    from partialmatch.bench import append_row, finished_rows, run_settings, write_result
+    from partialmatch.datasets import list_pairs
+    from partialmatch.matching import DEFAULT_MAX_VERTS
+    from partialmatch.p2p import default_pair_list, read_pair_list
 
     torch.set_num_threads(args.threads)
     variants = VARIANTS if args.as_given else VARIANTS[:2]
     limit = args.max_verts or DEFAULT_MAX_VERTS
+    caps = {v: {"given": DEFAULT_MAX_VERTS, "large": limit, "large-as-given": None}[v] for v in variants}
     settings = run_settings(subdivide=args.subdivide, variants=list(variants), max_verts=limit,
-                            geodesic_samples=args.geodesic_samples)
-    names = list_pairs("shrec16-cuts", args.data_dir)[::max(args.stride, 1)][:args.limit]
-    split = read_split(default_split_path())
+                            geodesic_samples=args.geodesic_samples, **({"p2p": True} if args.p2p else {}))
+    every = [f"{a} {b}" for a, b in read_pair_list(default_pair_list("test"))] if args.p2p \
+        else list_pairs("shrec16-cuts", args.data_dir)
+    names = every[::max(args.stride, 1)][:args.limit]
     partial, done = finished_rows(args.json, True, lambda s: print(s, file=sys.stderr), settings)
     todo = [n for n in names if n not in done]
-    matchers: dict[tuple, PartialMatcher] = {}
-    ids: dict[str, str] = {}
-    for pair in tqdm(load_pairs("shrec16-cuts", args.data_dir, names=todo) if todo else [], total=len(todo),
-                     desc="large pairs", unit="pair", file=sys.stderr):
-        ckpt = checkpoint_for_pair("shrec16-cuts", pair.name, None, split)
-        for m in {DEFAULT_MAX_VERTS, limit} | ({None} if args.as_given else set()):
-            if (ckpt, m) not in matchers:
-                matchers[ckpt, m] = PartialMatcher.from_pretrained(ckpt, max_verts=m)
-        t = time.perf_counter()
-        full, part = subdivided(pair.full, args.subdivide), subdivided(pair.part, args.subdivide)
-        row = {"name": pair.name, "checkpoint": ckpt, "weights": weights_id(ckpt, ids),
-               "subdivide_seconds": time.perf_counter() - t, "variants": {}}
-        for v in variants:
-            # the given pair (at most 12,349 vertices) with the default, as the bench matches it
-            m = matchers[ckpt, {"given": DEFAULT_MAX_VERTS, "large": limit, "large-as-given": None}[v]]
-            res = m.match(pair.full, pair.part, normalize=False) if v == "given" else m.match(full, part,
-                                                                                             normalize=False)
-            row["variants"][v] = scored(res, pair, args.geodesic_samples)
-        done[pair.name] = row
+    make = p2p_rows if args.p2p else cuts_rows
+    for row in tqdm(make(args, todo, caps), total=len(todo), desc="large pairs", unit="pair", file=sys.stderr):
+        done[row["name"]] = row
         append_row(partial, row, settings)
     rows = [done[n] for n in names]
-    means = {v: {k: float(np.mean([r["variants"][v][k] for r in rows]))
-                 for k in ("iou", "precision", "recall", "geodesic_error", "seconds", "n_full", "n_part")}
-             for v in variants}
-    print(f"SHREC'16 CUTS, {len(rows)} pairs, both shapes subdivided {args.subdivide}x "
-          f"(max_verts {limit}); {args.threads} thread(s)")
-    print(f"{'variant':<16}{'IoU':>7}{'P':>7}{'R':>7}{'geo. err':>10}{'s/pair':>9}{'full verts':>12}{'part verts':>12}")
+    keys = ("iou", "precision", "recall", "seconds", "n_full", "n_part") + (() if args.p2p else ("geodesic_error",))
+    means = {v: {k: float(np.mean([r["variants"][v][k] for r in rows])) for k in keys} for v in variants}
+    what = "CP2P test pairs, both parts" if args.p2p else "SHREC'16 CUTS pairs, both shapes"
+    print(f"{len(rows)} {what} subdivided {args.subdivide}x (max_verts {limit}); {args.threads} thread(s)")
+    sizes = ("shape 1", "shape 2") if args.p2p else ("full verts", "part verts")
+    print(f"{'variant':<16}{'IoU':>7}{'P':>7}{'R':>7}{'geo. err':>10}{'s/pair':>9}{sizes[0]:>12}{sizes[1]:>12}")
     for v, m in means.items():
-        print(f"{v:<16}{m['iou']:7.3f}{m['precision']:7.3f}{m['recall']:7.3f}{m['geodesic_error']:10.4f}"
+        err = f"{m['geodesic_error']:10.4f}" if "geodesic_error" in m else f"{'-':>10}"
+        print(f"{v:<16}{m['iou']:7.3f}{m['precision']:7.3f}{m['recall']:7.3f}{err}"
               f"{m['seconds']:9.1f}{m['n_full']:12.0f}{m['n_part']:12.0f}")
         stages = {k: np.mean([r["variants"][v]["stage_seconds"].get(k, 0.0) for r in rows])
                   for k in rows[0]["variants"][v]["stage_seconds"]}

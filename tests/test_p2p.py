@@ -657,3 +657,61 @@ def test_reposing_both_ways_fits_the_anchors_of_both():
     np.testing.assert_array_equal(anc.mask2, two.mask2 | one.mask2)
     u = union_anchors(two, one)
     assert len(u.pairs) == len(two.pairs) + len(one.pairs) and (u.map2 >= 0).sum() >= (two.map2 >= 0).sum()
+
+
+class _Positions:
+    """A coordinate-dependent extractor (like the xyz-input network): the positions,
+    which decimation does not change (where the parent's vertex does not survive)."""
+
+    k_operators = 30
+
+    def __call__(self, mesh, ops):
+        return np.asarray(mesh.vertices, dtype=float)
+
+
+def test_shapes_over_max_verts_are_matched_decimated_and_the_results_carried_back():
+    from partialmatch.mesh import vertex_areas
+
+    null, p1, c1, p2, c2 = _two_caps(level=4)
+    o1, o2 = overlap_masks(null, p1, c1, p2, c2)
+    assert min(p1.n_verts, p2.n_verts) > 1500
+    m = P2PMatcher(_Positions(), repose=None, cache=False, max_verts=800)
+    prep = m.prepare(p1, p2, normalize=False)
+    assert prep.given == (p1, p2) and [b.shape for b in prep.to_given] == [(p1.n_verts,), (p2.n_verts,)]
+    assert max(prep.shape1.n_verts, prep.shape2.n_verts) <= 850
+    # one factor for both: their relative density kept
+    assert abs((prep.shape1.n_verts / p1.n_verts) / (prep.shape2.n_verts / p2.n_verts) - 1) < 0.1
+    res = m.match_prepared(prep)
+    assert res.shapes == (p1, p2) and any("matched decimated" in n for n in res.notes)
+    for k, (shape, o) in enumerate(((p1, o1), (p2, o2))):
+        assert res.regions[k].shape == res.probabilities[k].shape == res.anchors[k].shape == (shape.n_verts,)
+        # each given vertex takes its nearest decimated vertex's value
+        coarse = np.full(prep.to_given[k].max() + 1, np.nan)
+        coarse[prep.to_given[k]] = res.probabilities[k]
+        np.testing.assert_array_equal(res.probabilities[k], coarse[prep.to_given[k]])
+        s = region_scores(res.regions[k], o, vertex_areas(shape.vertices, shape.faces))
+        assert s["iou"] > 0.8, (k, s)
+    for limit in (None, max(p1.n_verts, p2.n_verts)):      # no decimation: the shapes as given
+        prep = P2PMatcher(_Positions(), repose=None, cache=False, max_verts=limit).prepare(p1, p2, normalize=False)
+        assert prep.shape1 is p1 and prep.shape2 is p2 and prep.given == (None, None) and not prep.notes
+    for bad in (0, -5, 1.5, "20000"):
+        with pytest.raises(ValueError, match="max_verts"):
+            P2PMatcher(_Positions(), max_verts=bad)
+
+
+def test_cli_match_p2p_max_verts_writes_results_on_the_shapes_own_vertices(tmp_path, capsys):
+    import json
+
+    from partialmatch.cli import main
+    from partialmatch.io import write_mesh
+
+    null, p1, _, p2, _ = _two_caps()
+    f1, f2 = write_mesh(tmp_path / "a.off", p1), write_mesh(tmp_path / "b.off", p2)
+    out = tmp_path / "out"
+    assert main(["match", str(f1), str(f2), "--p2p", "--features", "wks", "--max-verts", "300",
+                 "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert any("matched decimated" in n for n in summary["notes"])
+    for k, shape in ((1, p1), (2, p2)):
+        assert np.loadtxt(out / f"region{k}.txt").shape == (shape.n_verts,)
+        assert np.load(out / f"probabilities{k}.npy").shape == (shape.n_verts,)

@@ -31,8 +31,8 @@ from partialmatch.anchors import AnchorConfig, SpreadConfig
 from partialmatch.errors import CheckpointError, DatasetError
 from partialmatch.fields import FieldConfig
 from partialmatch.io import atomic_path
-from partialmatch.matching import (DEFAULT_MAX_VERTS, DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY, DEFAULT_REGION_SCALE,
-                                   DEFAULT_REPOSE,
+from partialmatch.matching import (DEFAULT_MAX_VERTS, DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY,
+                                   DEFAULT_REGION_IMAGE, DEFAULT_REGION_SCALE, DEFAULT_REPOSE,
                                    DEFAULT_WKS_START, LOW_MUTUAL_FRACTION, NetworkFeatures, OrientationSearch,
                                    PartialMatcher, RePose, WKSFeatures, WKSStart)
 from partialmatch.metrics import geodesic_errors, region_scores
@@ -86,6 +86,8 @@ class BenchConfig:
     #                                              field's level set, or one fixed scale (PartialMatcher; --region-scale)
     part_density: float | None = DEFAULT_PART_DENSITY   # decimate denser parts (PartialMatcher; --part-density)
     max_verts: int | None = DEFAULT_MAX_VERTS   # decimate larger shapes (PartialMatcher; --max-verts)
+    region_image: float | None = DEFAULT_REGION_IMAGE   # cut the region to the map's image (PartialMatcher;
+    #                                                     --region-image)
     repose: RePose | None = DEFAULT_REPOSE   # the network methods' re-posing (PartialMatcher; --repose)
     wks_start: WKSStart | None = DEFAULT_WKS_START   # the network methods' WKS start (PartialMatcher; --wks-start)
 
@@ -353,7 +355,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     matchers: dict[tuple, PartialMatcher] = {}
     # the settings every method's matcher shares; the network's also search, re-pose and start
     common = dict(anchors=config.anchors, field=config.field, device=config.device, spread=config.spread,
-                  region_scale=config.region_scale, part_density=config.part_density, max_verts=config.max_verts)
+                  region_scale=config.region_scale, part_density=config.part_density, max_verts=config.max_verts,
+                  region_image=config.region_image)
     wks = PartialMatcher(WKSFeatures(), **common)
     rows = [done[n] for n in all_names if n in done]
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")

@@ -120,8 +120,9 @@ def _spread_from_args(args: argparse.Namespace):
 
 #: flags that only partial-to-full matching uses: (flag, argparse attribute)
 PARTIAL_TO_FULL_FLAGS = (("--zoomout", "zoomout"), ("--orientation-search", "orientation_search"),
-                         ("--region-scale", "region_scale"), ("--part-density", "part_density"),
-                         ("--max-verts", "max_verts"), ("--field-k-area", "field_k_area"),
+                         ("--region-scale", "region_scale"), ("--region-image", "region_image"),
+                         ("--part-density", "part_density"),
+                         ("--field-k-area", "field_k_area"),
                          ("--spread-rounds", "spread_rounds"), ("--spread-landmarks", "spread_landmarks"),
                          ("--spread-precision", "spread_precision"), ("--wks-start", "wks_start"))
 
@@ -163,6 +164,13 @@ def _max_verts_from_args(args: argparse.Namespace) -> int | None:
     from partialmatch.matching import DEFAULT_MAX_VERTS
 
     return _positive_or_off(args, "max_verts", DEFAULT_MAX_VERTS, whole=True)
+
+
+def _region_image_from_args(args: argparse.Namespace) -> float | None:
+    """--region-image ``R`` or ``off`` (:data:`~partialmatch.matching.DEFAULT_REGION_IMAGE` when not given)."""
+    from partialmatch.matching import DEFAULT_REGION_IMAGE
+
+    return _positive_or_off(args, "region_image", DEFAULT_REGION_IMAGE)
 
 
 def _field_from_args(args: argparse.Namespace):
@@ -225,7 +233,8 @@ def _matcher_from_args(args: argparse.Namespace):
     return PartialMatcher(_features_from_args(args), field=field, device=args.device, consistency=consistency,
                           refine=refine, spread=spread, orientation=orientation, region_scale=_region_scale_from_args(args),
                           part_density=_part_density_from_args(args), repose=_repose_from_args(args),
-                          wks_start=_wks_start_from_args(args), max_verts=_max_verts_from_args(args))
+                          wks_start=_wks_start_from_args(args), max_verts=_max_verts_from_args(args),
+                          region_image=_region_image_from_args(args))
 
 
 def _print_seconds(seconds: dict) -> None:
@@ -353,7 +362,7 @@ def _cmd_match_p2p(args: argparse.Namespace) -> int:
     # the package default, cuts: on the CP2P-style test pairs 0.647 against 0.602 for cp2p, the
     # earlier cuts fine-tuned on partial-to-partial pairs (docs/p2p.md)
     matcher = P2PMatcher(_features_from_args(args), anchors=rule, device=args.device,
-                         repose=_repose_from_args(args, p2p=True))
+                         repose=_repose_from_args(args, p2p=True), max_verts=_max_verts_from_args(args))
     _check_spectrum((s1, s2), (args.full, args.part[0]), matcher.k_operators)
     res = matcher.match(s1, s2)
     files = res.save(args.out) if args.out else {}
@@ -413,6 +422,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                          spread=_spread_from_args(args),
                          orientation=_orientation_from_args(args),
                          region_scale=_region_scale_from_args(args),
+                         region_image=_region_image_from_args(args),
                          part_density=_part_density_from_args(args),
                          max_verts=_max_verts_from_args(args),
                          repose=_repose_from_args(args),
@@ -430,7 +440,7 @@ def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
     _refuse_partial_to_full_flags(args, "bench cp2p")
     methods = _methods_from_args(args, METHODS, "cp2p ")
     config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or CP2PConfig.fold_models,
-                        repose=_repose_from_args(args, p2p=True))
+                        repose=_repose_from_args(args, p2p=True), max_verts=_max_verts_from_args(args))
     run_benchmark(args.pairs, data_dir=args.data_dir, checkpoint=args.checkpoint, features=args.features or "network",
                   limit=args.limit, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -538,14 +548,20 @@ def build_parser() -> argparse.ArgumentParser:
                             "field's level set h(f) >= 1/2 held between LOW and HIGH times the part's area (default "
                             "1,1.5, chosen on FAUST validation and CUTS training pairs); S: exactly S times (1: the "
                             "part's area; 1.1: the previous default); docs/fields.md")
+        s.add_argument("--region-image", default=None, metavar="R|off",
+                       help="partial-to-full: cut the field's region to the vertices within R mean edge lengths of "
+                            "the map's image where that keeps the part's area (off: the field's region; default "
+                            "off; docs/fields.md, \"The region cut to the map's image\")")
         s.add_argument("--part-density", default=None, metavar="X|off",
                        help="partial-to-full: decimate a part whose vertex density is above X times the full "
                             "shape's to that density before matching, the map carried back to its own vertices "
                             "(dense scans); off: the part as given (default: off)")
         s.add_argument("--max-verts", default=None, metavar="N|off",
-                       help="partial-to-full: match a shape of more than N vertices as a decimated copy of N, the "
-                            "region, field and map carried back to its own vertices by nearest vertex (large scans; "
-                            "default 12500, just above every benchmark's shapes; docs/robustness.md); off: as given")
+                       help="match a shape of more than N vertices as a decimated copy of N, the region, field and "
+                            "map carried back to its own vertices by nearest vertex (large scans; default 12500, just "
+                            "above every benchmark's shapes; docs/robustness.md); off: as given. Partial-to-full: "
+                            "the part is decimated by the full shape's factor; partial-to-partial (--p2p, bench "
+                            "cp2p): both by the larger shape's")
         s.add_argument("--field-k-area", default=None, metavar="A|off",
                        help="partial-to-full: where the part covers less than A of the full shape's area, the LBO "
                             "field takes 15 x A / (that fraction) eigenvectors instead of 15, at most 60 (a finer "

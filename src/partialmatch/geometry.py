@@ -386,6 +386,20 @@ def graph_distances(mesh: Mesh, sources: np.ndarray, unreachable: float = np.inf
     return D
 
 
+def within_distance(graph: sp.csr_matrix, sources: np.ndarray, radius: float) -> np.ndarray:
+    """``(n_verts,)`` bool: the vertices at edge-path length at most ``radius`` from
+    any of ``sources`` ``(s,)`` in ``graph`` (a mesh's :func:`edge_graph`; one
+    multi-source Dijkstra, stopped at ``radius``). No sources: none."""
+    from scipy.sparse.csgraph import dijkstra
+
+    src = np.unique(np.asarray(sources, dtype=np.int64).ravel())
+    if not len(src):
+        return np.zeros(graph.shape[0], dtype=bool)
+    if not radius >= 0:
+        raise ValueError(f"radius must be non-negative, got {radius!r}")
+    return np.isfinite(dijkstra(graph, directed=True, indices=src, min_only=True, limit=float(radius)))
+
+
 class GraphDistances:
     """:func:`graph_distances` on one mesh, each source's row computed once and kept for
     later calls (up to ``max_bytes`` of rows, the least recently used dropped first),

@@ -26,8 +26,10 @@ from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, Dist
 from partialmatch.cache import Cache
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
-from partialmatch.geometry import GradientOperators, Operators, get_gradient_operators, get_operators, low_pass
-from partialmatch.mesh import Mesh, decimate, normalize_pair, rotated_about_centroid, total_area, vertex_density
+from partialmatch.geometry import (GradientOperators, Operators, get_gradient_operators, get_operators, low_pass,
+                                   within_distance)
+from partialmatch.mesh import (Mesh, decimated_nearest, normalize_pair, rotated_about_centroid, total_area,
+                              vertex_density)
 
 
 #: bounds on the region's area / the part's area with the field's area threshold
@@ -50,6 +52,10 @@ DEFAULT_PART_DENSITY: float | None = None
 #: shape's factor, in 11 s, warning on four. Measured by ``benchmarks/large_pairs.py``
 #: (docs/robustness.md, "Large meshes").
 DEFAULT_MAX_VERTS: int | None = 12_500
+
+#: the radius, in the full shape's mean edge lengths, of :func:`image_cut` (:class:`PartialMatcher`'s
+#: ``region_image``; ``None``: the field's region as it is)
+DEFAULT_REGION_IMAGE: float | None = None
 
 
 def region_bounds(scale: float | str | tuple[float, float] | list[float]) -> tuple[float, float]:
@@ -247,6 +253,26 @@ def restricted_nearest(F_full: np.ndarray, F_part: np.ndarray, region: np.ndarra
     idx = np.flatnonzero(region) if region.any() else np.arange(len(F_full))
     Fp, Ff = (unit_rows(np.asarray(F, dtype=np.float32)) for F in (F_part, F_full[idx]))
     return idx[nearest_rows(Fp, Ff, chunk=chunk)]
+
+
+def image_cut(region: np.ndarray, part_map: np.ndarray, graph, areas: np.ndarray, radius: float,
+              min_area: float) -> np.ndarray | None:
+    """The region cut to where the map lands: ``region`` ∩ {vertices within edge-path
+    length ``radius`` of the map's image}, or ``None`` where that keeps less than
+    ``min_area`` of area (the region is then kept as it is).
+
+    Args: ``region`` ``(n_full,)`` bool; ``part_map`` ``(n_part,)`` full-vertex indices
+    (negative: unmapped); ``graph`` the full shape's
+    :func:`~partialmatch.geometry.edge_graph`; ``areas`` ``(n_full,)`` vertex areas.
+    Returns: ``(n_full,)`` bool, or ``None``.
+
+    The field's level set is smooth on the full shape's first ``k`` eigenfunctions and
+    is held to at least the part's area, so around a small or thin part it spills over
+    onto neighbouring surface that no partial vertex maps to; this removes that spill
+    where the map's image still covers the part's area. Not in the paper."""
+    mapped = part_map[part_map >= 0]
+    cut = region & within_distance(graph, mapped, radius)
+    return cut if float(areas[cut].sum()) >= min_area else None
 
 
 def octahedral_rotations() -> np.ndarray:
@@ -760,6 +786,11 @@ class PartialMatcher:
             50k-vertex part took 10 minutes as given, docs/robustness.md); the default,
             :data:`DEFAULT_MAX_VERTS`, lies above every benchmark's shapes. ``None``: as
             given. ``match --max-verts``.
+        region_image: cut the field's region to the vertices within this many of the
+            full shape's mean edge lengths (edge-path length) of the map's image, where
+            the cut keeps at least the lower ``region_scale`` × the part's area
+            (:func:`image_cut`; only with the field's area threshold). ``None``: the
+            field's region. Not in the paper. ``match --region-image``.
         wks_start: where the network's features find too few mutual pairs even after
             re-posing, re-pose the part along a WKS match instead and keep that if its
             features then find more (:class:`WKSStart`; ``None``: never). Only with
@@ -784,12 +815,16 @@ class PartialMatcher:
                  region_scale: float | tuple[float, float] = DEFAULT_REGION_SCALE,
                  part_density: float | None = DEFAULT_PART_DENSITY, repose: RePose | None = DEFAULT_REPOSE,
                  keep_full_shape: bool = True, wks_start: WKSStart | None = DEFAULT_WKS_START,
-                 max_verts: int | None = DEFAULT_MAX_VERTS):
+                 max_verts: int | None = DEFAULT_MAX_VERTS,
+                 region_image: float | None = DEFAULT_REGION_IMAGE):
         if part_density is not None and not part_density > 0:
             raise ValueError(f"part_density must be positive or None, got {part_density}")
         if max_verts is not None and not (isinstance(max_verts, (int, np.integer)) and max_verts > 0):
             raise ValueError(f"max_verts must be a positive integer or None, got {max_verts!r}")
         self.max_verts = None if max_verts is None else int(max_verts)
+        if region_image is not None and not region_image >= 0:
+            raise ValueError(f"region_image must be non-negative or None, got {region_image!r}")
+        self.region_image = None if region_image is None else float(region_image)
         self.region_scale = region_bounds(region_scale)
         self.part_density = part_density
         self.repose = repose
@@ -886,15 +921,7 @@ class PartialMatcher:
         """``mesh`` decimated to about ``n`` vertices (at least 4× ``k_operators``) and each
         of its vertices' nearest decimated vertex ``(n_verts,)``; ``None`` where that
         would not decimate it (or no decimation backend is installed)."""
-        n = max(int(n), 4 * self.k_operators)
-        if n >= mesh.n_verts:
-            return None
-        from scipy.spatial import cKDTree
-
-        coarse = decimate(mesh, n)
-        if coarse is mesh:                      # no decimation backend
-            return None
-        return coarse, cKDTree(coarse.vertices).query(mesh.vertices)[1].astype(np.int64)
+        return decimated_nearest(mesh, max(int(n), 4 * self.k_operators))
 
     def coarse_full(self, full: Mesh) -> tuple[Mesh, np.ndarray | None, np.ndarray | None, list[str]]:
         """``full`` decimated as ``max_verts`` says: the mesh to match, each given
@@ -1136,6 +1163,14 @@ class PartialMatcher:
         rest = np.flatnonzero(pmap < 0)
         if len(rest):
             pmap[rest] = restricted_nearest(prep.F_full, prep.F_part[rest], region)
+        if fc is not None and fc.threshold == "area" and self.region_image is not None:
+            graph = prep.distances[0].graph
+            cut = image_cut(region, pmap, graph, prep.ops_full.mass, self.region_image * float(graph.data.mean()),
+                            self.region_scale[0] * target)
+            if cut is not None:        # the map stays: what it placed by features lies in the cut
+                notes.append(f"region cut to within {self.region_image:g} mean edge lengths of the map's image "
+                             f"({cut.sum()} of {region.sum()} vertices)")
+                region = cut
         sec["map"] = time.perf_counter() - t
         return _Pass(region, probs, anchor_mask, pmap, refined, sec, notes)
 

@@ -309,6 +309,21 @@ def decimate(mesh: Mesh, n_verts: int) -> Mesh:
     return clean(np.asarray(d.vertices), np.asarray(d.faces), name=f"{mesh.name}-dec{n_verts}", warn=False)
 
 
+def decimated_nearest(mesh: Mesh, n_verts: int) -> tuple[Mesh, np.ndarray] | None:
+    """``mesh`` decimated to about ``n_verts`` vertices (:func:`decimate`) and each of
+    its own vertices' nearest decimated vertex ``(mesh.n_verts,)``, by which results on
+    the decimated copy are carried back to it; ``None`` where that would not decimate it
+    (it has no more than ``n_verts`` vertices, or no decimation backend is installed)."""
+    if n_verts >= mesh.n_verts:
+        return None
+    from scipy.spatial import cKDTree
+
+    coarse = decimate(mesh, n_verts)
+    if coarse is mesh:                      # no decimation backend
+        return None
+    return coarse, cKDTree(coarse.vertices).query(mesh.vertices)[1].astype(np.int64)
+
+
 def vertex_density(mesh: Mesh) -> float:
     """Vertices per unit area."""
     return mesh.n_verts / total_area(mesh)

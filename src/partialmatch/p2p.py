@@ -64,8 +64,8 @@ from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fields import PairConfig, TwoFields, area_threshold, random_anchors
 from partialmatch.geometry import Operators, get_operators
 from partialmatch.io import atomic_path
-from partialmatch.matching import RePose, repose_for, repose_option
-from partialmatch.mesh import Mesh, area_centroid, total_area, vertex_areas
+from partialmatch.matching import DEFAULT_MAX_VERTS, RePose, repose_for, repose_option
+from partialmatch.mesh import Mesh, area_centroid, decimated_nearest, total_area, vertex_areas
 from partialmatch.metrics import region_scores
 
 #: CP2P (Attaiki et al. 2021): overlap between 10 % and 90 % of each shape's area
@@ -552,6 +552,12 @@ class P2PPrepared:
     #: the pair's graph distances ``(shape1, shape2)`` (new ones when not given), shared
     #: by the filter and the spreading of every rule
     distances: Distances | None = field(default=None, repr=False)
+    #: the shapes as given, where ``shape1``/``shape2`` are decimated copies of them
+    #: (:meth:`P2PMatcher.coarsened`; ``None``: not decimated), and each given vertex's
+    #: nearest vertex on the copy ``(n_given,)``, by which the results are carried back
+    given: tuple[Mesh | None, Mesh | None] = (None, None)
+    to_given: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.distances is None:
@@ -649,12 +655,21 @@ class P2PMatcher:
             ``"1"``, ``"covered"``, the one whose first placement on the other covers
             the larger fraction of its area, or ``"both"``, each in its own rounds, the
             fields fitted to the anchors of both (no gate).
+        max_verts: where the larger shape has more vertices than this, both are matched
+            as quadric-decimated copies, decimated by one factor so that the larger has
+            this many (and the two keep their relative density, as the partial-to-full
+            matcher keeps a decimated full shape's and its part's), and the regions,
+            fields and anchors are carried back to their own vertices (each vertex takes
+            its nearest decimated vertex's). Default
+            :data:`~partialmatch.matching.DEFAULT_MAX_VERTS`, above every CP2P shape;
+            ``None``: no limit.
     """
 
     def __init__(self, features, anchors: P2PAnchorConfig | None = None, pair: PairConfig | None = None,
                  k_operators: int | None = None, device: str = "cpu", cache=True,
                  region: P2PRegionConfig | None = None, repose: RePose | None | str = "default",
-                 repose_gate: RePoseGate | None | str = "default", repose_move: str = P2P_REPOSE_MOVE):
+                 repose_gate: RePoseGate | None | str = "default", repose_move: str = P2P_REPOSE_MOVE,
+                 max_verts: int | None = DEFAULT_MAX_VERTS):
         if repose_move not in REPOSE_MOVES:
             raise ValueError(f"unknown repose_move {repose_move!r} (use {', '.join(REPOSE_MOVES)})")
         self.repose_move = repose_move
@@ -670,20 +685,48 @@ class P2PMatcher:
         need = [int(getattr(features, "k_operators", 0)), pc.field.k if pc.field.embedding == "lbo" else 0]
         self.k_operators = int(k_operators or max(need))
         self.cache = cache
+        if max_verts is not None and not (isinstance(max_verts, (int, np.integer)) and max_verts > 0):
+            raise ValueError(f"max_verts must be a positive integer or None, got {max_verts!r}")
+        self.max_verts = None if max_verts is None else int(max_verts)
+
+    def coarsened(self, shape1: Mesh, shape2: Mesh
+                  ) -> tuple[tuple[Mesh, Mesh], tuple[np.ndarray | None, np.ndarray | None], list[str]]:
+        """Both shapes decimated as ``max_verts`` says: the meshes to match, each given
+        vertex's nearest vertex on them (``None`` for a shape not decimated) and the note
+        saying so. One factor for both, ``max_verts`` over the larger's vertex count;
+        neither below 4× ``k_operators`` vertices."""
+        n = max(shape1.n_verts, shape2.n_verts)
+        if self.max_verts is None or n <= self.max_verts:
+            return (shape1, shape2), (None, None), []
+        shapes, back, done_notes = [], [], []
+        for k, s in enumerate((shape1, shape2), 1):
+            done = decimated_nearest(s, max(int(round(s.n_verts * self.max_verts / n)), 4 * self.k_operators))
+            shapes.append(s if done is None else done[0])
+            back.append(None if done is None else done[1])
+            if done is not None:
+                done_notes.append(f"shape {k} from {s.n_verts} to {done[0].n_verts}")
+        notes = [f"matched decimated ({'; '.join(done_notes)} vertices; max_verts {self.max_verts}, both by one "
+                 "factor); regions, fields and anchors carried back by nearest vertex"] if done_notes else []
+        return (shapes[0], shapes[1]), (back[0], back[1]), notes
 
     def prepare(self, shape1: Mesh, shape2: Mesh, normalize: bool = True) -> P2PPrepared:
-        """Operators and features (``normalize``: :func:`normalize_two` first)."""
+        """Operators and features (``normalize``: :func:`normalize_two` first; then both
+        decimated as :meth:`coarsened` says)."""
         sec: dict[str, float] = {}
         if normalize:
             shape1, shape2, _ = normalize_two(shape1, shape2)
         t = time.perf_counter()
+        given = (shape1, shape2)
+        (shape1, shape2), to_given, notes = self.coarsened(shape1, shape2)
         o1 = get_operators(shape1, k=self.k_operators, cache=self.cache)
         o2 = get_operators(shape2, k=self.k_operators, cache=self.cache)
         sec["operators"] = time.perf_counter() - t
         t = time.perf_counter()
         F1, F2 = self.features(shape1, o1), self.features(shape2, o2)
         sec["features"] = time.perf_counter() - t
-        return P2PPrepared(shape1, shape2, o1, o2, np.asarray(F1), np.asarray(F2), sec)
+        return P2PPrepared(shape1, shape2, o1, o2, np.asarray(F1), np.asarray(F2), sec,
+                           given=tuple(g if b is not None else None for g, b in zip(given, to_given)),
+                           to_given=to_given, notes=tuple(notes))
 
     def fit_fields(self, prep: P2PPrepared, m1: np.ndarray, m2: np.ndarray) -> TwoFields:
         """:class:`TwoFields` on the prepared pair with anchor masks ``m1`` ``(n1,)``, ``m2`` ``(n2,)``."""
@@ -755,11 +798,17 @@ class P2PMatcher:
         else:
             regions = (anc.mask1.copy(), anc.mask2.copy())
             probs = (anc.mask1.astype(float), anc.mask2.astype(float))
+        # the masks are the result's own: anc is shared by the pair's other calls
+        masks, shapes = [anc.mask1.copy(), anc.mask2.copy()], [prep.shape1, prep.shape2]
+        regions, probs = list(regions), list(probs)
+        for i, back in enumerate(prep.to_given):      # from a decimated copy back to the shape as given
+            if back is not None:
+                regions[i], probs[i], masks[i], shapes[i] = regions[i][back], probs[i][back], masks[i][back], \
+                    prep.given[i]
         sec["field"] = time.perf_counter() - t
         sec["total"] = sum(sec.values())
-        # the masks are the result's own: anc is shared by the pair's other calls
-        return P2PResult(regions=tuple(regions), probabilities=tuple(probs), anchors=(anc.mask1.copy(), anc.mask2.copy()),
-                         seconds=sec, notes=list(anc.notes) + notes, shapes=(prep.shape1, prep.shape2))
+        return P2PResult(regions=tuple(regions), probabilities=tuple(probs), anchors=tuple(masks),
+                         seconds=sec, notes=list(prep.notes) + list(anc.notes) + notes, shapes=tuple(shapes))
 
     def match(self, shape1: Mesh, shape2: Mesh, normalize: bool = True) -> P2PResult:
         return self.match_prepared(self.prepare(shape1, shape2, normalize))
@@ -804,6 +853,7 @@ class CP2PConfig:
     # partial-to-partial pairs (0.596; docs/p2p.md)
     fold_models: str = "cuts"
     repose: RePose | None = P2P_REPOSE     # the matchers' (P2PMatcher; bench cp2p --repose)
+    max_verts: int | None = DEFAULT_MAX_VERTS   # the matchers' (P2PMatcher; bench cp2p --max-verts)
 
 
 class ShapeStore:
@@ -862,6 +912,17 @@ def _scores(regions, gts, areas) -> dict:
     return out
 
 
+def _on_copy(mask: np.ndarray, back: np.ndarray | None, n_copy: int) -> np.ndarray:
+    """A given shape's vertex mask ``(n_given,)`` on its decimated copy ``(n_copy,)``: the
+    copy's vertices nearest to a masked vertex (``back``: each given vertex's nearest on
+    the copy; ``None``: not decimated, the mask itself)."""
+    if back is None:
+        return mask
+    out = np.zeros(n_copy, dtype=bool)
+    out[back[mask]] = True
+    return out
+
+
 def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2PConfig) -> dict:
     """All methods on one pair: ``{name, shape1, shape2, methods: {m: {precision, recall, iou,
     shape1: {...}, shape2: {...}, seconds, anchors}}}``; scores are means over the two shapes."""
@@ -869,7 +930,9 @@ def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2
     o1, o2 = gt_overlap(store, a, b)
     # the data set's normalisation (null shape area 1, both parts in its frame)
     prep = matcher.prepare(pa.part, pb.part, normalize=False)
-    areas = (np.asarray(prep.ops1.mass, float), np.asarray(prep.ops2.mass, float))
+    # the results are on the shapes as given (carried back from decimated copies, if any)
+    areas = tuple(np.asarray(o.mass, float) if g is None else vertex_areas(g.vertices, g.faces)
+                  for o, g in zip((prep.ops1, prep.ops2), prep.given))
     row = {"name": f"{a} {b}", "shape1": a, "shape2": b, "n1": pa.part.n_verts, "n2": pb.part.n_verts,
            "gt_fraction": [float(areas[0][o1].sum() / areas[0].sum()), float(areas[1][o2].sum() / areas[1].sum())],
            "methods": {}}
@@ -882,8 +945,11 @@ def run_pair(store: ShapeStore, a: str, b: str, matcher: P2PMatcher, config: CP2
             t = time.perf_counter()
             m1 = random_anchors(o1, config.oracle_fraction, seed=config.seed)
             m2 = random_anchors(o2, config.oracle_fraction, seed=config.seed + 1)
-            tf = matcher.fit_fields(prep, m1, m2)
-            regions = region_from_fields(tf, (m1, m2), matcher.region_config)
+            c1, c2 = (_on_copy(m, back, s.n_verts) for m, back, s in zip((m1, m2), prep.to_given,
+                                                                             (prep.shape1, prep.shape2)))
+            tf = matcher.fit_fields(prep, c1, c2)
+            regions = tuple(r if back is None else r[back] for r, back in
+                            zip(region_from_fields(tf, (c1, c2), matcher.region_config), prep.to_given))
             n_anc, sec, notes = (int(m1.sum()), int(m2.sum())), time.perf_counter() - t, []
         else:
             # fields-all: every mutual pair, neither filtered nor spread
@@ -960,7 +1026,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
         if key not in matchers:
             matchers[key] = P2PMatcher(_features(features, ckpt, config.device), anchors=config.anchors,
                                        pair=config.pair, device=config.device, region=config.region,
-                                       repose=config.repose)
+                                       repose=config.repose, max_verts=config.max_verts)
         row = run_pair(store, a, b, matchers[key], config)
         row["checkpoint"] = Path(ckpt).name if ckpt else "wks"
         row["weights"] = weights_id(ckpt, ids) if ckpt else None
