@@ -57,6 +57,8 @@ def pair_row(matcher, pair, variants: dict) -> dict:
     from partialmatch.mesh import total_area
     from partialmatch.metrics import region_scores
 
+    if matcher.region_image is not None:
+        raise ValueError("tune_region_image's base is the region as it is: a matcher with region_image=None")
     prep = matcher.prepare(pair.full, pair.part, normalize=pair.norm is None)
     if prep.to_full is not None:
         raise RuntimeError(f"{pair.name}: the full shape was decimated; image_cut here needs its own vertices")

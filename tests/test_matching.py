@@ -1085,7 +1085,7 @@ def test_region_image_rule_rows_are_the_matchers_own_results():
 
     tune = load_benchmark("tune_region_image")
     pair = _tuning_pair()
-    matcher = PartialMatcher(_XYZ(), orientation=None, cache=False)
+    matcher = PartialMatcher(_XYZ(), orientation=None, cache=False, region_image=None)
     row = tune.pair_row(matcher, pair, tune.VARIANTS)
     assert list(row["iou"]) == list(tune.VARIANTS) and tune.DEFAULT == "base"
 

@@ -550,8 +550,9 @@ def build_parser() -> argparse.ArgumentParser:
                             "part's area; 1.1: the previous default); docs/fields.md")
         s.add_argument("--region-image", default=None, metavar="R|off",
                        help="partial-to-full: cut the field's region to the vertices within R mean edge lengths of "
-                            "the map's image where that keeps the part's area (off: the field's region; default "
-                            "off; docs/fields.md, \"The region cut to the map's image\")")
+                            "the map's image where that keeps the part's area (default 1, chosen on tuning pairs in "
+                            "stop 37; off: the field's region, as until stop 36; docs/fields.md, \"The region cut "
+                            "to the map's image\")")
         s.add_argument("--part-density", default=None, metavar="X|off",
                        help="partial-to-full: decimate a part whose vertex density is above X times the full "
                             "shape's to that density before matching, the map carried back to its own vertices "

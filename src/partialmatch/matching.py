@@ -54,8 +54,11 @@ DEFAULT_PART_DENSITY: float | None = None
 DEFAULT_MAX_VERTS: int | None = 12_500
 
 #: the radius, in the full shape's mean edge lengths, of :func:`image_cut` (:class:`PartialMatcher`'s
-#: ``region_image``; ``None``: the field's region as it is)
-DEFAULT_REGION_IMAGE: float | None = None
+#: ``region_image``; ``None``: the field's region as it is). Chosen in stop 37 by the rule of
+#: ``benchmarks/tune_region_image.py``, written before its rows, on 160 tuning pairs that are
+#: no model's test pairs: 1 mean edge length, +0.0051 over the four sets (0.7910 → 0.7960;
+#: 0.5: +0.0025, 1.5: +0.0028, 2: −0.0010). docs/fields.md, "The region cut to the map's image".
+DEFAULT_REGION_IMAGE: float | None = 1.0
 
 
 def region_bounds(scale: float | str | tuple[float, float] | list[float]) -> tuple[float, float]:
@@ -790,7 +793,9 @@ class PartialMatcher:
             full shape's mean edge lengths (edge-path length) of the map's image, where
             the cut keeps at least the lower ``region_scale`` × the part's area
             (:func:`image_cut`; only with the field's area threshold). ``None``: the
-            field's region. Not in the paper. ``match --region-image``.
+            field's region (as until stop 36). Not in the paper. The default,
+            :data:`DEFAULT_REGION_IMAGE`, 1, was chosen on 160 tuning pairs that are no
+            model's test pairs (``benchmarks/tune_region_image.py``). ``match --region-image``.
         wks_start: where the network's features find too few mutual pairs even after
             re-posing, re-pose the part along a WKS match instead and keep that if its
             features then find more (:class:`WKSStart`; ``None``: never). Only with
