@@ -48,8 +48,11 @@ alike. Variants:
   until stop 32, where ``cached`` keeps the last full shape's features for the next
   pair on it (``PartialMatcher(keep_full_shape=True)``, stop 33), and each
   orientation's gradient operators read from the cache;
-* ``stop36``: cached operators, the nearest-signature search's products in torch (MKL),
-  as until stop 36, where ``cached`` takes them in numpy (OpenBLAS; stop 37).
+* ``numpy_product``: cached operators, the nearest-signature search's products in numpy
+  (OpenBLAS), where ``cached`` takes them in torch (MKL), as stop 37 first had it. The
+  run ``ab_timing_stop37.json`` was of commit 9b3cf63, whose default (``cached``) had the
+  numpy product and whose ``stop36`` variant the torch one; the torch product took
+  0.982× in median, so stop 37 went back to it.
 
 The variants of stops 26 to 29 spread in float64, the orientation search's spreading
 too, as those stops did. The variants of earlier stops run the full shape's feature
@@ -150,15 +153,15 @@ def stop28_code():
 
 
 @contextlib.contextmanager
-def stop36_code():
-    """Inside the block ``fmaps.nearest_rows`` takes each block's product in torch (MKL),
-    as until stop 36, where the current code takes it in numpy (OpenBLAS; stop 37)."""
+def numpy_product():
+    """Inside the block ``fmaps.nearest_rows`` takes each block's product in numpy
+    (OpenBLAS), as stop 37 first had it, where the current code takes it in torch (MKL)."""
     import partialmatch.fmaps as fmaps
     import partialmatch.matching as matching
 
-    from timing_compare import torch_product_nearest
+    from timing_compare import numpy_product_nearest
 
-    with replaced(torch_product_nearest, (fmaps, "nearest_rows"), (matching, "nearest_rows")):
+    with replaced(numpy_product_nearest, (fmaps, "nearest_rows"), (matching, "nearest_rows")):
         yield
 
 
@@ -250,7 +253,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
                     help="of cached, computed, computed_own, own_gradients, unscreened, torch, stop25, stop26, stop27, "
-                         "stop28, stop29, stop31, stop32, stop36 (cached always runs)")
+                         "stop28, stop29, stop31, stop32, numpy_product (cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -277,7 +280,7 @@ def main() -> None:
              "stop29": Variant(search64, spread64, DEFAULT_REPOSE, **before33),
              "stop31": Variant(search64, spread, DEFAULT_REPOSE, **before33),
              "stop32": replace(now, **before33),
-             "stop36": replace(now, context=stop36_code)}
+             "numpy_product": replace(now, context=numpy_product)}
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:

@@ -52,7 +52,7 @@ def main() -> None:
     real = fmaps.nearest_rows
 
     def recording(queries, points, *a, **kw):
-        if np.dtype(kw.get("dtype", np.float32)) == np.float64:
+        if kw.get("dtype") == torch.float64:
             calls.append((current, np.array(queries), np.array(points)))
         return real(queries, points, *a, **kw)
 
@@ -81,12 +81,12 @@ def main() -> None:
     print(f"{'pair':<22} {'queries':>8} {'points':>7} " + " ".join(f"{c:>4} MiB" for c in CHUNKS_MIB)
           + "  torch arg-min  same")
     for name, q, x in calls:
-        ref = real(q, x, dtype=np.float64)
+        ref = real(q, x, dtype=torch.float64)
         secs, same = {}, True
         for c in CHUNKS_MIB:
-            secs[c], out = best_of(args.repeats, lambda: real(q, x, dtype=np.float64, chunk_bytes=c * 2 ** 20))
+            secs[c], out = best_of(args.repeats, lambda: real(q, x, dtype=torch.float64, chunk_bytes=c * 2 ** 20))
             same &= bool((out == ref).all())
-        t_torch, out = best_of(args.repeats, lambda: torch_argmin_nearest(q, x, dtype=np.float64))
+        t_torch, out = best_of(args.repeats, lambda: torch_argmin_nearest(q, x, dtype=torch.float64))
         same &= bool((out == ref).all())
         rows["nearest_rows"].append({"pair": name, "queries": len(q), "points": len(x),
                                      "seconds": {str(c): s for c, s in secs.items()}, "torch_argmin": t_torch,

@@ -21,16 +21,12 @@ import time
 import numpy as np
 
 
-def torch_product_nearest(queries, points, chunk=None, chunk_bytes: int = 16 * 2 ** 20, dtype=np.float32,
-                          argmin: str = "numpy"):
-    """``partialmatch.fmaps.nearest_rows`` with each block's product in torch (MKL), as
-    until stop 36, and its arg-min by numpy (as from stop 29 to 36) or, with
-    ``argmin="torch"``, by torch (until stop 28; the same results as numpy's). The
-    benchmarks time them against the current code. ``dtype``: a numpy or torch float dtype."""
+def torch_argmin_nearest(queries, points, chunk=None, chunk_bytes: int = 16 * 2 ** 20, dtype=None):
+    """``partialmatch.fmaps.nearest_rows`` as until stop 28: each block's arg-min by
+    torch rather than numpy (the same results; the benchmarks time the two)."""
     import torch
 
-    if not isinstance(dtype, torch.dtype):
-        dtype = torch.from_numpy(np.zeros(0, dtype=dtype)).dtype
+    dtype = dtype or torch.float32
     X = torch.as_tensor(np.asarray(points), dtype=dtype)
     Q = torch.as_tensor(np.asarray(queries), dtype=dtype)
     if chunk is None:
@@ -41,14 +37,28 @@ def torch_product_nearest(queries, points, chunk=None, chunk_bytes: int = 16 * 2
         for s in range(0, len(Q), chunk):
             q = Q[s:s + chunk]
             d = torch.addmm(xx[None, :].expand(len(q), -1), q, Xt, beta=1.0, alpha=-2.0)
-            out[s:s + chunk] = d.argmin(dim=1).numpy() if argmin == "torch" else d.numpy().argmin(axis=1)
+            out[s:s + chunk] = d.argmin(dim=1).numpy()
     return out
 
 
-def torch_argmin_nearest(queries, points, chunk=None, chunk_bytes: int = 16 * 2 ** 20, dtype=np.float32):
-    """``partialmatch.fmaps.nearest_rows`` as until stop 28 (:func:`torch_product_nearest`
-    with torch's arg-min)."""
-    return torch_product_nearest(queries, points, chunk, chunk_bytes, dtype, argmin="torch")
+def numpy_product_nearest(queries, points, chunk=None, chunk_bytes: int = 16 * 2 ** 20, dtype=None):
+    """``partialmatch.fmaps.nearest_rows`` with each block's product in numpy (OpenBLAS)
+    rather than torch (MKL), as stop 37 first had it and reverted (the per-call product
+    was faster, the pipeline was not: docs/status.md, "New in stop 37"). Near-tied
+    queries can get the other point (the two libraries round differently)."""
+    import torch
+
+    dt = np.float64 if dtype == torch.float64 else np.float32
+    X, Q = np.asarray(points, dtype=dt), np.asarray(queries, dtype=dt)
+    if chunk is None:
+        chunk = max(32, min(4096, int(chunk_bytes // (2 * X.itemsize * max(len(X), 1)))))
+    xx, Xt = (X * X).sum(axis=1), np.ascontiguousarray(-2.0 * X.T, dtype=dt)   # −2 is exact
+    out = np.empty(len(Q), dtype=np.int64)
+    for s in range(0, len(Q), chunk):
+        d = Q[s:s + chunk] @ Xt
+        d += xx
+        out[s:s + chunk] = d.argmin(axis=1)
+    return out
 
 
 def timed(fn) -> tuple[float, object]:

@@ -38,6 +38,12 @@ the four sets of each set's mean IoU replaces ``base`` if that mean is at least 
 above ``base``'s and it loses no more than 0.01 on any set; otherwise ``base`` stays
 (ties go to it). If it changes, the held-out CUTS folds, HOLES and PFARM are run once
 with the new default and reported, whatever they give.
+
+**Its verdict: ``r1``**, +0.0051 (0.7910 → 0.7960: +0.0095, +0.0020, +0.0088 on the CUTS
+training sets, 0 on FAUST, where no region was cut), so ``region_image=1`` is the default
+since stop 37 (``r0.5`` +0.0025, ``r1.5`` +0.0028, ``r2`` −0.0010). The rows are of commit
+556290d, whose nearest-row product was numpy's (reverted after timing; docs/status.md,
+"New in stop 37").
 """
 
 from __future__ import annotations

@@ -143,7 +143,7 @@ def test_nearest_rows_float64_far_queries_in_many_dimensions():
     rng = np.random.default_rng(1)
     X = rng.standard_normal((2000, 32))
     Q = np.vstack([X[:50] + 1e-3 * rng.standard_normal((50, 32)), 20.0 + rng.standard_normal((50, 32))])
-    np.testing.assert_array_equal(nearest_rows(Q, X, dtype=np.float64), cKDTree(X).query(Q)[1])
+    np.testing.assert_array_equal(nearest_rows(Q, X, dtype=torch.float64), cKDTree(X).query(Q)[1])
 
 
 def test_nearest_rows_does_not_depend_on_the_chunking():
@@ -151,7 +151,7 @@ def test_nearest_rows_does_not_depend_on_the_chunking():
     a few rows) give the same nearest rows, in float32 and float64."""
     rng = np.random.default_rng(2)
     X, Q = rng.random((6000, 32)), rng.random((1500, 32))
-    for dtype in (np.float32, np.float64):
+    for dtype in (torch.float32, torch.float64):
         ref = nearest_rows(Q, X, dtype=dtype)
         np.testing.assert_array_equal(nearest_rows(Q, X, dtype=dtype, chunk_bytes=2 ** 30), ref)
         np.testing.assert_array_equal(nearest_rows(Q, X, dtype=dtype, chunk=7), ref)

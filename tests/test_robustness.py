@@ -347,20 +347,25 @@ def _cap_of_sphere():
     return full, part, vertex_areas(full.vertices, full.faces), total_area(part)
 
 
+def _field_region_matcher(**kw):
+    """:func:`_small_matcher` with the field's own region (no cut to the map's image)."""
+    return _small_matcher(region_image=None, **kw)
+
+
 def test_region_scale_sets_the_region_area():
     """The region covers region_scale × the part's area (within one vertex), at most the
     whole shape, and a larger scale only adds vertices to the same fit's region."""
     full, part, areas, target = _cap_of_sphere()
     regions = {}
     for scale in (1.0, 1.5):
-        res = _small_matcher(region_scale=scale).match(full, part, normalize=False)
+        res = _field_region_matcher(region_scale=scale).match(full, part, normalize=False)
         want = scale * target
         assert want <= areas[res.region].sum() < want + areas.max()
         regions[scale] = res.region
     assert regions[1.5][regions[1.0]].all()
-    assert _small_matcher(region_scale=10.0).match(full, part, normalize=False).region.all()
+    assert _field_region_matcher(region_scale=10.0).match(full, part, normalize=False).region.all()
     with pytest.raises(ValueError, match="region_scale"):
-        _small_matcher(region_scale=0.0)
+        _field_region_matcher(region_scale=0.0)
 
 
 def test_region_bounds_hold_the_fields_level_set():
@@ -368,16 +373,16 @@ def test_region_bounds_hold_the_fields_level_set():
     area lies between low and high times the part's area, else grown or shrunk to the
     nearer bound; equal bounds give the fixed scale's region."""
     full, part, areas, target = _cap_of_sphere()
-    wide = _small_matcher(region_scale=(0.01, 100.0)).match(full, part, normalize=False)
+    wide = _field_region_matcher(region_scale=(0.01, 100.0)).match(full, part, normalize=False)
     np.testing.assert_array_equal(wide.region, wide.probabilities >= 0.5)
     level = areas[wide.region].sum() / target
     assert level > 0
     for lo, hi in ((0.5 * level, 0.8 * level), (1.2 * level, 2.0 * level)):
-        res = _small_matcher(region_scale=(lo, hi)).match(full, part, normalize=False)
+        res = _field_region_matcher(region_scale=(lo, hi)).match(full, part, normalize=False)
         want = (hi if hi < level else lo) * target
         assert want <= areas[res.region].sum() < want + areas.max()
-    fixed = _small_matcher(region_scale=1.3).match(full, part, normalize=False)
-    np.testing.assert_array_equal(fixed.region, _small_matcher(region_scale=(1.3, 1.3)).match(
+    fixed = _field_region_matcher(region_scale=1.3).match(full, part, normalize=False)
+    np.testing.assert_array_equal(fixed.region, _field_region_matcher(region_scale=(1.3, 1.3)).match(
         full, part, normalize=False).region)
 
 

@@ -558,9 +558,9 @@ def multilateration_map(full, part, pairs_full: np.ndarray, pairs_part: np.ndarr
         sig_full, sig_part = Df[rows].T, Dp[rows][:, members].T
         if config.precision == "float32":
             centre = sig_full.mean(axis=0)
-            j = nearest_rows(sig_part - centre, sig_full - centre, dtype=np.float32)
+            j = nearest_rows(sig_part - centre, sig_full - centre, dtype=torch.float32)
         else:
-            j = nearest_rows(sig_part, sig_full, dtype=np.float64)
+            j = nearest_rows(sig_part, sig_full, dtype=torch.float64)
         out[members] = j
         residual[members] = np.linalg.norm(sig_full[j] - sig_part, axis=1) / np.sqrt(len(rows))
     return out, residual

@@ -179,7 +179,7 @@ class ZoomOutConfig:
 
 
 def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int | None = None,
-                 chunk_bytes: int = 16 * 2 ** 20, dtype: type | str = np.float32) -> np.ndarray:
+                 chunk_bytes: int = 16 * 2 ** 20, dtype: torch.dtype = torch.float32) -> np.ndarray:
     """For each row of ``queries`` ``(n_q, d)`` the index of the nearest row of
     ``points`` ``(n, d)`` in Euclidean distance; ``(n_q,)`` int64. Brute force by matrix
     products in ``dtype`` (float64 for ties as exact as a k-d tree's), so the cost is
@@ -193,27 +193,20 @@ def nearest_rows(queries: np.ndarray, points: np.ndarray, chunk: int | None = No
     (``benchmarks/anchor_steps_speed.py``; docs/status.md, "New in stop 25"). The arg-min
     is numpy's (the first of equal minima, as torch's): the 38 calls recorded on three
     CUTS pairs took 6.27 s against 7.09 s with torch's, with the same results
-    (``anchor_steps_speed_stop29.json``, stop 29). The product is numpy's too (OpenBLAS),
-    since stop 37: until then torch's (MKL), which between the anchor stage's numpy
-    steps took 1.6–2× as long on this project's processor (``benchmarks/blas_speed.py``,
-    "signatures"). The two libraries round the product differently, so a few near-tied
-    queries may get the other of two points (float32; in float64 hardly ever).
-
-    ``dtype``: ``np.float32`` or ``np.float64`` (or their names)."""
-    dt = np.dtype(dtype)
-    if dt not in (np.float32, np.float64):
-        raise ValueError(f"nearest_rows computes in float32 or float64, not {dt}")
-    X = np.asarray(points, dtype=dt)
-    Q = np.asarray(queries, dtype=dt)
+    (``anchor_steps_speed_stop29.json``, stop 29)."""
+    X = torch.as_tensor(np.asarray(points), dtype=dtype)
+    Q = torch.as_tensor(np.asarray(queries), dtype=dtype)
     if chunk is None:
-        chunk = max(32, min(4096, int(chunk_bytes // (2 * dt.itemsize * max(len(X), 1)))))
-    xx = (X * X).sum(axis=1)
-    Xt = np.ascontiguousarray(-2.0 * X.T, dtype=dt)       # −2 is exact: |x|² − 2 q·x in one product and one sum
+        chunk = max(32, min(4096, int(chunk_bytes // (2 * X.element_size() * max(len(X), 1)))))
+    xx = (X * X).sum(dim=1)
+    Xt = X.T.contiguous()
     out = np.empty(len(Q), dtype=np.int64)
-    for s in range(0, len(Q), chunk):
-        d = Q[s:s + chunk] @ Xt
-        d += xx
-        out[s:s + chunk] = d.argmin(axis=1)                # numpy's: about 3× as fast as torch's here
+    with torch.no_grad():
+        for s in range(0, len(Q), chunk):
+            q = Q[s:s + chunk]
+            # |x|² − 2 q·x in one fused product (half the memory traffic of two steps)
+            d = torch.addmm(xx[None, :].expand(len(q), -1), q, Xt, beta=1.0, alpha=-2.0)
+            out[s:s + chunk] = d.numpy().argmin(axis=1)   # numpy's: about 3× as fast as torch's here
     return out
 
 
