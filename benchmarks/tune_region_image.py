@@ -19,10 +19,11 @@ pairs: ``--second-set``), all four kinds of set.
 
 Variants (``PartialMatcher(region_image=r)``): ``base`` (the region as it is) and
 ``r0.5``, ``r1``, ``r1.5``, ``r2``. Each pair is prepared and matched once with the
-default pipeline (``base``); each variant then applies :func:`~partialmatch.matching.image_cut`,
-the function the matcher calls, to ``base``'s region and map (the field is seeded, so
-this is what ``PartialMatcher(region_image=r)`` gives, as
-``tests/test_matching.py::test_region_image_cuts_the_region_as_image_cut_does`` checks).
+default pipeline (``base``); each variant then applies
+:meth:`~partialmatch.matching.PartialMatcher.cut_to_image`, what the matcher calls, to
+``base``'s region and map (the field is seeded, so this is what
+``PartialMatcher(region_image=r)`` gives, as
+``tests/test_matching.py::test_region_image_rule_rows_are_the_matchers_own_results`` checks).
 
     for F in 0 1 2; do
         OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_region_image.py --dataset shrec16-cuts \\
@@ -59,7 +60,6 @@ MARGIN, SET_LOSS = 0.005, 0.01
 def pair_row(matcher, pair, variants: dict) -> dict:
     """``{"name", "iou": {label: IoU}, "precision", "recall", "cut": {label: bool},
     "fraction"}`` of one pair, prepared and matched once."""
-    from partialmatch.matching import image_cut
     from partialmatch.mesh import total_area
     from partialmatch.metrics import region_scores
 
@@ -70,13 +70,11 @@ def pair_row(matcher, pair, variants: dict) -> dict:
         raise RuntimeError(f"{pair.name}: the full shape was decimated; image_cut here needs its own vertices")
     gt, areas = pair.gt_region(), pair.full_areas
     base = matcher.match_prepared(prep)
-    graph = prep.distances[0].graph
-    min_area = matcher.region_scale[0] * base.target_area * total_area(prep.full)
+    target = base.target_area * total_area(prep.full)       # the part's area, as the matcher's target
     row = {"name": pair.name, "iou": {}, "precision": {}, "recall": {}, "cut": {},
            "fraction": float(base.target_area)}
     for label, r in variants.items():
-        cut = None if r is None else image_cut(base.region, base.map, graph, prep.ops_full.mass,
-                                               r * float(graph.data.mean()), min_area)
+        cut = None if r is None else matcher.cut_to_image(prep, base.region, base.map, target, r)
         s = region_scores(base.region if cut is None else cut, gt, areas)
         for key in ("iou", "precision", "recall"):
             row[key][label] = s[key]

@@ -472,22 +472,33 @@ def test_max_verts_leaves_smaller_shapes_alone_and_keeps_a_templates_copy():
             PartialMatcher(_XYZ(), max_verts=bad)
 
 
-def test_max_verts_option_reads_a_count_or_off(tmp_path, capsys):
+def _check_value_or_off_option(tmp_path, capsys, read, attr: str, default, text: str, value,
+                               refused: tuple[list[str], ...]) -> None:
+    """A ``--flag VALUE|off`` reader of the CLI: ``default`` when not given, ``None`` for
+    ``off``, ``value`` for ``text``; ``match`` with each of ``refused`` (extra arguments)
+    is a one-line error naming the flag."""
     from types import SimpleNamespace
 
-    from partialmatch.cli import _max_verts_from_args, main
+    from partialmatch.cli import main
     from partialmatch.io import write_mesh
-    from partialmatch.matching import DEFAULT_MAX_VERTS
 
-    assert _max_verts_from_args(SimpleNamespace()) == DEFAULT_MAX_VERTS == 12_500
-    assert _max_verts_from_args(SimpleNamespace(max_verts="off")) is None
-    assert _max_verts_from_args(SimpleNamespace(max_verts="5000")) == 5000
+    assert read(SimpleNamespace()) == default
+    assert read(SimpleNamespace(**{attr: "off"})) is None
+    assert read(SimpleNamespace(**{attr: text})) == value
     mesh = tmp_path / "s.off"
     write_mesh(mesh, icosphere(1))
-    for argv in (["match", str(mesh), str(mesh), "--max-verts", "many"],
-                 ["match", str(mesh), str(mesh), "--max-verts", "0"],
-                 ["match", str(mesh), str(mesh), "--p2p", "--max-verts", "0"]):
-        _assert_one_line_error(capsys, main(argv), "--max-verts")
+    flag = "--" + attr.replace("_", "-")
+    for extra in refused:
+        _assert_one_line_error(capsys, main(["match", str(mesh), str(mesh), *extra]), flag)
+
+
+def test_max_verts_option_reads_a_count_or_off(tmp_path, capsys):
+    from partialmatch.cli import _max_verts_from_args
+    from partialmatch.matching import DEFAULT_MAX_VERTS
+
+    assert DEFAULT_MAX_VERTS == 12_500
+    _check_value_or_off_option(tmp_path, capsys, _max_verts_from_args, "max_verts", DEFAULT_MAX_VERTS, "5000", 5000,
+                               (["--max-verts", "many"], ["--max-verts", "0"], ["--p2p", "--max-verts", "0"]))
 
 
 def test_a_part_no_denser_than_the_bound_is_matched_as_given():
@@ -1104,18 +1115,9 @@ def test_region_image_rule_rows_are_the_matchers_own_results():
 
 
 def test_region_image_option_reads_a_radius_or_off_and_is_partial_to_full(tmp_path, capsys):
-    from types import SimpleNamespace
-
-    from partialmatch.cli import _region_image_from_args, main
-    from partialmatch.io import write_mesh
+    from partialmatch.cli import _region_image_from_args
     from partialmatch.matching import DEFAULT_REGION_IMAGE
 
-    assert _region_image_from_args(SimpleNamespace()) == DEFAULT_REGION_IMAGE
-    assert _region_image_from_args(SimpleNamespace(region_image="off")) is None
-    assert _region_image_from_args(SimpleNamespace(region_image="1.5")) == 1.5
-    mesh = tmp_path / "s.off"
-    write_mesh(mesh, icosphere(1))
-    for argv in (["match", str(mesh), str(mesh), "--region-image", "near"],
-                 ["match", str(mesh), str(mesh), "--region-image", "-1"],
-                 ["match", str(mesh), str(mesh), "--p2p", "--region-image", "1"]):
-        _assert_one_line_error(capsys, main(argv), "--region-image")
+    _check_value_or_off_option(tmp_path, capsys, _region_image_from_args, "region_image", DEFAULT_REGION_IMAGE,
+                               "1.5", 1.5, (["--region-image", "near"], ["--region-image", "-1"],
+                                            ["--p2p", "--region-image", "1"]))

@@ -922,12 +922,6 @@ class PartialMatcher:
         prep.notes, prep.orientation = notes + orientation_notes, cands[choice][0]
         return prep
 
-    def _decimated(self, mesh: Mesh, n: int) -> tuple[Mesh, np.ndarray] | None:
-        """``mesh`` decimated to about ``n`` vertices (at least 4× ``k_operators``) and each
-        of its vertices' nearest decimated vertex ``(n_verts,)``; ``None`` where that
-        would not decimate it (or no decimation backend is installed)."""
-        return decimated_nearest(mesh, max(int(n), 4 * self.k_operators))
-
     def coarse_full(self, full: Mesh) -> tuple[Mesh, np.ndarray | None, np.ndarray | None, list[str]]:
         """``full`` decimated as ``max_verts`` says: the mesh to match, each given
         vertex's nearest vertex on it ``(n_full,)`` and each of its vertices' nearest
@@ -938,7 +932,7 @@ class PartialMatcher:
             return full, None, None, []
 
         def make():
-            done = self._decimated(full, self.max_verts)
+            done = decimated_nearest(full, self.max_verts, min_verts=4 * self.k_operators)
             if done is None:
                 return full, None, None, []
             from scipy.spatial import cKDTree
@@ -973,7 +967,7 @@ class PartialMatcher:
         if self.max_verts is not None and part.n_verts > self.max_verts:
             n = min(n, self.max_verts)
             why.append(f"max_verts {self.max_verts}")
-        done = self._decimated(part, n) if why else None
+        done = decimated_nearest(part, n, min_verts=4 * self.k_operators) if why else None
         if done is None:
             return part, None, []
         coarse, to_part = done
@@ -1009,6 +1003,18 @@ class PartialMatcher:
         verb = "the part's features" if better else "kept the part as given; the best other orientation"
         margin = "" if cfg.margin == 1.0 else f" (margin {cfg.margin:g})"
         return (best if better else 0), [f"orientation search: {verb} {other}, against {given} as given{margin}"]
+
+    def cut_to_image(self, prep: "Prepared", region: np.ndarray, part_map: np.ndarray, target: float,
+                     radius: float | None = None) -> np.ndarray | None:
+        """:func:`image_cut` of ``region`` ``(n_full,)`` on ``prep.full`` by ``part_map``
+        ``(n_part,)``: within ``radius`` (default ``region_image``) of the full shape's mean
+        edge lengths, kept if it holds the lower ``region_scale`` × ``target`` (the
+        part's area). ``None``: not cut."""
+        graph = prep.distances[0].graph
+        r = self.region_image if radius is None else radius
+        # the edge graph holds each edge twice, so its mean weight is mesh.mean_edge_length
+        return image_cut(region, part_map, graph, prep.ops_full.mass, r * float(graph.data.mean()),
+                         self.region_scale[0] * target)
 
     def map_distortion(self, prep: "Prepared") -> float:
         """:func:`~partialmatch.anchors.map_distortion` of the map this matcher's anchors
@@ -1169,9 +1175,7 @@ class PartialMatcher:
         if len(rest):
             pmap[rest] = restricted_nearest(prep.F_full, prep.F_part[rest], region)
         if fc is not None and fc.threshold == "area" and self.region_image is not None:
-            graph = prep.distances[0].graph
-            cut = image_cut(region, pmap, graph, prep.ops_full.mass, self.region_image * float(graph.data.mean()),
-                            self.region_scale[0] * target)
+            cut = self.cut_to_image(prep, region, pmap, target)
             if cut is not None:        # the map stays: what it placed by features lies in the cut
                 notes.append(f"region cut to within {self.region_image:g} mean edge lengths of the map's image "
                              f"({cut.sum()} of {region.sum()} vertices)")

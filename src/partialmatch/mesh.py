@@ -309,11 +309,13 @@ def decimate(mesh: Mesh, n_verts: int) -> Mesh:
     return clean(np.asarray(d.vertices), np.asarray(d.faces), name=f"{mesh.name}-dec{n_verts}", warn=False)
 
 
-def decimated_nearest(mesh: Mesh, n_verts: int) -> tuple[Mesh, np.ndarray] | None:
-    """``mesh`` decimated to about ``n_verts`` vertices (:func:`decimate`) and each of
-    its own vertices' nearest decimated vertex ``(mesh.n_verts,)``, by which results on
-    the decimated copy are carried back to it; ``None`` where that would not decimate it
-    (it has no more than ``n_verts`` vertices, or no decimation backend is installed)."""
+def decimated_nearest(mesh: Mesh, n_verts: int, min_verts: int = 0) -> tuple[Mesh, np.ndarray] | None:
+    """``mesh`` decimated to about ``max(n_verts, min_verts)`` vertices (:func:`decimate`;
+    the matchers' ``min_verts``: 4× the eigenpairs they compute) and each of its own
+    vertices' nearest decimated vertex ``(mesh.n_verts,)``, by which results on the
+    decimated copy are carried back to it; ``None`` where that would not decimate it (it
+    has no more vertices than that, or no decimation backend is installed)."""
+    n_verts = max(int(n_verts), int(min_verts))
     if n_verts >= mesh.n_verts:
         return None
     from scipy.spatial import cKDTree

@@ -700,7 +700,7 @@ class P2PMatcher:
             return (shape1, shape2), (None, None), []
         shapes, back, done_notes = [], [], []
         for k, s in enumerate((shape1, shape2), 1):
-            done = decimated_nearest(s, max(int(round(s.n_verts * self.max_verts / n)), 4 * self.k_operators))
+            done = decimated_nearest(s, round(s.n_verts * self.max_verts / n), min_verts=4 * self.k_operators)
             shapes.append(s if done is None else done[0])
             back.append(None if done is None else done[1])
             if done is not None:
