@@ -52,12 +52,20 @@ alike. Variants:
   (OpenBLAS), where ``cached`` takes them in torch (MKL), as stop 37 first had it. The
   run ``ab_timing_stop37.json`` was of commit 9b3cf63, whose default (``cached``) had the
   numpy product and whose ``stop36`` variant the torch one; the torch product took
-  0.982× in median, so stop 37 went back to it.
+  0.982× in median, so stop 37 went back to it;
+* ``stop37``: cached operators, every graph-distance row computed in this process and
+  each similarity block's maxima sought in one thread, as until stop 37, where
+  ``cached`` computes about half of the rows in a second process
+  (``PartialMatcher(distance_worker=True)``, :class:`partialmatch.geometry.DistanceWorker`)
+  and seeks the maxima in two threads (``anchors.block_maxima``; both stop 38).
 
 The variants of stops 26 to 29 spread in float64, the orientation search's spreading
 too, as those stops did. The variants of earlier stops run the full shape's feature
-pass for every pair and get each orientation's gradient operators (the others keep the
-features, and only ``own_gradients`` and ``computed_own`` get the gradients per orientation).
+pass for every pair, get each orientation's gradient operators, compute every
+graph-distance row in this process and seek the similarity maxima in one thread (the
+others keep the features, only ``own_gradients`` and ``computed_own`` get the gradients
+per orientation, and only ``stop37`` computes the rows here and seeks the maxima in one
+thread).
 
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
@@ -135,7 +143,8 @@ def stop25_code():
 def stop28_code():
     """Inside the block ``geometry.GraphDistances`` keeps no rows, so each call computes
     every row it asks for (the edge graph is still built once per pair and mesh, a few
-    milliseconds), and ``fmaps.nearest_rows`` takes torch's arg-min: stop 28's code."""
+    milliseconds), ``fmaps.nearest_rows`` takes torch's arg-min and the similarity
+    blocks' maxima are sought in one thread: stop 28's code."""
     import partialmatch.fmaps as fmaps
     import partialmatch.matching as matching
     from partialmatch.geometry import GraphDistances
@@ -147,7 +156,7 @@ def stop28_code():
     def keeping_none(self, mesh, **_):
         init(self, mesh, max_bytes=0)
 
-    with replaced(keeping_none, (GraphDistances, "__init__")), \
+    with replaced(keeping_none, (GraphDistances, "__init__")), one_thread_maxima(), \
             replaced(torch_argmin_nearest, (fmaps, "nearest_rows"), (matching, "nearest_rows")):
         yield
 
@@ -162,6 +171,16 @@ def numpy_product():
     from timing_compare import numpy_product_nearest
 
     with replaced(numpy_product_nearest, (fmaps, "nearest_rows"), (matching, "nearest_rows")):
+        yield
+
+
+@contextlib.contextmanager
+def one_thread_maxima():
+    """Inside the block each similarity block's maxima are sought in one thread, as until
+    stop 37 (``anchors.block_maxima`` without its pool)."""
+    import partialmatch.anchors as anchors
+
+    with replaced(lambda S, pool=None: anchors._block_maxima(S), (anchors, "block_maxima")):
         yield
 
 
@@ -181,8 +200,9 @@ def own_gradients(checkpoint: str):
 class Variant:
     """What one variant runs: the matcher's orientation search, spreading and re-posing,
     the cache root (``None``: ``$PARTIALMATCH_CACHE``), the context the pair runs in,
-    whether the matcher keeps the full shape's features (stop 33) and whether a searched
-    part's gradient operators are got once (stop 33) or in each orientation."""
+    whether the matcher keeps the full shape's features (stop 33), whether a searched
+    part's gradient operators are got once (stop 33) or in each orientation, and whether
+    a second process computes half of the graph-distance rows (stop 38)."""
 
     orientation: object
     spread: object
@@ -191,6 +211,7 @@ class Variant:
     context: object = contextlib.nullcontext
     keep_full_shape: bool = True
     gradients_once: bool = True
+    distance_worker: bool = True
 
 
 def folder_bytes(root: str) -> int:
@@ -241,6 +262,7 @@ def main() -> None:
     from partialmatch.bench import (BenchConfig, append_row, checkpoint_for_pair, finished_rows, run_pair,
                                     write_result)
     from partialmatch.datasets import list_pairs, load_pairs, read_name_lines
+    from partialmatch.geometry import WorkerSlot
     from partialmatch.matching import DEFAULT_ORIENTATION, DEFAULT_REPOSE, NetworkFeatures, PartialMatcher
     from partialmatch.training import default_split_path, read_split
 
@@ -253,7 +275,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--variants", default="cached,computed,unscreened",
                     help="of cached, computed, computed_own, own_gradients, unscreened, torch, stop25, stop26, stop27, "
-                         "stop28, stop29, stop31, stop32, numpy_product (cached always runs)")
+                         "stop28, stop29, stop31, stop32, numpy_product, stop37 (cached always runs)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
@@ -266,21 +288,23 @@ def main() -> None:
     spread, spread64 = SpreadConfig(), SpreadConfig(precision="float64")
     search64 = DEFAULT_ORIENTATION.with_spread_precision("float64")
     now = Variant(DEFAULT_ORIENTATION, spread, DEFAULT_REPOSE)
-    before33 = dict(keep_full_shape=False, gradients_once=False)      # the variants of earlier stops' code
+    before33 = dict(keep_full_shape=False, gradients_once=False, distance_worker=False,    # earlier stops' code
+                    context=one_thread_maxima)
     every = {"cached": now,
              "computed": replace(now, root=empty),
              "computed_own": replace(now, root=empty_own, gradients_once=False),
              "own_gradients": replace(now, gradients_once=False),
              "unscreened": replace(now, orientation=replace(DEFAULT_ORIENTATION, screen=None, screen_keep=None)),
-             "torch": replace(now, context=torch_similarity, **before33),
-             "stop25": replace(now, context=stop25_code, **before33),
+             "torch": replace(now, **{**before33, "context": torch_similarity}),
+             "stop25": replace(now, **{**before33, "context": stop25_code}),
              "stop26": Variant(search64, SpreadConfig(landmarks=32, rounds=2, precision="float64"), None, **before33),
              "stop27": Variant(search64, spread64, None, **before33),
-             "stop28": Variant(search64, spread64, DEFAULT_REPOSE, context=stop28_code, **before33),
+             "stop28": Variant(search64, spread64, DEFAULT_REPOSE, **{**before33, "context": stop28_code}),
              "stop29": Variant(search64, spread64, DEFAULT_REPOSE, **before33),
              "stop31": Variant(search64, spread, DEFAULT_REPOSE, **before33),
              "stop32": replace(now, **before33),
-             "numpy_product": replace(now, context=numpy_product)}
+             "numpy_product": replace(now, context=numpy_product),
+             "stop37": replace(now, distance_worker=False, context=one_thread_maxima)}   # = before33's last two
     asked = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = sorted(set(asked) - set(every))
     if unknown:
@@ -289,6 +313,7 @@ def main() -> None:
     config = BenchConfig(methods=("lbo",), geodesic_samples=0)
     split = read_split(default_split_path())
     matchers: dict[tuple[str, str], PartialMatcher] = {}
+    slots: dict[str, WorkerSlot] = {}
     settings = {"threads": args.threads, "variants": list(variants), "searched_in": args.searched_in}
     partial, done = finished_rows(args.json, True, settings=settings)
     rows = [done[n] for n in names if n in done]
@@ -303,8 +328,10 @@ def main() -> None:
             var = variants[v]
             if (ckpt, v) not in matchers:
                 net = NetworkFeatures(ckpt) if var.gradients_once else own_gradients(ckpt)
+                slots.setdefault(v, WorkerSlot(var.distance_worker))    # a variant's matchers share one
                 matchers[ckpt, v] = PartialMatcher(net, orientation=var.orientation, spread=var.spread,
-                                                   repose=var.repose, keep_full_shape=var.keep_full_shape)
+                                                   repose=var.repose, keep_full_shape=var.keep_full_shape,
+                                                   distance_worker=slots[v])
             with cache_at(var.root), var.context():
                 res = run_pair(pair, {"net": matchers[ckpt, v], "wks": None}, config)["methods"]["lbo"]
             row[v] = {k: res[k] for k in ("seconds", "stage_seconds", "iou")}

@@ -311,6 +311,26 @@ def test_max_over_rows_is_numpys_max_with_first_ties(shape):
         np.testing.assert_array_equal(i, S.argmax(axis=0))
 
 
+@pytest.mark.parametrize("n", [2048, 5003])
+def test_block_maxima_in_two_threads_are_the_same_numbers(n):
+    """Column maxima (first row on ties, also across the two halves), row arg-maxima and
+    row maxima of a block, sought in two threads, are those of one thread."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from partialmatch.anchors import block_maxima
+
+    rng = np.random.default_rng(0)
+    for S in (rng.standard_normal((n, 40)).astype(np.float32), rng.integers(0, 3, (n, 40)).astype(np.float32)):
+        one = block_maxima(S)
+        with ThreadPoolExecutor(1) as pool:
+            two = block_maxima(S, pool)
+        for a, b in zip(one, two):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(two[0], S.max(axis=0))
+        np.testing.assert_array_equal(two[1], S.argmax(axis=0))
+        np.testing.assert_array_equal(two[2], S.argmax(axis=1))
+
+
 def test_similarity_pass_in_numpy_is_the_torch_pass():
     """The CPU pass (numpy) and the pass on another device (torch, run here on the CPU)
     find the same nearest neighbours and, to float32 rounding, the same similarities

@@ -158,6 +158,51 @@ def test_graph_distance_rows_are_computed_once_and_are_the_same_numbers():
     assert small.computed == 4 and len(small._rows) == 2
 
 
+def test_a_distance_worker_gives_the_same_rows_bit_for_bit():
+    """Rows half computed in the worker process are graph_distances' numbers, in the
+    order asked, on several graphs (each sent once, then named by its token, and sent
+    again when the worker does not keep it), through the shared buffer or (rows too
+    large for it) the pipe; with a closed or a dead worker every row
+    is computed here, with the same numbers, and the worker is not used again."""
+    from partialmatch.geometry import DistanceWorker, GraphDistances, edge_graph, graph_distances
+
+    s = icosphere(3)
+    s = s.with_vertices(s.vertices * (1 + 0.1 * np.sin(5 * s.vertices[:, :1])))
+    g = grid(10, size=1.0)
+    two = merge(g, g.with_vertices(g.vertices + [3.0, 0, 0]))
+    worker = DistanceWorker(min_rows=4)
+    for mesh, w in ((s, worker), (two, worker), (s, worker), (s, DistanceWorker(min_rows=4, buffer_bytes=64))):
+        dist = GraphDistances(mesh, worker=w)
+        src = [5, 0, 5, 130, 7, 99, 1, 64, 3]
+        np.testing.assert_array_equal(dist(src, unreachable=9.0), graph_distances(mesh, src, unreachable=9.0))
+        assert dist.computed == 8 and w.failed is None
+    graph = edge_graph(s)
+    worker._tokens[id(graph)], worker._graphs[999] = 999, graph     # a token the worker never got
+    np.testing.assert_array_equal(worker.rows(graph, np.arange(20)), graph_distances(s, np.arange(20)))
+    assert worker.failed is None
+    worker.close()
+    assert worker.failed == "closed" and not worker._process.is_alive()
+    np.testing.assert_array_equal(worker.rows(graph, np.arange(20)), graph_distances(s, np.arange(20)))
+
+    dead = DistanceWorker(min_rows=4)
+    dead._process.kill()
+    dead._process.join()
+    np.testing.assert_array_equal(dead.rows(graph, np.arange(20)), graph_distances(s, np.arange(20)))
+    assert dead.failed is not None
+
+
+def test_a_matcher_makes_its_distance_worker_only_with_two_threads():
+    from partialmatch.geometry import WorkerSlot
+
+    assert WorkerSlot(False).get(2) is None
+    slot = WorkerSlot(True)
+    assert slot.get(1) is None and slot._worker is None
+    w = slot.get(2)
+    assert w is not None and slot.get(4) is w
+    w.close()
+    assert slot.get(2) is None                              # a closed (failed) worker is not made again
+
+
 def test_low_pass_keeps_what_lies_in_the_span_and_drops_the_rest(sphere_ops):
     from partialmatch.geometry import low_pass
 

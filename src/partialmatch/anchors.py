@@ -34,14 +34,16 @@ sources). Without it each call makes its own.
 
 from __future__ import annotations
 
+import contextlib
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 import torch
 
-from partialmatch.geometry import GraphDistances
+from partialmatch.geometry import DistanceWorker, GraphDistances
 
 AnchorRule = Literal["softmax", "mnn"]
 
@@ -49,11 +51,13 @@ AnchorRule = Literal["softmax", "mnn"]
 Distances = tuple[GraphDistances, GraphDistances]
 
 
-def pair_distances(full, part) -> Distances:
+def pair_distances(full, part, worker: DistanceWorker | None = None) -> Distances:
     """Fresh :class:`~partialmatch.geometry.GraphDistances` for ``full`` and ``part``:
     pass them to this module's functions that take ``distances`` so that calls on one
-    pair compute each source's distances once."""
-    return GraphDistances(full), GraphDistances(part)
+    pair compute each source's distances once. ``worker``: a
+    :class:`~partialmatch.geometry.DistanceWorker` computing about half of their rows
+    in a second process (the same numbers)."""
+    return GraphDistances(full, worker=worker), GraphDistances(part, worker=worker)
 
 
 @dataclass(frozen=True)
@@ -158,6 +162,32 @@ def max_over_rows(S: np.ndarray, block: int = 16) -> tuple[np.ndarray, np.ndarra
     return v, i
 
 
+def _block_maxima(S: np.ndarray, start: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Of a block ``S`` ``(m, c)`` of rows ``start:start + m``: each column's maximum and
+    its row (:func:`max_over_rows`, the row counted from ``start``), and each row's
+    arg-max column and maximum, ``(c,)``, ``(c,)``, ``(m,)``, ``(m,)``."""
+    v, i = max_over_rows(S)
+    i2 = S.argmax(axis=1)
+    return v, i + start, i2, S[np.arange(S.shape[0]), i2]
+
+
+def block_maxima(S: np.ndarray, pool=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_block_maxima` of ``S`` ``(n, c)``; with ``pool`` (a one-thread
+    ``concurrent.futures`` executor) the lower half of the rows in its thread while this
+    one takes the upper half (numpy's reductions release the GIL, so both cores work;
+    0.08 → 0.05 s on a 10 000 × 5 000 block). The same numbers: a column's maximum is
+    the larger of the halves', the upper half's on ties, as its first occurrence is."""
+    n = S.shape[0]
+    if pool is None or n < 2048:
+        return _block_maxima(S)
+    h = (n // 32) * 16                                       # a whole number of max_over_rows' blocks
+    low = pool.submit(_block_maxima, S[h:], h)
+    va, ia, i2a, v2a = _block_maxima(S[:h])
+    vb, ib, i2b, v2b = low.result()
+    later = vb > va
+    return np.where(later, vb, va), np.where(later, ib, ia), np.concatenate([i2a, i2b]), np.concatenate([v2a, v2b])
+
+
 def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
                      chunk_bytes: int = 256 * 2 ** 20, with_mass: bool = True) -> dict[str, np.ndarray]:
     """One chunked pass over ``S = F_f F_pᵀ / tau`` ``(n_full, n_part)``.
@@ -174,7 +204,9 @@ def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
     processor, and switching between the two libraries' thread pools within a pass
     cost more than it saved (``benchmarks/blas_speed.py``; docs/status.md, stop 26).
     The softmax of the paper's rule (``with_mass``; not the default rule) is still torch's.
-    Features on another device stay there (torch).
+    Features on another device stay there (torch). Where torch may use two threads or
+    more, each block's maxima are sought in two threads (:func:`block_maxima`; the same
+    numbers).
     """
     Ff, Fp = _prepare(F_full, normalize), _prepare(F_part, normalize)
     if Ff.shape[1] != Fp.shape[1]:
@@ -188,16 +220,16 @@ def similarity_stats(F_full, F_part, normalize: bool = True, tau: float = 1.0,
     nn_full_sim = np.empty(npart, dtype=np.float32)
     best_part_sim = np.full(nf, -np.inf, dtype=np.float32)
     best_part = np.zeros(nf, dtype=np.int64)
-    for s, e in _chunks(nf, npart, chunk_bytes):
-        S = Ff @ Fp[s:e].T                                   # (nf, chunk)
-        nn_full_sim[s:e], nn_full[s:e] = max_over_rows(S)
-        i2 = S.argmax(axis=1)
-        v2 = S[np.arange(nf), i2]
-        better = v2 > best_part_sim                          # ties keep the earlier chunk's
-        best_part_sim[better], best_part[better] = v2[better], i2[better] + s
-        if with_mass:
-            mass += torch.softmax(torch.from_numpy(S / tau if tau != 1.0 else S), dim=0).sum(
-                dim=1, dtype=torch.float64).numpy()
+    with contextlib.ExitStack() as stack:
+        pool = stack.enter_context(ThreadPoolExecutor(1)) if torch.get_num_threads() >= 2 else None
+        for s, e in _chunks(nf, npart, chunk_bytes):
+            S = Ff @ Fp[s:e].T                               # (nf, chunk)
+            nn_full_sim[s:e], nn_full[s:e], i2, v2 = block_maxima(S, pool)
+            better = v2 > best_part_sim                      # ties keep the earlier chunk's
+            best_part_sim[better], best_part[better] = v2[better], i2[better] + s
+            if with_mass:
+                mass += torch.softmax(torch.from_numpy(S / tau if tau != 1.0 else S), dim=0).sum(
+                    dim=1, dtype=torch.float64).numpy()
     return {"mass": mass, "nn_full": nn_full, "nn_full_sim": nn_full_sim,
             "nn_part": best_part, "nn_part_sim": best_part_sim}
 

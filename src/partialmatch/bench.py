@@ -30,6 +30,7 @@ import numpy as np
 from partialmatch.anchors import AnchorConfig, SpreadConfig
 from partialmatch.errors import CheckpointError, DatasetError
 from partialmatch.fields import FieldConfig
+from partialmatch.geometry import WorkerSlot
 from partialmatch.io import atomic_path
 from partialmatch.matching import (DEFAULT_MAX_VERTS, DEFAULT_ORIENTATION, DEFAULT_PART_DENSITY,
                                    DEFAULT_REGION_IMAGE, DEFAULT_REGION_SCALE, DEFAULT_REPOSE,
@@ -356,7 +357,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     # the settings every method's matcher shares; the network's also search, re-pose and start
     common = dict(anchors=config.anchors, field=config.field, device=config.device, spread=config.spread,
                   region_scale=config.region_scale, part_density=config.part_density, max_verts=config.max_verts,
-                  region_image=config.region_image)
+                  region_image=config.region_image, distance_worker=WorkerSlot())   # one worker process for all
     wks = PartialMatcher(WKSFeatures(), **common)
     rows = [done[n] for n in all_names if n in done]
     bar = tqdm(total=len(todo), desc=f"bench {dataset}", disable=not progress, unit="pair")

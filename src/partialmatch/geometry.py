@@ -13,9 +13,10 @@ Conventions:
 
 from __future__ import annotations
 
+import sys
 import warnings
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 import scipy.linalg
@@ -400,6 +401,171 @@ def within_distance(graph: sp.csr_matrix, sources: np.ndarray, radius: float) ->
     return np.isfinite(dijkstra(graph, directed=True, indices=src, min_only=True, limit=float(radius)))
 
 
+def _serve_rows(conn, buffer) -> None:
+    """A :class:`DistanceWorker`'s process: answers each ``(token, csr, sources)`` on
+    ``conn`` with the ``(s, n)`` Dijkstra rows on the graph ``token`` names, its CSR
+    ``(data, indices, indptr, shape)`` sent with the first job on it (``None`` after;
+    the last 8 are kept): ``("shared", (s, n))`` with the rows written to the start of
+    ``buffer`` (memory shared with the caller) where they fit, else ``("rows", rows)``;
+    ``("missing", None)`` for a graph it does not keep, or ``("error", text)``. Stops on
+    ``None`` or a closed pipe."""
+    from scipy.sparse.csgraph import dijkstra
+
+    graphs: dict[int, sp.csr_matrix] = {}
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        token, csr, sources = job
+        try:
+            if csr is not None:
+                data, indices, indptr, shape = csr
+                graphs[token] = sp.csr_matrix((data, indices, indptr), shape=shape)
+                while len(graphs) > 8:
+                    del graphs[next(iter(graphs))]
+            if token not in graphs:
+                answer = ("missing", None)
+            else:
+                D = np.atleast_2d(dijkstra(graphs[token], directed=True, indices=sources))
+                if D.nbytes <= len(buffer):
+                    np.frombuffer(buffer, dtype=D.dtype, count=D.size)[:] = D.ravel()
+                    answer = ("shared", D.shape)
+                else:
+                    answer = ("rows", D)
+        except Exception as e:                       # sent back; the caller computes the rows itself
+            answer = ("error", f"{type(e).__name__}: {e}")
+        conn.send(answer)
+
+
+def _stop_worker(conn, process) -> None:
+    try:
+        conn.send(None)
+    except (OSError, ValueError):
+        pass
+    process.join(timeout=5)
+    if process.is_alive():
+        process.terminate()
+    conn.close()
+
+
+class DistanceWorker:
+    """A second process that computes part of each :class:`GraphDistances` call's rows
+    while this one computes the rest, so that graph distances use two cores: scipy's
+    Dijkstra holds the GIL, so a second thread would not run beside it (measured:
+    64 rows of a 10 000-vertex shape took as long on two threads as on one). Each row is
+    Dijkstra's from its source alone, so the rows, and everything computed from them,
+    are the same numbers with or without the worker, bit for bit.
+
+    The process is forked when the worker is made (:attr:`available`: only where the
+    ``fork`` start method is, i.e. on Linux; a ``spawn``-ed process would run the
+    importing script's top level again where it lacks a ``__main__`` guard), and talks
+    over a pipe written and read by the calling thread itself (a
+    ``concurrent.futures`` pool hands jobs over in a helper thread, which waits for the
+    GIL that Dijkstra holds here, so the worker would start only after this process's
+    half). It runs only scipy's Dijkstra, no torch or BLAS call, so the threads of this
+    process that the fork does not copy are not missed. Calls asking for fewer than
+    ``min_rows`` rows compute every row here. A worker that fails is not used again
+    (the rows are then all computed here, and :attr:`failed` says why). It takes one
+    core: make one only where two are free for this process (the matchers make one when
+    torch may use two threads or more). Shut down with :meth:`close`, or when it is
+    garbage-collected or the interpreter exits."""
+
+    #: whether this platform can fork a worker (``fork`` start method; Linux)
+    available: ClassVar[bool] = sys.platform.startswith("linux")
+
+    def __init__(self, min_rows: int = 8, buffer_bytes: int = 64 * 2 ** 20):
+        import mmap
+        import multiprocessing
+        import weakref
+
+        self.min_rows = int(min_rows)
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        # rows come back through memory shared by the fork (anonymous, MAP_SHARED): no
+        # pickling of megabytes through the pipe; pages are taken only as they are written
+        self._buffer = mmap.mmap(-1, int(buffer_bytes))
+        self._process = ctx.Process(target=_serve_rows, args=(child, self._buffer), daemon=True,
+                                    name="partialmatch-distances")
+        with warnings.catch_warnings():     # Python >= 3.12 warns of forking a threaded process
+            warnings.simplefilter("ignore", DeprecationWarning)
+            self._process.start()
+        child.close()
+        self._tokens: dict[int, int] = {}        # id(graph) -> token, for graphs sent
+        self._graphs: dict[int, sp.csr_matrix] = {}   # token -> graph (kept so that its id is not reused)
+        self._next = 0
+        self.failed: str | None = None
+        self._finalizer = weakref.finalize(self, _stop_worker, self._conn, self._process)
+
+    def close(self) -> None:
+        """Shut the process down (later calls compute every row here)."""
+        self.failed = self.failed or "closed"
+        self._finalizer()
+
+    def _send(self, graph: sp.csr_matrix, sources: np.ndarray, resend: bool = False) -> None:
+        token = self._tokens.get(id(graph))
+        send = token is None or resend
+        if token is None:
+            token, self._next = self._next, self._next + 1
+            self._tokens[id(graph)], self._graphs[token] = token, graph
+            while len(self._graphs) > 8:                 # the worker keeps as many
+                old = next(iter(self._graphs))
+                self._tokens.pop(id(self._graphs.pop(old)), None)
+        csr = (graph.data, graph.indices, graph.indptr, graph.shape) if send else None
+        self._conn.send((token, csr, sources))
+
+    def rows(self, graph: sp.csr_matrix, sources: np.ndarray) -> np.ndarray:
+        """Dijkstra rows ``(s, n)`` from ``sources`` ``(s,)`` on ``graph`` (directed, as
+        :func:`graph_distances` computes them; unreachable: ``inf``), about half of them
+        in the worker."""
+        from scipy.sparse.csgraph import dijkstra
+
+        src = np.asarray(sources, dtype=np.int64)
+        if len(src) < self.min_rows or self.failed is not None:
+            return np.atleast_2d(dijkstra(graph, directed=True, indices=src))
+        half = len(src) // 2
+        try:
+            self._send(graph, src[half:])
+            mine = np.atleast_2d(dijkstra(graph, directed=True, indices=src[:half]))
+            kind, theirs = self._conn.recv()
+            if kind == "missing":                    # the worker no longer keeps the graph
+                self._send(graph, src[half:], resend=True)
+                kind, theirs = self._conn.recv()
+            if kind == "shared":
+                theirs = np.frombuffer(self._buffer, dtype=np.float64, count=int(np.prod(theirs))).reshape(theirs)
+            elif kind != "rows":
+                raise RuntimeError(theirs or kind)
+        except BaseException as e:     # a dead or broken worker, or an interrupt: not used again
+            self.failed = f"{type(e).__name__}: {e}"
+            self._process.terminate()                # it may still owe an answer
+            self._finalizer()
+            if not isinstance(e, Exception):
+                raise
+            return np.atleast_2d(dijkstra(graph, directed=True, indices=src))
+        return np.vstack([mine, theirs])
+
+
+class WorkerSlot:
+    """Where matchers get their :class:`DistanceWorker` (``enabled``): made when first
+    asked for with two threads or more to use, then kept; ``None`` when disabled, with
+    fewer threads, where no worker can be forked (:attr:`DistanceWorker.available`) or
+    after the worker failed (it is not made again). Matchers given one slot (a
+    benchmark's fold models) share its one process."""
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = bool(enabled)
+        self._worker: DistanceWorker | None = None
+
+    def get(self, threads: int) -> DistanceWorker | None:
+        if not self.enabled or threads < 2 or not DistanceWorker.available:
+            return None
+        if self._worker is None:
+            self._worker = DistanceWorker()
+        return self._worker if self._worker.failed is None else None
+
+
 class GraphDistances:
     """:func:`graph_distances` on one mesh, each source's row computed once and kept for
     later calls (up to ``max_bytes`` of rows, the least recently used dropped first),
@@ -415,10 +581,13 @@ class GraphDistances:
     bit. Memory: up to ``max_bytes`` per mesh (128 MiB: about 1,700 rows of a 10,000-vertex
     shape, 80 of a 200,000-vertex one).
 
-    ``computed`` counts the rows computed, ``asked`` those asked for."""
+    ``computed`` counts the rows computed, ``asked`` those asked for. ``worker``: a
+    :class:`DistanceWorker` that computes about half of each call's new rows in a
+    second process (the same numbers)."""
 
-    def __init__(self, mesh: Mesh, max_bytes: int = 128 * 2 ** 20):
+    def __init__(self, mesh: Mesh, max_bytes: int = 128 * 2 ** 20, worker: DistanceWorker | None = None):
         self.mesh = mesh
+        self.worker = worker
         self._graph: sp.csr_matrix | None = None
         self.max_rows = max(0, int(max_bytes // (8 * max(mesh.n_verts, 1))))   # 0: none kept
         self._rows: dict[int, np.ndarray] = {}          # insertion order = least recently used first
@@ -450,8 +619,9 @@ class GraphDistances:
         if len(src) and (src.min() < 0 or src.max() >= n):
             raise IndexError(f"graph distance sources must lie in [0, {n}), got {src.min()}..{src.max()}")
         missing = np.unique(src[[int(v) not in self._rows for v in src]]) if len(src) else src
-        new = dict(zip(missing.tolist(), graph_distances(self.mesh, missing, graph=self.graph))) if len(missing) \
-            else {}
+        rows = (self.worker.rows(self.graph, missing) if self.worker is not None
+                else graph_distances(self.mesh, missing, graph=self.graph)) if len(missing) else []
+        new = dict(zip(missing.tolist(), rows))
         got = {v: new[v] if v in new else self._rows.pop(v) for v in dict.fromkeys(src.tolist())}
         D = np.array([got[v] for v in src.tolist()]).reshape(len(src), n)
         self._rows.update(got)                              # most recently used last

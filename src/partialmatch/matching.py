@@ -26,8 +26,8 @@ from partialmatch.anchors import (AnchorConfig, Anchors, ConsistencyConfig, Dist
 from partialmatch.cache import Cache
 from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
-from partialmatch.geometry import (GradientOperators, Operators, get_gradient_operators, get_operators, low_pass,
-                                   within_distance)
+from partialmatch.geometry import (GradientOperators, Operators, WorkerSlot, get_gradient_operators, get_operators,
+                                   low_pass, within_distance)
 from partialmatch.mesh import (Mesh, decimated_nearest, normalize_pair, rotated_about_centroid, total_area,
                               vertex_density)
 
@@ -810,6 +810,14 @@ class PartialMatcher:
             once even without the disk cache. They are what a fresh call gives, so
             results are unchanged (stop 33; before, every pair ran the feature pass and
             got the operators).
+        distance_worker: while torch may use two threads or more, compute about half
+            of each pair's graph-distance rows (the consistency filter's, the
+            spreading's, the orientation search's) in a second process
+            (:class:`~partialmatch.geometry.DistanceWorker`, started with the first
+            pair): scipy's Dijkstra holds the GIL and takes one core. The same numbers,
+            so results are unchanged (stop 38); ``False``: every row here. A
+            :class:`~partialmatch.geometry.WorkerSlot`: the worker of that slot, shared
+            with the other matchers given it (``bench`` gives its matchers one).
     """
 
     def __init__(self, features: FeatureExtractor, anchors: AnchorConfig | None = None,
@@ -821,7 +829,8 @@ class PartialMatcher:
                  part_density: float | None = DEFAULT_PART_DENSITY, repose: RePose | None = DEFAULT_REPOSE,
                  keep_full_shape: bool = True, wks_start: WKSStart | None = DEFAULT_WKS_START,
                  max_verts: int | None = DEFAULT_MAX_VERTS,
-                 region_image: float | None = DEFAULT_REGION_IMAGE):
+                 region_image: float | None = DEFAULT_REGION_IMAGE, distance_worker: bool | WorkerSlot = True):
+        self._distance_worker = distance_worker if isinstance(distance_worker, WorkerSlot) else WorkerSlot(distance_worker)
         if part_density is not None and not part_density > 0:
             raise ValueError(f"part_density must be positive or None, got {part_density}")
         if max_verts is not None and not (isinstance(max_verts, (int, np.integer)) and max_verts > 0):
@@ -860,6 +869,13 @@ class PartialMatcher:
 
     def operators(self, mesh: Mesh) -> Operators:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)
+
+    def pair_distances(self, full: Mesh, part: Mesh) -> Distances:
+        """The pair's :func:`~partialmatch.anchors.pair_distances`, with the matcher's
+        distance worker where it uses one (``distance_worker``)."""
+        import torch
+
+        return pair_distances(full, part, self._distance_worker.get(torch.get_num_threads()))
 
     def kept_full(self, full: Mesh, what: Hashable, make):
         """``make()`` for the full shape ``full`` as given (before :meth:`coarse_full`):
@@ -905,11 +921,12 @@ class PartialMatcher:
         if self.orientation is None or getattr(self.features, "rotation_invariant", False):
             F_p = self.features(part, ops_p)
             sec["features"] = time.perf_counter() - t
-            return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes, **given)
+            return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes, distances=self.pair_distances(full, part),
+                            **given)
         cfg = self.orientation
         scores, cands = orientation_candidates(self.features, full, part, ops_p, F_f, cfg,
                                                top=cfg.top if cfg.rerank else 1)
-        dist = pair_distances(full, part)             # the candidates share the pair's graph distances
+        dist = self.pair_distances(full, part)        # the candidates share the pair's graph distances
         preps = [Prepared(full, part, ops_f, ops_p, F_f, F, sec, similarity=st, distances=dist, **given)
                  for _, F, st in cands]
         choice, orientation_notes = self._pick_orientation(scores, [c[0] for c in cands], preps)

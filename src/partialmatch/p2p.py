@@ -62,7 +62,7 @@ from partialmatch.datasets.cp2p import (SPLITS_DIR, default_pair_list, read_pair
                                         write_pair_list)
 from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fields import PairConfig, TwoFields, area_threshold, random_anchors
-from partialmatch.geometry import Operators, get_operators
+from partialmatch.geometry import Operators, WorkerSlot, get_operators
 from partialmatch.io import atomic_path
 from partialmatch.matching import DEFAULT_MAX_VERTS, RePose, repose_for, repose_option
 from partialmatch.mesh import Mesh, area_centroid, decimated_nearest, total_area, vertex_areas
@@ -663,13 +663,17 @@ class P2PMatcher:
             its nearest decimated vertex's). Default
             :data:`~partialmatch.matching.DEFAULT_MAX_VERTS`, above every CP2P shape;
             ``None``: no limit.
+        distance_worker: as :class:`~partialmatch.matching.PartialMatcher`'s: half of
+            each pair's graph-distance rows computed in a second process while torch
+            may use two threads or more (the same numbers).
     """
 
     def __init__(self, features, anchors: P2PAnchorConfig | None = None, pair: PairConfig | None = None,
                  k_operators: int | None = None, device: str = "cpu", cache=True,
                  region: P2PRegionConfig | None = None, repose: RePose | None | str = "default",
                  repose_gate: RePoseGate | None | str = "default", repose_move: str = P2P_REPOSE_MOVE,
-                 max_verts: int | None = DEFAULT_MAX_VERTS):
+                 max_verts: int | None = DEFAULT_MAX_VERTS, distance_worker: bool | WorkerSlot = True):
+        self._distance_worker = distance_worker if isinstance(distance_worker, WorkerSlot) else WorkerSlot(distance_worker)
         if repose_move not in REPOSE_MOVES:
             raise ValueError(f"unknown repose_move {repose_move!r} (use {', '.join(REPOSE_MOVES)})")
         self.repose_move = repose_move
@@ -724,7 +728,11 @@ class P2PMatcher:
         t = time.perf_counter()
         F1, F2 = self.features(shape1, o1), self.features(shape2, o2)
         sec["features"] = time.perf_counter() - t
+        import torch
+
+        worker = self._distance_worker.get(torch.get_num_threads())
         return P2PPrepared(shape1, shape2, o1, o2, np.asarray(F1), np.asarray(F2), sec,
+                           distances=pair_distances(shape1, shape2, worker),
                            given=tuple(g if b is not None else None for g, b in zip(given, to_given)),
                            to_given=to_given, notes=tuple(notes))
 
@@ -1018,6 +1026,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
     names = [f"{a} {b}" for a, b in pairs]
     todo = [(a, b) for a, b in pairs if f"{a} {b}" not in done]
     matchers: dict[str, P2PMatcher] = {}
+    slot = WorkerSlot()                    # the matchers share one distance worker
     rows = [done[n] for n in names if n in done]
     bar = tqdm(total=len(todo), desc="bench cp2p", disable=not progress, unit="pair")
     for t, (a, b) in enumerate(todo):
@@ -1026,7 +1035,7 @@ def run_benchmark(pairs_file: str | os.PathLike | None = None, data_dir=None, ch
         if key not in matchers:
             matchers[key] = P2PMatcher(_features(features, ckpt, config.device), anchors=config.anchors,
                                        pair=config.pair, device=config.device, region=config.region,
-                                       repose=config.repose, max_verts=config.max_verts)
+                                       repose=config.repose, max_verts=config.max_verts, distance_worker=slot)
         row = run_pair(store, a, b, matchers[key], config)
         row["checkpoint"] = Path(ckpt).name if ckpt else "wks"
         row["weights"] = weights_id(ckpt, ids) if ckpt else None
