@@ -158,6 +158,16 @@ def test_graph_distance_rows_are_computed_once_and_are_the_same_numbers():
     assert small.computed == 4 and len(small._rows) == 2
 
 
+def _ready(worker, seconds: float = 60.0):
+    import time
+
+    t = time.perf_counter()
+    while not worker.ready and worker.failed is None and time.perf_counter() - t < seconds:
+        time.sleep(0.02)
+    assert worker.ready, worker.failed
+    return worker
+
+
 def test_a_distance_worker_gives_the_same_rows_bit_for_bit():
     """Rows half computed in the worker process are graph_distances' numbers, in the
     order asked, on several graphs (each sent once, then named by its token, and sent
@@ -170,8 +180,8 @@ def test_a_distance_worker_gives_the_same_rows_bit_for_bit():
     s = s.with_vertices(s.vertices * (1 + 0.1 * np.sin(5 * s.vertices[:, :1])))
     g = grid(10, size=1.0)
     two = merge(g, g.with_vertices(g.vertices + [3.0, 0, 0]))
-    worker = DistanceWorker(min_rows=4)
-    for mesh, w in ((s, worker), (two, worker), (s, worker), (s, DistanceWorker(min_rows=4, buffer_bytes=64))):
+    worker = _ready(DistanceWorker(min_rows=4))
+    for mesh, w in ((s, worker), (two, worker), (s, worker), (s, _ready(DistanceWorker(min_rows=4, buffer_bytes=64)))):
         dist = GraphDistances(mesh, worker=w)
         src = [5, 0, 5, 130, 7, 99, 1, 64, 3]
         np.testing.assert_array_equal(dist(src, unreachable=9.0), graph_distances(mesh, src, unreachable=9.0))
@@ -181,14 +191,37 @@ def test_a_distance_worker_gives_the_same_rows_bit_for_bit():
     np.testing.assert_array_equal(worker.rows(graph, np.arange(20)), graph_distances(s, np.arange(20)))
     assert worker.failed is None
     worker.close()
-    assert worker.failed == "closed" and not worker._process.is_alive()
+    assert worker.failed == "closed" and worker._process.poll() is not None
     np.testing.assert_array_equal(worker.rows(graph, np.arange(20)), graph_distances(s, np.arange(20)))
 
-    dead = DistanceWorker(min_rows=4)
+    dead = _ready(DistanceWorker(min_rows=4))
     dead._process.kill()
-    dead._process.join()
+    dead._process.wait()
     np.testing.assert_array_equal(dead.rows(graph, np.arange(20)), graph_distances(s, np.arange(20)))
-    assert dead.failed is not None
+    assert dead.failed is not None and not dead.ready
+
+
+def test_a_distance_worker_that_cannot_start_says_why(monkeypatch):
+    """A worker whose interpreter fails to import what it runs, or whose interpreter
+    is not Python at all, fails before it is ready (the import error sent back, nothing
+    printed), and every row is then computed here."""
+    import sys
+    import time
+
+    import partialmatch.geometry as geometry
+
+    s = icosphere(2)
+    code = geometry._WORKER_CODE.replace("import serve_rows_on", "import no_such_name")
+    for patch, why in (((geometry, "_WORKER_CODE", code), "ImportError"), ((sys, "executable", "/bin/false"), "ended")):
+        monkeypatch.setattr(*patch)
+        broken = geometry.DistanceWorker(min_rows=1)
+        monkeypatch.undo()
+        t = time.perf_counter()
+        while not broken.ready and broken.failed is None and time.perf_counter() - t < 60:
+            time.sleep(0.02)
+        assert why in broken.failed
+        np.testing.assert_array_equal(broken.rows(geometry.edge_graph(s), np.arange(10)),
+                                      geometry.graph_distances(s, np.arange(10)))
 
 
 def test_a_matcher_makes_its_distance_worker_only_with_two_threads():

@@ -13,6 +13,7 @@ Conventions:
 
 from __future__ import annotations
 
+import os
 import sys
 import warnings
 from dataclasses import dataclass
@@ -406,9 +407,9 @@ def _serve_rows(conn, buffer) -> None:
     ``conn`` with the ``(s, n)`` Dijkstra rows on the graph ``token`` names, its CSR
     ``(data, indices, indptr, shape)`` sent with the first job on it (``None`` after;
     the last 8 are kept): ``("shared", (s, n))`` with the rows written to the start of
-    ``buffer`` (memory shared with the caller) where they fit, else ``("rows", rows)``;
-    ``("missing", None)`` for a graph it does not keep, or ``("error", text)``. Stops on
-    ``None`` or a closed pipe."""
+    ``buffer`` (memory shared with the caller; ``None``: none) where they fit, else
+    ``("rows", rows)``; ``("missing", None)`` for a graph it does not keep, or
+    ``("error", text)``. Stops on ``None`` or a closed connection."""
     from scipy.sparse.csgraph import dijkstra
 
     graphs: dict[int, sp.csr_matrix] = {}
@@ -430,7 +431,7 @@ def _serve_rows(conn, buffer) -> None:
                 answer = ("missing", None)
             else:
                 D = np.atleast_2d(dijkstra(graphs[token], directed=True, indices=sources))
-                if D.nbytes <= len(buffer):
+                if buffer is not None and D.nbytes <= len(buffer):
                     np.frombuffer(buffer, dtype=D.dtype, count=D.size)[:] = D.ravel()
                     answer = ("shared", D.shape)
                 else:
@@ -440,14 +441,43 @@ def _serve_rows(conn, buffer) -> None:
         conn.send(answer)
 
 
+def serve_rows_on(conn_fd: int, buffer_fd: int, buffer_bytes: int) -> None:
+    """The entry point of a :class:`DistanceWorker`'s process: :func:`_serve_rows` on the
+    connection ``conn_fd`` (a socket) and the shared buffer ``buffer_fd`` (``-1``: none),
+    after saying it is ready."""
+    import mmap
+    from multiprocessing.connection import Connection
+
+    conn = Connection(conn_fd)
+    buffer = mmap.mmap(buffer_fd, buffer_bytes) if buffer_fd >= 0 else None
+    conn.send(("ready", None))
+    _serve_rows(conn, buffer)
+
+
+#: what a :class:`DistanceWorker`'s interpreter runs: this module (not torch), from the
+#: caller's ``sys.path``; an import error is sent back rather than printed
+_WORKER_CODE = """import sys
+try:
+    sys.path[:0] = {path!r}
+    from partialmatch.geometry import serve_rows_on
+except BaseException as e:
+    from multiprocessing.connection import Connection
+    Connection({conn}).send(("error", f"{{type(e).__name__}}: {{e}}"))
+    raise SystemExit(1)
+serve_rows_on({conn}, {buffer}, {size})
+"""
+
+
 def _stop_worker(conn, process) -> None:
     try:
         conn.send(None)
     except (OSError, ValueError):
         pass
-    process.join(timeout=5)
-    if process.is_alive():
-        process.terminate()
+    try:
+        process.wait(timeout=5)
+    except Exception:
+        process.kill()
+        process.wait()
     conn.close()
 
 
@@ -459,45 +489,77 @@ class DistanceWorker:
     Dijkstra's from its source alone, so the rows, and everything computed from them,
     are the same numbers with or without the worker, bit for bit.
 
-    The process is forked when the worker is made (:attr:`available`: only where the
-    ``fork`` start method is, i.e. on Linux; a ``spawn``-ed process would run the
-    importing script's top level again where it lacks a ``__main__`` guard), and talks
-    over a pipe written and read by the calling thread itself (a
-    ``concurrent.futures`` pool hands jobs over in a helper thread, which waits for the
-    GIL that Dijkstra holds here, so the worker would start only after this process's
-    half). It runs only scipy's Dijkstra, no torch or BLAS call, so the threads of this
-    process that the fork does not copy are not missed. Calls asking for fewer than
-    ``min_rows`` rows compute every row here. A worker that fails is not used again
-    (the rows are then all computed here, and :attr:`failed` says why). It takes one
-    core: make one only where two are free for this process (the matchers make one when
-    torch may use two threads or more). Shut down with :meth:`close`, or when it is
-    garbage-collected or the interpreter exits."""
+    The process is a fresh interpreter (``sys.executable``) that imports only numpy,
+    scipy and this module, started in the background when the worker is made (about
+    0.3 s; calls before it is ready compute every row here). Not a fork: a forked child
+    keeps every page of this process that this process later writes (measured: 190 MiB
+    with the network loaded, and a large pair's operators would stay too), and not
+    ``multiprocessing``'s ``spawn``, which runs the importing script's top level again
+    where it lacks a ``__main__`` guard. It talks over a socket written and read by the
+    calling thread itself (a ``concurrent.futures`` pool hands jobs over in a helper
+    thread, which waits for the GIL that Dijkstra holds here, so the worker would start
+    only after this process's half), and sends the rows back through shared memory
+    (``os.memfd_create``; through the socket where that is missing or the rows do not
+    fit). Calls asking for fewer than ``min_rows`` rows compute every row here. A worker
+    that fails is not used again (the rows are then all computed here, and
+    :attr:`failed` says why). It takes one core: make one only where two are free for
+    this process (the matchers make one when torch may use two threads or more). Shut
+    down with :meth:`close`, or when it is garbage-collected or the interpreter exits.
+    :attr:`available`: on POSIX systems (it passes file descriptors)."""
 
-    #: whether this platform can fork a worker (``fork`` start method; Linux)
-    available: ClassVar[bool] = sys.platform.startswith("linux")
+    #: whether this platform can start a worker (POSIX: file descriptors passed on)
+    available: ClassVar[bool] = os.name == "posix"
 
     def __init__(self, min_rows: int = 8, buffer_bytes: int = 64 * 2 ** 20):
         import mmap
-        import multiprocessing
+        import socket
+        import subprocess
         import weakref
+        from multiprocessing.connection import Connection
 
         self.min_rows = int(min_rows)
-        ctx = multiprocessing.get_context("fork")
-        self._conn, child = ctx.Pipe()
-        # rows come back through memory shared by the fork (anonymous, MAP_SHARED): no
-        # pickling of megabytes through the pipe; pages are taken only as they are written
-        self._buffer = mmap.mmap(-1, int(buffer_bytes))
-        self._process = ctx.Process(target=_serve_rows, args=(child, self._buffer), daemon=True,
-                                    name="partialmatch-distances")
-        with warnings.catch_warnings():     # Python >= 3.12 warns of forking a threaded process
-            warnings.simplefilter("ignore", DeprecationWarning)
-            self._process.start()
-        child.close()
+        mine, theirs = socket.socketpair()
+        self._conn = Connection(mine.detach())
+        buffer_fd, self._buffer = -1, None
+        if hasattr(os, "memfd_create") and buffer_bytes > 0:     # rows come back through shared memory
+            buffer_fd = os.memfd_create("partialmatch-distances")
+            os.ftruncate(buffer_fd, int(buffer_bytes))
+            self._buffer = mmap.mmap(buffer_fd, int(buffer_bytes))
+        code = _WORKER_CODE.format(path=list(sys.path), conn=theirs.fileno(), buffer=buffer_fd,
+                                   size=int(buffer_bytes))
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+        try:
+            self._process = subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.DEVNULL,
+                                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                             pass_fds=[theirs.fileno()] + ([buffer_fd] if buffer_fd >= 0 else []))
+        finally:
+            theirs.close()
+            if buffer_fd >= 0:
+                os.close(buffer_fd)                  # the mapping keeps the memory
+        self._ready = False
         self._tokens: dict[int, int] = {}        # id(graph) -> token, for graphs sent
         self._graphs: dict[int, sp.csr_matrix] = {}   # token -> graph (kept so that its id is not reused)
         self._next = 0
         self.failed: str | None = None
         self._finalizer = weakref.finalize(self, _stop_worker, self._conn, self._process)
+
+    @property
+    def ready(self) -> bool:
+        """Whether the process has started (without waiting for it) and not failed."""
+        if not self._ready and self.failed is None and self._conn.poll():
+            try:
+                kind, text = self._conn.recv()
+                self._ready = kind == "ready"
+                if not self._ready:
+                    self._fail(text or kind)
+            except (EOFError, OSError) as e:         # it exited before saying it was ready
+                self._fail(f"{type(e).__name__}: the worker process ended ({e})")
+        return self._ready and self.failed is None
+
+    def _fail(self, why: str) -> None:
+        self.failed = why
+        self._process.kill()                         # it may still owe an answer
+        self._finalizer()
 
     def close(self) -> None:
         """Shut the process down (later calls compute every row here)."""
@@ -519,11 +581,11 @@ class DistanceWorker:
     def rows(self, graph: sp.csr_matrix, sources: np.ndarray) -> np.ndarray:
         """Dijkstra rows ``(s, n)`` from ``sources`` ``(s,)`` on ``graph`` (directed, as
         :func:`graph_distances` computes them; unreachable: ``inf``), about half of them
-        in the worker."""
+        in the worker once it is ready."""
         from scipy.sparse.csgraph import dijkstra
 
         src = np.asarray(sources, dtype=np.int64)
-        if len(src) < self.min_rows or self.failed is not None:
+        if len(src) < self.min_rows or not self.ready:
             return np.atleast_2d(dijkstra(graph, directed=True, indices=src))
         half = len(src) // 2
         try:
@@ -538,9 +600,7 @@ class DistanceWorker:
             elif kind != "rows":
                 raise RuntimeError(theirs or kind)
         except BaseException as e:     # a dead or broken worker, or an interrupt: not used again
-            self.failed = f"{type(e).__name__}: {e}"
-            self._process.terminate()                # it may still owe an answer
-            self._finalizer()
+            self._fail(f"{type(e).__name__}: {e}")
             if not isinstance(e, Exception):
                 raise
             return np.atleast_2d(dijkstra(graph, directed=True, indices=src))
