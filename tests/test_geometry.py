@@ -228,9 +228,9 @@ def test_a_matcher_makes_its_distance_worker_only_with_two_threads():
     from partialmatch.geometry import WorkerSlot
 
     assert WorkerSlot(False).get(2) is None
-    slot = WorkerSlot(True)
-    assert slot.get(1) is None and slot._worker is None
-    w = slot.get(2)
+    slot = WorkerSlot(True, min_verts=1000)
+    assert slot.get(1) is None and slot.get(2, n_verts=999) is None and slot._worker is None
+    w = slot.get(2, n_verts=1000)
     assert w is not None and slot.get(4) is w
     w.close()
     assert slot.get(2) is None                              # a closed (failed) worker is not made again

@@ -609,17 +609,24 @@ class DistanceWorker:
 
 class WorkerSlot:
     """Where matchers get their :class:`DistanceWorker` (``enabled``): made when first
-    asked for with two threads or more to use, then kept; ``None`` when disabled, with
-    fewer threads, where no worker can be forked (:attr:`DistanceWorker.available`) or
-    after the worker failed (it is not made again). Matchers given one slot (a
-    benchmark's fold models) share its one process."""
+    asked for with two threads or more to use, for a mesh of at least ``min_verts``
+    vertices, then kept; ``None`` when disabled, with fewer threads, for a smaller mesh
+    (its rows cost little; the small meshes of the tests start no process), where no
+    worker can be started (:attr:`DistanceWorker.available`) or after the worker failed
+    (it is not made again). Matchers given one slot (a benchmark's fold models) share
+    its one process."""
 
-    def __init__(self, enabled: bool = True):
+    def __init__(self, enabled: bool = True, min_verts: int = 4000):
         self.enabled = bool(enabled)
+        self.min_verts = int(min_verts)
         self._worker: DistanceWorker | None = None
 
-    def get(self, threads: int) -> DistanceWorker | None:
+    def get(self, threads: int, n_verts: int | None = None) -> DistanceWorker | None:
+        """The worker for a pair whose larger mesh has ``n_verts`` vertices (``None``:
+        any size), with ``threads`` threads to use."""
         if not self.enabled or threads < 2 or not DistanceWorker.available:
+            return None
+        if n_verts is not None and n_verts < self.min_verts:
             return None
         if self._worker is None:
             self._worker = DistanceWorker()

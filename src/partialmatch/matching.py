@@ -814,7 +814,8 @@ class PartialMatcher:
             of each pair's graph-distance rows (the consistency filter's, the
             spreading's, the orientation search's) in a second process
             (:class:`~partialmatch.geometry.DistanceWorker`, started with the first
-            pair): scipy's Dijkstra holds the GIL and takes one core. The same numbers,
+            pair of 4,000 vertices or more, :class:`~partialmatch.geometry.WorkerSlot`):
+            scipy's Dijkstra holds the GIL and takes one core. The same numbers,
             so results are unchanged (stop 38); ``False``: every row here. A
             :class:`~partialmatch.geometry.WorkerSlot`: the worker of that slot, shared
             with the other matchers given it (``bench`` gives its matchers one).
@@ -875,7 +876,8 @@ class PartialMatcher:
         distance worker where it uses one (``distance_worker``)."""
         import torch
 
-        return pair_distances(full, part, self._distance_worker.get(torch.get_num_threads()))
+        worker = self._distance_worker.get(torch.get_num_threads(), max(full.n_verts, part.n_verts))
+        return pair_distances(full, part, worker)
 
     def kept_full(self, full: Mesh, what: Hashable, make):
         """``make()`` for the full shape ``full`` as given (before :meth:`coarse_full`):

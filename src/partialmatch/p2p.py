@@ -730,7 +730,7 @@ class P2PMatcher:
         sec["features"] = time.perf_counter() - t
         import torch
 
-        worker = self._distance_worker.get(torch.get_num_threads())
+        worker = self._distance_worker.get(torch.get_num_threads(), max(shape1.n_verts, shape2.n_verts))
         return P2PPrepared(shape1, shape2, o1, o2, np.asarray(F1), np.asarray(F2), sec,
                            distances=pair_distances(shape1, shape2, worker),
                            given=tuple(g if b is not None else None for g, b in zip(given, to_given)),
