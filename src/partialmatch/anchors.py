@@ -171,12 +171,13 @@ def _block_maxima(S: np.ndarray, start: int = 0) -> tuple[np.ndarray, np.ndarray
     return v, i + start, i2, S[np.arange(S.shape[0]), i2]
 
 
-def block_maxima(S: np.ndarray, pool=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_block_maxima` of ``S`` ``(n, c)``; with ``pool`` (a one-thread
-    ``concurrent.futures`` executor) the lower half of the rows in its thread while this
-    one takes the upper half (numpy's reductions release the GIL, so both cores work;
-    0.08 → 0.05 s on a 10 000 × 5 000 block). The same numbers: a column's maximum is
-    the larger of the halves', the upper half's on ties, as its first occurrence is."""
+def block_maxima(S: np.ndarray, pool: ThreadPoolExecutor | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_block_maxima` of ``S`` ``(n, c)``; with ``pool`` (a one-thread executor)
+    the lower half of the rows in its thread while this one takes the upper half (numpy's
+    reductions release the GIL, so both cores work; 0.039 → 0.020 s on a 10 000 × 5 000
+    block, ``benchmarks/two_cores.py``). The same numbers: a column's maximum is the
+    larger of the halves', the upper half's on ties, as its first occurrence is."""
     n = S.shape[0]
     if pool is None or n < 2048:
         return _block_maxima(S)
