@@ -505,10 +505,12 @@ class DistanceWorker:
     :attr:`failed` says why). It takes one core: make one only where two are free for
     this process (the matchers make one when torch may use two threads or more). Shut
     down with :meth:`close`, or when it is garbage-collected or the interpreter exits.
-    :attr:`available`: on POSIX systems (it passes file descriptors)."""
+    :attr:`available`: on POSIX systems (it passes file descriptors), where
+    ``sys.executable`` is a Python interpreter."""
 
-    #: whether this platform can start a worker (POSIX: file descriptors passed on)
-    available: ClassVar[bool] = os.name == "posix"
+    #: whether a worker can be started here: on POSIX (file descriptors passed on), from a
+    #: Python interpreter (an embedding program's ``sys.executable`` is not one)
+    available: ClassVar[bool] = os.name == "posix" and os.path.basename(sys.executable or "").startswith("python")
 
     def __init__(self, min_rows: int = 8, buffer_bytes: int = 64 * 2 ** 20):
         import mmap
