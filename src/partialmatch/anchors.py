@@ -43,7 +43,7 @@ from typing import Literal
 import numpy as np
 import torch
 
-from partialmatch.geometry import DistanceWorker, GraphDistances
+from partialmatch.geometry import DistanceWorker, GraphDistances, WorkerSlot
 
 AnchorRule = Literal["softmax", "mnn"]
 
@@ -51,12 +51,16 @@ AnchorRule = Literal["softmax", "mnn"]
 Distances = tuple[GraphDistances, GraphDistances]
 
 
-def pair_distances(full, part, worker: DistanceWorker | None = None) -> Distances:
+def pair_distances(full, part, worker: DistanceWorker | WorkerSlot | None = None) -> Distances:
     """Fresh :class:`~partialmatch.geometry.GraphDistances` for ``full`` and ``part``:
     pass them to this module's functions that take ``distances`` so that calls on one
     pair compute each source's distances once. ``worker``: a
     :class:`~partialmatch.geometry.DistanceWorker` computing about half of their rows
-    in a second process (the same numbers)."""
+    in a second process (the same numbers), or a matcher's
+    :class:`~partialmatch.geometry.WorkerSlot`, asked for one with torch's thread count
+    and the pair's larger vertex count."""
+    if isinstance(worker, WorkerSlot):
+        worker = worker.get(torch.get_num_threads(), max(full.n_verts, part.n_verts))
     return GraphDistances(full, worker=worker), GraphDistances(part, worker=worker)
 
 

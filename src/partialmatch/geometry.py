@@ -369,20 +369,23 @@ def edge_graph(mesh: Mesh) -> sp.csr_matrix:
     return sp.coo_matrix((np.r_[w, w], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n)).tocsr()
 
 
+def dijkstra_rows(graph: sp.csr_matrix, sources: np.ndarray) -> np.ndarray:
+    """Shortest-path lengths ``(s, n)`` from ``sources`` ``(s,)`` in a symmetric
+    ``graph`` (an :func:`edge_graph`; unreachable: ``inf``). Its directed distances are
+    the undirected ones, the same numbers, without scipy's undirected pass over the
+    transpose (faster: benchmarks/anchor_steps_speed.py)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    return np.atleast_2d(dijkstra(graph, directed=True, indices=np.asarray(sources, dtype=np.int64)))
+
+
 def graph_distances(mesh: Mesh, sources: np.ndarray, unreachable: float = np.inf,
                     graph: sp.csr_matrix | None = None) -> np.ndarray:
     """Shortest edge-path lengths from each of ``sources`` ``(s,)`` to every vertex,
     ``(s, n_verts)`` (Dijkstra; an upper bound on the geodesic distance, close to it on
     a regular mesh). Vertices in other connected components get ``unreachable``.
     ``graph``: the mesh's :func:`edge_graph`, if the caller already has it."""
-    from scipy.sparse.csgraph import dijkstra
-
-    g = edge_graph(mesh) if graph is None else graph
-    # the edge graph is symmetric, so its directed distances are the undirected ones,
-    # the same numbers, without scipy's undirected pass over the transpose (faster:
-    # benchmarks/anchor_steps_speed.py)
-    D = dijkstra(g, directed=True, indices=np.asarray(sources, dtype=np.int64))
-    D = np.atleast_2d(D)
+    D = dijkstra_rows(edge_graph(mesh) if graph is None else graph, sources)
     if np.isfinite(unreachable):
         D[~np.isfinite(D)] = unreachable
     return D
@@ -410,8 +413,6 @@ def _serve_rows(conn, buffer) -> None:
     ``buffer`` (memory shared with the caller; ``None``: none) where they fit, else
     ``("rows", rows)``; ``("missing", None)`` for a graph it does not keep, or
     ``("error", text)``. Stops on ``None`` or a closed connection."""
-    from scipy.sparse.csgraph import dijkstra
-
     graphs: dict[int, sp.csr_matrix] = {}
     while True:
         try:
@@ -430,7 +431,7 @@ def _serve_rows(conn, buffer) -> None:
             if token not in graphs:
                 answer = ("missing", None)
             else:
-                D = np.atleast_2d(dijkstra(graphs[token], directed=True, indices=sources))
+                D = dijkstra_rows(graphs[token], sources)
                 if buffer is not None and D.nbytes <= len(buffer):
                     np.frombuffer(buffer, dtype=D.dtype, count=D.size)[:] = D.ravel()
                     answer = ("shared", D.shape)
@@ -581,18 +582,15 @@ class DistanceWorker:
         self._conn.send((token, csr, sources))
 
     def rows(self, graph: sp.csr_matrix, sources: np.ndarray) -> np.ndarray:
-        """Dijkstra rows ``(s, n)`` from ``sources`` ``(s,)`` on ``graph`` (directed, as
-        :func:`graph_distances` computes them; unreachable: ``inf``), about half of them
-        in the worker once it is ready."""
-        from scipy.sparse.csgraph import dijkstra
-
+        """:func:`dijkstra_rows` ``(s, n)`` from ``sources`` ``(s,)`` on ``graph``, about
+        half of them in the worker once it is ready."""
         src = np.asarray(sources, dtype=np.int64)
         if len(src) < self.min_rows or not self.ready:
-            return np.atleast_2d(dijkstra(graph, directed=True, indices=src))
+            return dijkstra_rows(graph, src)
         half = len(src) // 2
         try:
             self._send(graph, src[half:])
-            mine = np.atleast_2d(dijkstra(graph, directed=True, indices=src[:half]))
+            mine = dijkstra_rows(graph, src[:half])
             kind, theirs = self._conn.recv()
             if kind == "missing":                    # the worker no longer keeps the graph
                 self._send(graph, src[half:], resend=True)
@@ -605,7 +603,7 @@ class DistanceWorker:
             self._fail(f"{type(e).__name__}: {e}")
             if not isinstance(e, Exception):
                 raise
-            return np.atleast_2d(dijkstra(graph, directed=True, indices=src))
+            return dijkstra_rows(graph, src)
         return np.vstack([mine, theirs])
 
 
@@ -622,6 +620,12 @@ class WorkerSlot:
         self.enabled = bool(enabled)
         self.min_verts = int(min_verts)
         self._worker: DistanceWorker | None = None
+
+    @classmethod
+    def of(cls, value: "bool | WorkerSlot") -> "WorkerSlot":
+        """A matcher's ``distance_worker`` argument as a slot: the slot given (shared), or
+        a new one of its own (``True``) or a disabled one (``False``)."""
+        return value if isinstance(value, WorkerSlot) else cls(value)
 
     def get(self, threads: int, n_verts: int | None = None) -> DistanceWorker | None:
         """The worker for a pair whose larger mesh has ``n_verts`` vertices (``None``:

@@ -831,7 +831,7 @@ class PartialMatcher:
                  keep_full_shape: bool = True, wks_start: WKSStart | None = DEFAULT_WKS_START,
                  max_verts: int | None = DEFAULT_MAX_VERTS,
                  region_image: float | None = DEFAULT_REGION_IMAGE, distance_worker: bool | WorkerSlot = True):
-        self._distance_worker = distance_worker if isinstance(distance_worker, WorkerSlot) else WorkerSlot(distance_worker)
+        self._distance_worker = WorkerSlot.of(distance_worker)
         if part_density is not None and not part_density > 0:
             raise ValueError(f"part_density must be positive or None, got {part_density}")
         if max_verts is not None and not (isinstance(max_verts, (int, np.integer)) and max_verts > 0):
@@ -870,14 +870,6 @@ class PartialMatcher:
 
     def operators(self, mesh: Mesh) -> Operators:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)
-
-    def pair_distances(self, full: Mesh, part: Mesh) -> Distances:
-        """The pair's :func:`~partialmatch.anchors.pair_distances`, with the matcher's
-        distance worker where it uses one (``distance_worker``)."""
-        import torch
-
-        worker = self._distance_worker.get(torch.get_num_threads(), max(full.n_verts, part.n_verts))
-        return pair_distances(full, part, worker)
 
     def kept_full(self, full: Mesh, what: Hashable, make):
         """``make()`` for the full shape ``full`` as given (before :meth:`coarse_full`):
@@ -923,12 +915,12 @@ class PartialMatcher:
         if self.orientation is None or getattr(self.features, "rotation_invariant", False):
             F_p = self.features(part, ops_p)
             sec["features"] = time.perf_counter() - t
-            return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes, distances=self.pair_distances(full, part),
-                            **given)
+            return Prepared(full, part, ops_f, ops_p, F_f, F_p, sec, notes,
+                            distances=pair_distances(full, part, self._distance_worker), **given)
         cfg = self.orientation
         scores, cands = orientation_candidates(self.features, full, part, ops_p, F_f, cfg,
                                                top=cfg.top if cfg.rerank else 1)
-        dist = self.pair_distances(full, part)        # the candidates share the pair's graph distances
+        dist = pair_distances(full, part, self._distance_worker)   # shared by the candidates
         preps = [Prepared(full, part, ops_f, ops_p, F_f, F, sec, similarity=st, distances=dist, **given)
                  for _, F, st in cands]
         choice, orientation_notes = self._pick_orientation(scores, [c[0] for c in cands], preps)

@@ -673,7 +673,7 @@ class P2PMatcher:
                  region: P2PRegionConfig | None = None, repose: RePose | None | str = "default",
                  repose_gate: RePoseGate | None | str = "default", repose_move: str = P2P_REPOSE_MOVE,
                  max_verts: int | None = DEFAULT_MAX_VERTS, distance_worker: bool | WorkerSlot = True):
-        self._distance_worker = distance_worker if isinstance(distance_worker, WorkerSlot) else WorkerSlot(distance_worker)
+        self._distance_worker = WorkerSlot.of(distance_worker)
         if repose_move not in REPOSE_MOVES:
             raise ValueError(f"unknown repose_move {repose_move!r} (use {', '.join(REPOSE_MOVES)})")
         self.repose_move = repose_move
@@ -728,11 +728,8 @@ class P2PMatcher:
         t = time.perf_counter()
         F1, F2 = self.features(shape1, o1), self.features(shape2, o2)
         sec["features"] = time.perf_counter() - t
-        import torch
-
-        worker = self._distance_worker.get(torch.get_num_threads(), max(shape1.n_verts, shape2.n_verts))
         return P2PPrepared(shape1, shape2, o1, o2, np.asarray(F1), np.asarray(F2), sec,
-                           distances=pair_distances(shape1, shape2, worker),
+                           distances=pair_distances(shape1, shape2, self._distance_worker),
                            given=tuple(g if b is not None else None for g, b in zip(given, to_given)),
                            to_given=to_given, notes=tuple(notes))
 
