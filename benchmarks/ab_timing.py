@@ -70,6 +70,11 @@ thread).
 ``--variants`` picks some (default: ``cached,computed,unscreened``; ``cached`` is
 always run, as the reference).
 
+Since stop 39 the script, like the ``partialmatch`` command, shortens the thread
+libraries' spin-waits (:func:`partialmatch.threads.short_thread_waits`) unless
+``--default-waits`` is given; the variables are read when numpy loads, so every
+variant of a run has the same ones (``benchmarks/thread_waits.py`` compares them).
+
 Prints and saves each variant's mean seconds per pair (and per stage), its mean over
 the searched and the other pairs, the median ratio to ``cached``, on how many pairs
 its IoU equals ``cached``'s, and the size of the computed variants' caches (of an
@@ -85,11 +90,17 @@ import contextlib
 import json
 import os
 import shutil
+import sys
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
+from partialmatch.threads import short_thread_waits
+
+if "--default-waits" not in sys.argv:
+    short_thread_waits()        # before numpy loads, as the partialmatch command does (stop 39)
+
+import numpy as np  # noqa: E402
 
 
 @contextlib.contextmanager
@@ -277,6 +288,8 @@ def main() -> None:
                     help="of cached, computed, computed_own, own_gradients, unscreened, torch, stop25, stop26, stop27, "
                          "stop28, stop29, stop31, stop32, numpy_product, stop37 (cached always runs)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--default-waits", action="store_true",
+                    help="the thread libraries' own spin limits, as until stop 39 (partialmatch.threads)")
     args = ap.parse_args()
 
     torch.set_num_threads(args.threads)
@@ -314,7 +327,8 @@ def main() -> None:
     split = read_split(default_split_path())
     matchers: dict[tuple[str, str], PartialMatcher] = {}
     slots: dict[str, WorkerSlot] = {}
-    settings = {"threads": args.threads, "variants": list(variants), "searched_in": args.searched_in}
+    settings = {"threads": args.threads, "variants": list(variants), "searched_in": args.searched_in,
+                "waits": "default" if args.default_waits else "short"}
     partial, done = finished_rows(args.json, True, settings=settings)
     rows = [done[n] for n in names if n in done]
     todo = [n for n in names if n not in done]
@@ -352,8 +366,8 @@ def main() -> None:
     for v, n in cache_bytes.items():      # a resumed run's cache holds only the pairs of its last invocation
         print(f"{v}: its cache took {n / 2 ** 20:.0f} MiB")
     if args.json:
-        write_result(args.json, {"threads": args.threads, "summary": summary, "cache_bytes": cache_bytes,
-                                 "rows": rows})
+        write_result(args.json, {"threads": args.threads, "waits": settings["waits"], "summary": summary,
+                                 "cache_bytes": cache_bytes, "rows": rows})
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ import warnings
 from dataclasses import replace
 
 from partialmatch.errors import PartialMatchError
+from partialmatch.threads import short_thread_waits
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -660,6 +661,7 @@ def _one_line(message: str, limit: int = 400) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    short_thread_waits()            # before numpy and torch load (partialmatch.threads)
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
