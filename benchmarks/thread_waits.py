@@ -85,13 +85,13 @@ def child(names: list[str], threads: int, data_dir: str | None, out: str, comput
     matchers: dict[str, PartialMatcher] = {}
     pairs = list(load_pairs("shrec16-cuts", data_dir, names=names))
     rows = []
-    cache = os.environ.get("PARTIALMATCH_CACHE")
-    warm = tempfile.mkdtemp(prefix="partialmatch-warm-") if computed else cache
+    cache = os.environ.get("PARTIALMATCH_CACHE", "")
+    warm = tempfile.mkdtemp(prefix="partialmatch-warm-") if computed else None
     for i, pair in enumerate([pairs[0]] + pairs):
         ckpt = checkpoint_for_pair("shrec16-cuts", pair.name, None, split)
         if ckpt not in matchers:
             matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt), distance_worker=slot)
-        if i < 2 and warm is not None:          # the warm-up's cache, then the timed one
+        if warm is not None and i < 2:          # the warm-up's cache, then the timed one
             os.environ["PARTIALMATCH_CACHE"] = warm if i == 0 else cache
         res = run_pair(pair, {"net": matchers[ckpt], "wks": None}, config)["methods"]["lbo"]
         if i:
@@ -113,9 +113,8 @@ def summarise(runs: list[dict], settings: list[str]) -> dict:
     rounds = sorted({r["round"] for r in runs})
     out = {}
     for s in settings:
-        ratios, totals, same, secs, stages = [], [], set(), [], {}
         names = sorted(by[rounds[0], s])
-        same = set(names)
+        ratios, totals, secs, stages, same = [], [], [], {}, set(names)
         for k in rounds:
             mine, ref = by[k, s], by[k, "default"]
             ratios += [mine[n]["seconds"] / ref[n]["seconds"] for n in names]
