@@ -39,4 +39,5 @@ def test_the_command_sets_them_before_numpy_loads():
 
 
 def test_the_package_still_gives_mesh():
-    assert _run("import partialmatch, sys; print(partialmatch.Mesh.__name__, 'numpy' in sys.modules)") == "Mesh True"
+    assert _run("import partialmatch, sys; print('Mesh' in dir(partialmatch), partialmatch.Mesh.__name__, "
+                "'numpy' in sys.modules)") == "True Mesh True"

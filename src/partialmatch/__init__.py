@@ -23,3 +23,7 @@ def __getattr__(name: str):
 
         return Mesh
     raise AttributeError(f"module 'partialmatch' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | {"Mesh"})
