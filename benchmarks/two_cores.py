@@ -51,12 +51,10 @@ def pss_mib(pid: int) -> float | None:
 
 def main() -> None:
     import torch
-    from scipy.sparse.csgraph import dijkstra
-
     from partialmatch.anchors import block_maxima
     from partialmatch.bench import BenchConfig, checkpoint_for_pair, run_pair
     from partialmatch.datasets import load_pairs
-    from partialmatch.geometry import DistanceWorker, edge_graph
+    from partialmatch.geometry import DistanceWorker, dijkstra_rows, edge_graph
     from partialmatch.matching import NetworkFeatures, PartialMatcher
     from partialmatch.training import default_split_path, read_split
 
@@ -77,14 +75,14 @@ def main() -> None:
     while not worker.ready and worker.failed is None and time.perf_counter() - t < 60:
         time.sleep(0.01)
     out["worker_start_seconds"] = time.perf_counter() - t
-    ref = dijkstra(g, directed=True, indices=src)
+    ref = dijkstra_rows(g, src)
     with ThreadPoolExecutor(2) as pool:
         def threads():
-            return np.vstack(list(pool.map(lambda s: dijkstra(g, directed=True, indices=s), np.array_split(src, 2))))
+            return np.vstack(list(pool.map(lambda s: dijkstra_rows(g, s), np.array_split(src, 2))))
 
         same = bool(np.array_equal(threads(), ref) and np.array_equal(worker.rows(g, src), ref))
         out["dijkstra_64_rows"] = {"vertices": full.n_verts, "same_numbers": same,
-                                   "one_process": best(lambda: dijkstra(g, directed=True, indices=src), args.repeats),
+                                   "one_process": best(lambda: dijkstra_rows(g, src), args.repeats),
                                    "two_threads": best(threads, args.repeats),
                                    "worker": best(lambda: worker.rows(g, src), args.repeats)}
     worker.close()

@@ -692,8 +692,8 @@ class GraphDistances:
         if len(src) and (src.min() < 0 or src.max() >= n):
             raise IndexError(f"graph distance sources must lie in [0, {n}), got {src.min()}..{src.max()}")
         missing = np.unique(src[[int(v) not in self._rows for v in src]]) if len(src) else src
-        rows = (self.worker.rows(self.graph, missing) if self.worker is not None
-                else graph_distances(self.mesh, missing, graph=self.graph)) if len(missing) else []
+        rows_of = self.worker.rows if self.worker is not None else dijkstra_rows
+        rows = rows_of(self.graph, missing) if len(missing) else []
         new = dict(zip(missing.tolist(), rows))
         got = {v: new[v] if v in new else self._rows.pop(v) for v in dict.fromkeys(src.tolist())}
         D = np.array([got[v] for v in src.tolist()]).reshape(len(src), n)
