@@ -1121,3 +1121,25 @@ def test_region_image_option_reads_a_radius_or_off_and_is_partial_to_full(tmp_pa
     _check_value_or_off_option(tmp_path, capsys, _region_image_from_args, "region_image", DEFAULT_REGION_IMAGE,
                                "1.5", 1.5, (["--region-image", "near"], ["--region-image", "-1"],
                                             ["--p2p", "--region-image", "1"]))
+
+
+def test_network_features_with_an_up_axis_see_the_mesh_turned_upright():
+    """``up_axis="y"``: the features of a y-up mesh are the features of that mesh turned
+    z-up (each with its own operators); ``"z"`` and ``None`` leave the input as given."""
+    from partialmatch.geometry import get_operators
+    from partialmatch.matching import NetworkFeatures, up_rotation
+
+    mesh = submesh(icosphere(3), icosphere(3).vertices[:, 1] > -0.3)      # cut across y: not symmetric in it
+    R = up_rotation("y")
+    np.testing.assert_allclose(R @ [0, 1, 0], [0, 0, 1], atol=1e-12)
+    assert up_rotation("z") is None and up_rotation(2) is None
+    turned = mesh.with_vertices(mesh.vertices @ R.T)
+    plain, y_up = NetworkFeatures("synthetic"), NetworkFeatures("synthetic", up_axis="y")
+    ops = get_operators(mesh, k=plain.k_operators, cache=False)
+    ops_turned = get_operators(turned, k=plain.k_operators, cache=False)
+    F = y_up(mesh, ops)
+    np.testing.assert_allclose(F, plain(turned, ops_turned), rtol=0, atol=1e-4 * np.abs(F).max())
+    assert not np.allclose(F, plain(mesh, ops), atol=1e-2 * np.abs(F).max())     # the frame matters
+    np.testing.assert_array_equal(NetworkFeatures("synthetic", up_axis="z")(mesh, ops), plain(mesh, ops))
+    with pytest.raises(ValueError, match="an axis is one of"):
+        NetworkFeatures("synthetic", up_axis="up")

@@ -59,3 +59,35 @@ def test_decimate_keeps_the_surface_and_takes_read_only_arrays():
     assert abs(total_area(d) / total_area(m) - 1) < 0.02
     assert np.allclose(np.linalg.norm(d.vertices, axis=1), 1.0, atol=0.02)   # still on the unit sphere
     assert decimate(m, m.n_verts) is m
+
+
+@pytest.mark.parametrize("axis", ["x", "y", "z", "-x", "-y", "-z", "+y", 1])
+def test_rotation_onto_takes_each_axis_onto_z(axis):
+    """The shortest rotation onto z is a proper rotation that takes the axis there; a
+    quarter turn for the axes across, a half turn for -z, the identity for z."""
+    from partialmatch.mesh import axis_vector, rotation_onto
+
+    a = axis_vector(axis)
+    R = rotation_onto(a, np.array([0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    np.testing.assert_allclose(R @ a, [0, 0, 1], atol=1e-12)
+    angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+    assert angle == pytest.approx({1.0: 0.0, 0.0: 90.0, -1.0: 180.0}[float(a[2])], abs=1e-6)
+
+
+def test_rotation_onto_y_up_faces_minus_y():
+    """y up onto z up is the quarter turn about x: what faced +z (FAUST, SMPL) faces -y."""
+    from partialmatch.mesh import axis_vector, rotation_onto
+
+    R = rotation_onto(axis_vector("y"), axis_vector("z"))
+    np.testing.assert_allclose(R, [[1, 0, 0], [0, 0, -1], [0, 1, 0]], atol=1e-12)
+    np.testing.assert_allclose(R @ [0, 0, 1], [0, -1, 0], atol=1e-12)
+
+
+@pytest.mark.parametrize("bad", ["w", "--y", "+-x", "", 3, "yz"])
+def test_axis_vector_refuses_what_is_no_axis(bad):
+    from partialmatch.mesh import axis_vector
+
+    with pytest.raises(ValueError, match="an axis is one of"):
+        axis_vector(bad)

@@ -28,8 +28,8 @@ from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import (GradientOperators, Operators, WorkerSlot, get_gradient_operators, get_operators,
                                    low_pass, within_distance)
-from partialmatch.mesh import (Mesh, decimated_nearest, normalize_pair, rotated_about_centroid, total_area,
-                              vertex_density)
+from partialmatch.mesh import (Mesh, axis_vector, decimated_nearest, normalize_pair, rotated_about_centroid,
+                              rotation_onto, total_area, vertex_density)
 
 
 #: bounds on the region's area / the part's area with the field's area threshold
@@ -127,6 +127,19 @@ class WKSFeatures:
         return np.asarray(wks(ops.evals, ops.evecs, n_descr=self.n_descr), dtype=np.float32)
 
 
+#: the axis the shipped models' training shapes stand along (SHREC'16: z;
+#: :class:`~partialmatch.training.TrainConfig`'s ``up_axis``)
+MODEL_UP_AXIS = "z"
+
+
+def up_rotation(up_axis: str | int, model_up: str | int = MODEL_UP_AXIS) -> np.ndarray | None:
+    """The shortest rotation ``(3, 3)`` taking the signed axis ``up_axis`` onto
+    ``model_up`` (:func:`~partialmatch.mesh.rotation_onto`); ``None`` where they are the
+    same (nothing to turn). ``"y"`` onto z: a quarter turn about x (y → z, z → −y)."""
+    a, b = axis_vector(up_axis), axis_vector(model_up)
+    return None if np.array_equal(a, b) else rotation_onto(a, b)
+
+
 @dataclass
 class NetworkFeatures:
     """Features from a trained DiffusionNet checkpoint: a path or a shipped name
@@ -137,11 +150,21 @@ class NetworkFeatures:
     divided by ``sqrt(n_models)``, so that the cosine similarity of two vertices is the
     mean of the models' cosine similarities (docs/features.md, "Ensembles"). One
     checkpoint gives its raw features.
+
+    The network's input is the coordinates, so it sees the frame: the shipped models were
+    trained on SHREC'16 shapes, which stand along z (:data:`MODEL_UP_AXIS`). ``up_axis``
+    names the axis the shapes to match stand along (``"y"`` for FAUST, SMPL and most
+    scans and exports; a sign for upside-down, ``"-y"``); the network then sees each
+    mesh turned by the shortest rotation taking that axis onto z, about the origin (for a
+    pair normalised together, the full shape's centroid), the same for both shapes of a
+    pair. Only the network's input turns: operators, distances, regions and maps stay on
+    the meshes as given. ``None`` or ``"z"``: as given (docs/status.md, "New in stop 40").
     """
 
     checkpoint: str | Path | list | tuple | None = None
     device: str = "cpu"
     name: str = "diffusionnet"
+    up_axis: str | int | None = None
     #: the call takes ``gradients=`` (:func:`~partialmatch.training.extract_features`):
     #: the orientation search passes the part's own to each of its rotations
     takes_gradients: ClassVar[bool] = True
@@ -151,6 +174,8 @@ class NetworkFeatures:
 
         self.models = [load_feature_extractor(c) for c in checkpoint_list(self.checkpoint)]
         self.model = self.models[0]
+        self.input_rotation = (None if self.up_axis is None
+                               else up_rotation(self.up_axis))   # (3, 3) or None (the identity)
 
     @property
     def k_operators(self) -> int:
@@ -162,6 +187,11 @@ class NetworkFeatures:
         those of a rigidly moved copy, to reuse (else got through the cache)."""
         from partialmatch.training import extract_features
 
+        if self.input_rotation is not None:
+            # a rigidly moved copy's gradient operators are the mesh's own (its tangent
+            # frames move with it), so the given mesh's serve, through the cache
+            gradients = gradients if gradients is not None else get_gradient_operators(mesh)
+            mesh = mesh.with_vertices(mesh.vertices @ self.input_rotation.T)
         if len(self.models) == 1:
             return extract_features(self.model, mesh, ops=ops, gradients=gradients)
         parts = [unit_rows(extract_features(m, mesh, ops=ops, gradients=gradients)) for m in self.models]

@@ -113,6 +113,44 @@ def area_centroid(mesh: Mesh) -> np.ndarray:
     return (a[:, None] * mesh.vertices).sum(0) / a.sum()
 
 
+#: the names of the signed coordinate axes (:func:`axis_vector`)
+AXES = ("x", "y", "z", "-x", "-y", "-z")
+
+
+def axis_vector(axis: str | int) -> np.ndarray:
+    """The unit vector ``(3,)`` of a signed coordinate axis: ``"x"``, ``"y"``, ``"z"``
+    (a leading ``+`` allowed), ``"-x"``, ``"-y"``, ``"-z"``, or an index 0, 1, 2."""
+    text = str(axis).strip().lower()
+    sign = -1.0 if text.startswith("-") else 1.0
+    name = text.lstrip("+-")
+    index = {"x": 0, "y": 1, "z": 2, "0": 0, "1": 1, "2": 2}.get(name)
+    if index is None or text.count("-") + text.count("+") > 1:
+        raise ValueError(f"an axis is one of {', '.join(AXES)} (or 0, 1, 2); got {axis!r}")
+    v = np.zeros(3)
+    v[index] = sign
+    return v
+
+
+def rotation_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The shortest rotation ``(3, 3)`` taking the direction ``a`` ``(3,)`` onto ``b``
+    ``(3,)`` (about their cross product; for opposite directions, a half turn about an
+    axis perpendicular to ``a``, the first coordinate axis not parallel to it)."""
+    a = np.asarray(a, dtype=np.float64) / np.linalg.norm(a)
+    b = np.asarray(b, dtype=np.float64) / np.linalg.norm(b)
+    c, axis = float(a @ b), np.cross(a, b)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        e = np.eye(3)[int(np.argmin(np.abs(a)))]
+        n = np.cross(a, e)
+        n /= np.linalg.norm(n)
+        return 2.0 * np.outer(n, n) - np.eye(3)
+    k = axis / s
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
 def rotated_about_centroid(mesh: Mesh, R: np.ndarray) -> Mesh:
     """``mesh`` rotated by ``R`` ``(3, 3)`` about the mean of its vertices (which stays put)."""
     c = mesh.vertices.mean(axis=0)
