@@ -1,10 +1,12 @@
 """Which shipped CUTS model serves humans: a rule written before its rows (stop 26).
 
     for C in cuts cuts-fold0 cuts-fold1 cuts-fold2; do
-        partialmatch bench faust-cuts --checkpoint $C --limit 40 --methods lbo \
+        partialmatch bench faust-cuts --up-axis z --checkpoint $C --limit 40 --methods lbo \
             --json docs/results/faust_val_humans_$C.json
     done
     .venv/bin/python benchmarks/humans_model_rule.py docs/results/faust_val_humans_*.json
+
+(``--up-axis z``: the pairs as stored, as every bench ran them before stop 40.)
 
 PFARM (scans of people against the SMPL shape) has no training pairs of its own, and
 its five pairs here are test pairs, so they cannot choose the model that serves humans.

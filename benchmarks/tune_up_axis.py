@@ -9,9 +9,9 @@ could tell. :class:`partialmatch.matching.NetworkFeatures` can now turn its inpu
 that takes the named axis onto z (for y: a quarter turn about x; the shapes then face
 -y), everything else stays as given.
 
-A probe before this rule (``runs/``, not committed) found, with the shapes turned so
-that y is up: +0.022 on 20 of the first 40 FAUST validation pairs with `cuts-fold0`
-(0.775 → 0.797) and 0.674 → 0.753 on the five PFARM pairs with `cuts`. So the first set
+A probe before this rule (``runs/``, not committed) turned the shapes so that y is up
+on 20 of the first 40 FAUST validation pairs with `cuts-fold0` and on the five PFARM
+pairs with `cuts`, and saw both gain. So the first set
 below is not independent of the choice to try it, and PFARM, seen in the probe, is no
 clean held-out set for it; the case for the change is the a-priori one (the models'
 training frame), which this rule checks on pairs no model has seen.

@@ -109,3 +109,21 @@ def test_name_lines_bad_line_names_file_and_line(tmp_path, text, per_line, probl
     assert "bad.txt" in str(e.value)
     with pytest.raises(DatasetError, match="pair-name list not found"):
         read_name_lines(tmp_path / "none.txt", per_line, "pair-name list")
+
+
+@pytest.mark.parametrize("dataset, given, expected", [("pfarm", None, "y"), ("faust-cuts", None, "y"),
+                                                      ("shrec16-cuts", None, "z"), ("shrec16-holes", None, "z"),
+                                                      ("pfarm", "z", "z"), ("shrec16-cuts", "-y", "-y")])
+def test_bench_up_axis_is_the_data_sets_unless_given(dataset, given, expected):
+    """The humans (PFARM's SMPL shape, FAUST) stand along y and SHREC'16 along z, as the
+    shipped models' training shapes; an axis given wins."""
+    from partialmatch.bench import bench_up_axis
+
+    assert bench_up_axis(dataset, given) == expected
+
+
+def test_bench_up_axis_refuses_what_is_no_axis():
+    from partialmatch.bench import bench_up_axis
+
+    with pytest.raises(ValueError, match="an axis is one of"):
+        bench_up_axis("pfarm", "up")

@@ -1143,3 +1143,19 @@ def test_network_features_with_an_up_axis_see_the_mesh_turned_upright():
     np.testing.assert_array_equal(NetworkFeatures("synthetic", up_axis="z")(mesh, ops), plain(mesh, ops))
     with pytest.raises(ValueError, match="an axis is one of"):
         NetworkFeatures("synthetic", up_axis="up")
+
+
+def test_match_up_axis_turns_the_network_input(capsys):
+    """``match --up-axis y`` gives the network the quarter turn about x; the default and
+    ``z`` give it the shapes as they are; ``bench cp2p`` refuses another axis in one line."""
+    from partialmatch.cli import _features_from_args, build_parser, main
+
+    def features(*extra):
+        return _features_from_args(build_parser().parse_args(["match", "a.off", "b.off", "--checkpoint", "synthetic",
+                                                              *extra]))
+
+    np.testing.assert_allclose(features("--up-axis", "y").input_rotation, [[1, 0, 0], [0, 0, -1], [0, 1, 0]],
+                               atol=1e-12)
+    np.testing.assert_allclose(features("--up-axis=-y").input_rotation @ [0, -1, 0], [0, 0, 1], atol=1e-12)
+    assert features().input_rotation is None and features("--up-axis", "z").input_rotation is None
+    _assert_one_line_error(capsys, main(["bench", "cp2p", "--up-axis", "y", "--limit", "1"]), "--up-axis")

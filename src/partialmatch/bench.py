@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, dataclass, is_dataclass
+from dataclasses import asdict, dataclass, is_dataclass, replace
 from pathlib import Path
 from typing import Callable, Hashable, Iterable
 
@@ -91,6 +91,25 @@ class BenchConfig:
     #                                                     --region-image)
     repose: RePose | None = DEFAULT_REPOSE   # the network methods' re-posing (PartialMatcher; --repose)
     wks_start: WKSStart | None = DEFAULT_WKS_START   # the network methods' WKS start (PartialMatcher; --wks-start)
+    up_axis: str | None = None   # the axis the shapes stand along, turned onto z for the network (NetworkFeatures;
+    #                              --up-axis); None: the data set's (bench_up_axis)
+
+
+def bench_up_axis(dataset: str, up_axis: str | None = None) -> str:
+    """The axis a benchmark's shapes stand along, for the network's input
+    (:class:`~partialmatch.matching.NetworkFeatures`' ``up_axis``): ``up_axis`` where
+    given, else the data set's (``datasets.up_axis``: ``"y"`` for PFARM and FAUST, whose
+    humans stand along y; ``"z"``, as given, for SHREC'16, which stands along z as the
+    shipped models' training shapes do). Since stop 40; ``--up-axis z`` gives the runs
+    before it."""
+    from partialmatch.datasets import up_axis as data_up_axis
+    from partialmatch.mesh import AXES, axis_vector
+
+    if up_axis is not None:
+        axis_vector(up_axis)                       # a clear error for what is no axis
+        return str(up_axis)
+    index = data_up_axis(dataset)
+    return "z" if index is None else AXES[index]
 
 
 def run_pair(pair, matchers: dict[str, PartialMatcher], config: BenchConfig) -> dict:
@@ -343,6 +362,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     if limit is not None:
         all_names = all_names[:limit]
     split = read_split(default_split_path()) if default_split_path().exists() else None
+    config = replace(config, up_axis=bench_up_axis(dataset, config.up_axis))
     settings = run_settings(dataset=dataset, checkpoint=checkpoint, config=config)
     partial_path, done = finished_rows(json_out, resume, log, settings)
     network = any(not m.startswith("wks") for m in config.methods)    # WKS-only runs need no network
@@ -364,7 +384,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
         ckpt = checkpoint_of(pair.name)
         if ckpt is not None and ckpt not in matchers:
-            matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device), orientation=config.orientation,
+            matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device, up_axis=config.up_axis),
+                                            orientation=config.orientation,
                                             repose=config.repose, wks_start=config.wks_start, **common)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None

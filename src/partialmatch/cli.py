@@ -92,7 +92,7 @@ def _features_from_args(args: argparse.Namespace):
 
     if args.features == "wks":
         return WKSFeatures()
-    return NetworkFeatures(args.checkpoint, device=args.device)
+    return NetworkFeatures(args.checkpoint, device=args.device, up_axis=getattr(args, "up_axis", None))
 
 
 def _region_scale_from_args(args: argparse.Namespace) -> tuple[float, float]:
@@ -427,7 +427,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                          part_density=_part_density_from_args(args),
                          max_verts=_max_verts_from_args(args),
                          repose=_repose_from_args(args),
-                         wks_start=_wks_start_from_args(args))
+                         wks_start=_wks_start_from_args(args),
+                         up_axis=args.up_axis)
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -439,6 +440,8 @@ def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
     from partialmatch.p2p import METHODS, CP2PConfig, run_benchmark
 
     _refuse_partial_to_full_flags(args, "bench cp2p")
+    if args.up_axis not in (None, "z"):
+        raise PartialMatchError("--up-axis: bench cp2p's shapes are SHREC'16 CUTS shapes, which stand along z")
     methods = _methods_from_args(args, METHODS, "cp2p ")
     config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or CP2PConfig.fold_models,
                         repose=_repose_from_args(args, p2p=True), max_verts=_max_verts_from_args(args))
@@ -589,6 +592,15 @@ def build_parser() -> argparse.ArgumentParser:
                             "if that halves its map's distortion. gated (the default): only when the part as given "
                             "has under 5%% of its vertices in mutual pairs, and the pair at most 1e9 vertex pairs; "
                             "always (the flag alone): every pair; off (docs/status.md)")
+        axes = ("x", "y", "z", "-x", "-y", "-z")      # partialmatch.mesh.AXES (numpy is not loaded here)
+        s.add_argument("--up-axis", default=None, choices=axes, metavar="|".join(axes),
+                       help="network features: the axis the shapes stand along. The shipped models were trained on "
+                            "shapes standing along z and see coordinates, so the network sees both shapes turned by "
+                            "the shortest rotation that takes this axis onto z (y: a quarter turn about x; a sign "
+                            "is written --up-axis=-y); everything else stays as given. match: default z (as "
+                            "given); pass y for meshes that stand along y (FAUST, SMPL, most scans and exports). "
+                            "bench: default the data set's "
+                            "(pfarm, faust-cuts: y; SHREC'16: z; docs/status.md, \"New in stop 40\")")
 
     s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
     s.add_argument("full", help="the full shape (.off/.ply/.obj)")

@@ -892,11 +892,13 @@ class PartialMatcher:
         self._kept_full: dict = {}        # the last full shape's "key", "operators" and "features"
 
     @classmethod
-    def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu", **kw) -> "PartialMatcher":
+    def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu",
+                        up_axis: str | int | None = None, **kw) -> "PartialMatcher":
         """A matcher with a DiffusionNet checkpoint: a path or a shipped name
         (:data:`partialmatch.training.SHIPPED_CHECKPOINTS`; default ``"cuts"``, the model
-        trained on all SHREC'16 CUTS shapes)."""
-        return cls(NetworkFeatures(checkpoint, device=device), device=device, **kw)
+        trained on all SHREC'16 CUTS shapes). ``up_axis``: the axis the shapes to match
+        stand along (``"y"`` for most human scans; :class:`NetworkFeatures`)."""
+        return cls(NetworkFeatures(checkpoint, device=device, up_axis=up_axis), device=device, **kw)
 
     def operators(self, mesh: Mesh) -> Operators:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)

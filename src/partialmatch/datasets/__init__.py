@@ -207,7 +207,8 @@ def training_names(dataset: str, data_dir: str | os.PathLike | None = None) -> l
 
 
 def up_axis(dataset: str) -> int | None:
-    """The axis ``dataset``'s shapes stand along where it says (``faust-cuts``: 1 = y), else ``None``."""
+    """The axis ``dataset``'s shapes stand along where it says (``faust-cuts``, ``pfarm``: 1 = y), else
+    ``None`` (the training's default up axis, z, as SHREC'16's)."""
     return getattr(_module(dataset)[1], "UP_AXIS", None)
 
 

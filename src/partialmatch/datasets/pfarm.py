@@ -17,6 +17,8 @@ from partialmatch.errors import DatasetError
 from partialmatch.io import read_mesh
 from partialmatch.mesh import normalize_pair
 
+UP_AXIS = 1                   # SMPL and the PFARM scans stand along y (SHREC'16: z)
+
 
 def resolve_data_dir(dataset: str, data_dir) -> Path:
     from partialmatch.datasets import _find_layout
