@@ -8,6 +8,18 @@
 
 (``--up-axis z``: the pairs as stored, as every bench ran them before stop 40.)
 
+Rerun in stop 40, the rule unchanged, after the benchmarks began to turn the humans
+upright for the network (``bench faust-cuts``' default since then; decided before
+these rows, as the model that serves humans was chosen with them lying down):
+
+    for C in cuts cuts-fold0 cuts-fold1 cuts-fold2; do
+        partialmatch bench faust-cuts --checkpoint $C --limit 40 --methods lbo \
+            --json docs/results/faust_val_humans_upright_$C.json
+    done
+    .venv/bin/python benchmarks/humans_model_rule.py docs/results/faust_val_humans_upright_*.json
+
+Its pick is ``partialmatch.bench.HUMANS_CHECKPOINT``.
+
 PFARM (scans of people against the SMPL shape) has no training pairs of its own, and
 its five pairs here are test pairs, so they cannot choose the model that serves humans.
 The 40 FAUST validation pairs can: people too, cut from FAUST shapes remeshed like the

@@ -93,7 +93,10 @@ def test_shipped_checkpoints_by_name(tmp_path, monkeypatch):
     assert checkpoint_for_pair("shrec16-cuts", "cuts_cat_shape_1", None, split) == str(default_checkpoint_path(2))
     assert checkpoint_for_pair("shrec16-cuts", "cuts_cat_shape_1", None, split, "cuts-poses") == \
         str(default_checkpoint_path(2, "cuts-poses"))
-    assert checkpoint_for_pair("pfarm", "x", None, split) == str(checkpoint_path(None))
+    # humans (PFARM, FAUST) go to the model the humans rule chose; the rest to the default
+    assert checkpoint_for_pair("pfarm", "x", None, split) == str(checkpoint_path("cuts-fold2"))
+    assert checkpoint_for_pair("faust-cuts", "x", None, split) == str(checkpoint_path("cuts-fold2"))
+    assert checkpoint_for_pair("shrec16-holes", "x", None, split) == str(checkpoint_path(None))
     assert checkpoint_for_pair("pfarm", "x", "cuts,cuts-fold1", split) == \
         f"{checkpoint_path('cuts')},{checkpoint_path('cuts-fold1')}"
     monkeypatch.chdir(tmp_path)

@@ -58,19 +58,27 @@ def fold_checkpoint(fold: int, what: str, family: str = "cuts") -> str:
     return str(path)
 
 
+#: the data sets of humans, and the shipped model that serves them by default:
+#: ``benchmarks/humans_model_rule.py`` on the 40 FAUST validation pairs, rerun in stop 40
+#: with the humans turned upright for the network (``"cuts"`` before; docs/status.md,
+#: "New in stop 40")
+HUMAN_DATASETS = ("pfarm", "faust-cuts")
+HUMANS_CHECKPOINT = "cuts-fold2"
+
+
 def checkpoint_for_pair(dataset: str, name: str, checkpoint: str | None,
                         split: dict[str, int] | None, fold_models: str = "cuts") -> str:
     """Which checkpoint evaluates ``name``: the given one (path or shipped name), else for
     SHREC'16 CUTS the fold checkpoint of family ``fold_models`` that did not train on it
-    (the paper's protocol), else the default (``"cuts"``; on PFARM it scores as the fold
-    models do, and better than the ``"humans"`` model: docs/status.md)."""
+    (the paper's protocol), for humans (:data:`HUMAN_DATASETS`) :data:`HUMANS_CHECKPOINT`,
+    else the default (``"cuts"``)."""
     from partialmatch.training import checkpoint_list, checkpoint_path
 
     if checkpoint:
         return ",".join(str(p) for p in checkpoint_list(checkpoint))
     if dataset == "shrec16-cuts" and split is not None and name in split:
         return fold_checkpoint(split[name], name, fold_models)
-    return str(checkpoint_path(None))
+    return str(checkpoint_path(HUMANS_CHECKPOINT if dataset in HUMAN_DATASETS else None))
 
 
 @dataclass
