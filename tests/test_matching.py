@@ -1159,3 +1159,25 @@ def test_match_up_axis_turns_the_network_input(capsys):
     np.testing.assert_allclose(features("--up-axis=-y").input_rotation @ [0, -1, 0], [0, 0, 1], atol=1e-12)
     assert features().input_rotation is None and features("--up-axis", "z").input_rotation is None
     _assert_one_line_error(capsys, main(["bench", "cp2p", "--up-axis", "y", "--limit", "1"]), "--up-axis")
+
+
+def test_match_result_png_shows_the_shapes_turned_the_files_keep_their_frame(tmp_path, monkeypatch):
+    """``view_rotation`` turns the meshes of the PNG only; the PLY keeps the full shape's
+    own coordinates."""
+    from partialmatch import viz
+    from partialmatch.io import read_mesh
+    from partialmatch.matching import MatchResult, up_rotation
+
+    full = icosphere(2)
+    part = submesh(full, full.vertices[:, 1] > 0.2)
+    n = full.n_verts
+    R = up_rotation("y")
+    shown = []
+    monkeypatch.setattr(viz, "plot_meshes", lambda panels, path, **kw: shown.extend(panels) or path)
+    res = MatchResult(region=full.vertices[:, 1] > 0.2, probabilities=np.full(n, 0.5), anchors=np.zeros(n, bool),
+                      map=np.zeros(part.n_verts, int), seconds={}, target_area=0.3, full=full, part=part,
+                      view_rotation=R)
+    files = res.save(tmp_path)
+    np.testing.assert_allclose(shown[0][0].vertices, part.vertices @ R.T, atol=1e-12)
+    np.testing.assert_allclose(shown[1][0].vertices, full.vertices @ R.T, atol=1e-12)
+    np.testing.assert_allclose(read_mesh(files["ply"], warn=False).vertices, full.vertices, atol=1e-6)

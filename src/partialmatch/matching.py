@@ -223,6 +223,10 @@ class MatchResult:
             the result (the last re-posed one): how well the features agree on this pair,
             a confidence the user can check without a ground truth. Few mutual pairs
             go with failed matches (:data:`LOW_MUTUAL_FRACTION`, docs/status.md).
+        view_rotation: ``(3, 3)`` the rotation the PNG of :meth:`save` shows both shapes
+            turned by (the network's input rotation, :class:`NetworkFeatures`'
+            ``up_axis``: upright), or ``None``: as given. The other files keep the
+            meshes' own frame.
     """
 
     region: np.ndarray
@@ -236,6 +240,7 @@ class MatchResult:
     part: Mesh | None = None
     refined_map: np.ndarray | None = None
     mutual_fraction: float | None = None
+    view_rotation: np.ndarray | None = None
 
     def original_region(self) -> np.ndarray:
         """``region`` on the full shape's original (file) vertices, 0 where a vertex was removed."""
@@ -267,10 +272,12 @@ class MatchResult:
         if png:
             from partialmatch.viz import plot_meshes
 
+            R = np.eye(3) if self.view_rotation is None else self.view_rotation
+            part, full = (m.with_vertices(m.vertices @ R.T) for m in (self.part, self.full))
             files["png"] = plot_meshes(
-                [(self.part, np.ones(self.part.n_verts), "part"),
-                 (self.full, self.probabilities, "field on the full shape"),
-                 (self.full, self.region.astype(float), "region")],
+                [(part, np.ones(part.n_verts), "part"),
+                 (full, self.probabilities, "field on the full shape"),
+                 (full, self.region.astype(float), "region")],
                 out / "match.png", cmap="coolwarm")
         return files
 
@@ -1132,7 +1139,8 @@ class PartialMatcher:
         sec["total"] = sum(sec.values())
         return MatchResult(region=region, probabilities=probs, anchors=anchor_mask, map=pmap,
                            seconds=sec, target_area=target / full_area, notes=notes, full=full, part=part,
-                           refined_map=refined, mutual_fraction=mutual)
+                           refined_map=refined, mutual_fraction=mutual,
+                           view_rotation=getattr(self.features, "input_rotation", None))
 
     def _passes(self, prep: "Prepared", settings: tuple, rounds: int, sec: dict[str, float]
                 ) -> tuple["Prepared", "_Pass"]:
