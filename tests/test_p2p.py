@@ -715,3 +715,26 @@ def test_cli_match_p2p_max_verts_writes_results_on_the_shapes_own_vertices(tmp_p
     for k, shape in ((1, p1), (2, p2)):
         assert np.loadtxt(out / f"region{k}.txt").shape == (shape.n_verts,)
         assert np.load(out / f"probabilities{k}.npy").shape == (shape.n_verts,)
+
+
+def test_p2p_result_png_shows_the_shapes_turned_the_files_keep_their_frame(tmp_path, monkeypatch):
+    """``view_rotation`` turns the meshes of ``p2p.png`` only, not the PLYs."""
+    from partialmatch import viz
+    from partialmatch.io import read_mesh
+    from partialmatch.matching import up_rotation
+    from partialmatch.p2p import P2PResult
+    from partialmatch.synthetic import icosphere, submesh
+
+    s1 = submesh(icosphere(2), icosphere(2).vertices[:, 1] > -0.2)
+    s2 = submesh(icosphere(2), icosphere(2).vertices[:, 1] < 0.2)
+    R = up_rotation("y")
+    shown = []
+    monkeypatch.setattr(viz, "plot_meshes", lambda panels, path, **kw: shown.extend(panels) or path)
+    res = P2PResult(regions=(np.ones(s1.n_verts, bool), np.ones(s2.n_verts, bool)),
+                    probabilities=(np.full(s1.n_verts, 0.5), np.full(s2.n_verts, 0.5)),
+                    anchors=(np.zeros(s1.n_verts, bool), np.zeros(s2.n_verts, bool)), seconds={},
+                    shapes=(s1, s2), view_rotation=R)
+    files = res.save(tmp_path)
+    np.testing.assert_allclose(shown[0][0].vertices, s1.vertices @ R.T, atol=1e-12)
+    np.testing.assert_allclose(shown[2][0].vertices, s2.vertices @ R.T, atol=1e-12)
+    np.testing.assert_allclose(read_mesh(files["ply1"], warn=False).vertices, s1.vertices, atol=1e-6)

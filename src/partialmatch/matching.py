@@ -28,7 +28,7 @@ from partialmatch.fields import FieldConfig, NeuralField
 from partialmatch.fmaps import ZoomOutConfig, nearest_rows, zoomout
 from partialmatch.geometry import (GradientOperators, Operators, WorkerSlot, get_gradient_operators, get_operators,
                                    low_pass, within_distance)
-from partialmatch.mesh import (Mesh, axis_vector, decimated_nearest, normalize_pair, rotated_about_centroid,
+from partialmatch.mesh import (Mesh, axis_vector, decimated_nearest, normalize_pair, rotated, rotated_about_centroid,
                               rotation_onto, total_area, vertex_density)
 
 
@@ -191,7 +191,7 @@ class NetworkFeatures:
             # a rigidly moved copy's gradient operators are the mesh's own (its tangent
             # frames move with it), so the given mesh's serve, through the cache
             gradients = gradients if gradients is not None else get_gradient_operators(mesh)
-            mesh = mesh.with_vertices(mesh.vertices @ self.input_rotation.T)
+            mesh = rotated(mesh, self.input_rotation)
         if len(self.models) == 1:
             return extract_features(self.model, mesh, ops=ops, gradients=gradients)
         parts = [unit_rows(extract_features(m, mesh, ops=ops, gradients=gradients)) for m in self.models]
@@ -272,8 +272,7 @@ class MatchResult:
         if png:
             from partialmatch.viz import plot_meshes
 
-            R = np.eye(3) if self.view_rotation is None else self.view_rotation
-            part, full = (m.with_vertices(m.vertices @ R.T) for m in (self.part, self.full))
+            part, full = rotated(self.part, self.view_rotation), rotated(self.full, self.view_rotation)
             files["png"] = plot_meshes(
                 [(part, np.ones(part.n_verts), "part"),
                  (full, self.probabilities, "field on the full shape"),

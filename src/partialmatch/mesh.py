@@ -151,6 +151,11 @@ def rotation_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
+def rotated(mesh: Mesh, R: np.ndarray | None) -> Mesh:
+    """``mesh`` rotated by ``R`` ``(3, 3)`` about the origin (``None``: as it is)."""
+    return mesh if R is None else mesh.with_vertices(mesh.vertices @ np.asarray(R).T)
+
+
 def rotated_about_centroid(mesh: Mesh, R: np.ndarray) -> Mesh:
     """``mesh`` rotated by ``R`` ``(3, 3)`` about the mean of its vertices (which stays put)."""
     c = mesh.vertices.mean(axis=0)

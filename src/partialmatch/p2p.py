@@ -65,7 +65,7 @@ from partialmatch.fields import PairConfig, TwoFields, area_threshold, random_an
 from partialmatch.geometry import Operators, WorkerSlot, get_operators
 from partialmatch.io import atomic_path
 from partialmatch.matching import DEFAULT_MAX_VERTS, RePose, repose_for, repose_option
-from partialmatch.mesh import Mesh, area_centroid, decimated_nearest, total_area, vertex_areas
+from partialmatch.mesh import Mesh, area_centroid, decimated_nearest, rotated, total_area, vertex_areas
 from partialmatch.metrics import region_scores
 
 #: CP2P (Attaiki et al. 2021): overlap between 10 % and 90 % of each shape's area
@@ -498,6 +498,8 @@ class P2PResult:
         anchors: the two anchor masks the fields were fitted to.
         seconds: seconds per stage (operators, features, anchors, field, total).
         notes: fallbacks worth telling the user.
+        view_rotation: ``(3, 3)`` the rotation the PNG shows both shapes turned by (the
+            network's input rotation: upright), or ``None``: as given.
     """
 
     regions: tuple[np.ndarray, np.ndarray]
@@ -506,6 +508,7 @@ class P2PResult:
     seconds: dict[str, float]
     notes: list[str] = field(default_factory=list)
     shapes: tuple[Mesh, Mesh] | None = None
+    view_rotation: np.ndarray | None = None
 
     def save(self, out_dir: str | os.PathLike, png: bool = True) -> dict[str, Path]:
         """Write ``region1.txt``/``region2.txt`` (one 0/1 per file vertex),
@@ -525,7 +528,7 @@ class P2PResult:
         if png:
             from partialmatch.viz import plot_meshes
 
-            s1, s2 = self.shapes
+            s1, s2 = (rotated(s, self.view_rotation) for s in self.shapes)
             # the fields sit near the local anchor density (often ~0.1), so each is shown / its maximum
             f1, f2 = (p / max(float(np.max(p)), 1e-12) for p in self.probabilities)
             files["png"] = plot_meshes(
@@ -813,7 +816,8 @@ class P2PMatcher:
         sec["field"] = time.perf_counter() - t
         sec["total"] = sum(sec.values())
         return P2PResult(regions=tuple(regions), probabilities=tuple(probs), anchors=tuple(masks),
-                         seconds=sec, notes=list(prep.notes) + list(anc.notes) + notes, shapes=tuple(shapes))
+                         seconds=sec, notes=list(prep.notes) + list(anc.notes) + notes, shapes=tuple(shapes),
+                         view_rotation=getattr(self.features, "input_rotation", None))
 
     def match(self, shape1: Mesh, shape2: Mesh, normalize: bool = True) -> P2PResult:
         return self.match_prepared(self.prepare(shape1, shape2, normalize))
