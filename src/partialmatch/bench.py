@@ -101,6 +101,8 @@ class BenchConfig:
     wks_start: WKSStart | None = DEFAULT_WKS_START   # the network methods' WKS start (PartialMatcher; --wks-start)
     up_axis: str | None = None   # the axis the shapes stand along, turned onto z for the network (NetworkFeatures;
     #                              --up-axis); None: the data set's (bench_up_axis)
+    front_axis: str | None = None   # the axis they face, turned onto -y (NetworkFeatures; --front-axis); None: the
+    #                                 shortest rotation of the up axis alone
 
 
 def bench_up_axis(dataset: str, up_axis: str | None = None) -> str:
@@ -392,9 +394,10 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     for pair in load_pairs(dataset, data_dir, names=todo) if todo else []:
         ckpt = checkpoint_of(pair.name)
         if ckpt is not None and ckpt not in matchers:
-            matchers[ckpt] = PartialMatcher(NetworkFeatures(ckpt, device=config.device, up_axis=config.up_axis),
-                                            orientation=config.orientation,
-                                            repose=config.repose, wks_start=config.wks_start, **common)
+            features = NetworkFeatures(ckpt, device=config.device, up_axis=config.up_axis,
+                                       front_axis=config.front_axis)
+            matchers[ckpt] = PartialMatcher(features, orientation=config.orientation, repose=config.repose,
+                                            wks_start=config.wks_start, **common)
         row = run_pair(pair, {"net": matchers.get(ckpt), "wks": wks}, config)
         row["checkpoint"] = ",".join(Path(c).name for c in ckpt.split(",")) if ckpt else None
         row["weights"] = weights_id(ckpt, ids) if ckpt else None

@@ -92,7 +92,8 @@ def _features_from_args(args: argparse.Namespace):
 
     if args.features == "wks":
         return WKSFeatures()
-    return NetworkFeatures(args.checkpoint, device=args.device, up_axis=getattr(args, "up_axis", None))
+    return NetworkFeatures(args.checkpoint, device=args.device, up_axis=getattr(args, "up_axis", None),
+                           front_axis=getattr(args, "front_axis", None))
 
 
 def _region_scale_from_args(args: argparse.Namespace) -> tuple[float, float]:
@@ -428,7 +429,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                          max_verts=_max_verts_from_args(args),
                          repose=_repose_from_args(args),
                          wks_start=_wks_start_from_args(args),
-                         up_axis=args.up_axis)
+                         up_axis=args.up_axis, front_axis=args.front_axis)
     run_benchmark(args.dataset, data_dir=args.data_dir, checkpoint=args.checkpoint, limit=args.limit,
                   names=names, config=config, json_out=args.json,
                   plot=args.plot, resume=not args.no_resume, progress=not args.quiet)
@@ -440,8 +441,9 @@ def _cmd_bench_cp2p(args: argparse.Namespace) -> int:
     from partialmatch.p2p import METHODS, CP2PConfig, run_benchmark
 
     _refuse_partial_to_full_flags(args, "bench cp2p")
-    if args.up_axis not in (None, "z"):
-        raise PartialMatchError("--up-axis: bench cp2p's shapes are SHREC'16 CUTS shapes, which stand along z")
+    if args.up_axis not in (None, "z") or args.front_axis not in (None, "-y"):
+        raise PartialMatchError("--up-axis, --front-axis: bench cp2p's shapes are SHREC'16 CUTS shapes, which stand "
+                                "along z and face -y")
     methods = _methods_from_args(args, METHODS, "cp2p ")
     config = CP2PConfig(methods=methods, device=args.device, fold_models=args.fold_models or CP2PConfig.fold_models,
                         repose=_repose_from_args(args, p2p=True), max_verts=_max_verts_from_args(args))
@@ -601,6 +603,12 @@ def build_parser() -> argparse.ArgumentParser:
                             "given); pass y for meshes that stand along y (FAUST, SMPL, most scans and exports). "
                             "bench: default the data set's "
                             "(pfarm, faust-cuts: y; SHREC'16: z; docs/status.md, \"New in stop 40\")")
+        s.add_argument("--front-axis", default=None, choices=axes, metavar="|".join(axes),
+                       help="network features: the axis the shapes face (where a head or face points), "
+                            "perpendicular to the up axis. The shipped models' training shapes face -y and were "
+                            "turned only +-45 degrees about z, so the network then sees both shapes standing along "
+                            "z and facing -y. Default: the shortest rotation of --up-axis alone (a shape standing "
+                            "along y and facing +z, as FAUST and SMPL, then faces -y)")
 
     s = sub.add_parser("match", help="find where PART lies on FULL: region, probabilities, map, PLY and PNG")
     s.add_argument("full", help="the full shape (.off/.ply/.obj)")

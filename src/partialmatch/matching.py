@@ -128,16 +128,29 @@ class WKSFeatures:
 
 
 #: the axis the shipped models' training shapes stand along (SHREC'16: z;
-#: :class:`~partialmatch.training.TrainConfig`'s ``up_axis``)
+#: :class:`~partialmatch.training.TrainConfig`'s ``up_axis``) and the one they face
+#: (SHREC'16's animals have their heads, its people their faces, towards -y; the
+#: training turns them only ±45° about z)
 MODEL_UP_AXIS = "z"
+MODEL_FRONT_AXIS = "-y"
 
 
-def up_rotation(up_axis: str | int, model_up: str | int = MODEL_UP_AXIS) -> np.ndarray | None:
-    """The shortest rotation ``(3, 3)`` taking the signed axis ``up_axis`` onto
-    ``model_up`` (:func:`~partialmatch.mesh.rotation_onto`); ``None`` where they are the
-    same (nothing to turn). ``"y"`` onto z: a quarter turn about x (y → z, z → −y)."""
+def up_rotation(up_axis: str | int, front_axis: str | int | None = None, model_up: str | int = MODEL_UP_AXIS,
+                model_front: str | int = MODEL_FRONT_AXIS) -> np.ndarray | None:
+    """The rotation ``(3, 3)`` that stands shapes standing along the signed axis
+    ``up_axis`` along ``model_up``: the shortest one (:func:`~partialmatch.mesh.rotation_onto`;
+    ``"y"`` onto z: a quarter turn about x, y → z, z → −y), or, with ``front_axis`` (the
+    axis they face, perpendicular to ``up_axis``), the one that also turns it onto
+    ``model_front``. ``None`` where nothing turns."""
     a, b = axis_vector(up_axis), axis_vector(model_up)
-    return None if np.array_equal(a, b) else rotation_onto(a, b)
+    if front_axis is None:
+        return None if np.array_equal(a, b) else rotation_onto(a, b)
+    f, g = axis_vector(front_axis), axis_vector(model_front)
+    if abs(float(a @ f)) > 0:
+        raise ValueError(f"the front axis must be perpendicular to the up axis; got up {up_axis!r}, "
+                         f"front {front_axis!r}")
+    R = np.stack([b, g, np.cross(b, g)], axis=1) @ np.stack([a, f, np.cross(a, f)], axis=0)   # a → b, f → g
+    return None if np.allclose(R, np.eye(3)) else R
 
 
 @dataclass
@@ -159,12 +172,16 @@ class NetworkFeatures:
     pair normalised together, the full shape's centroid), the same for both shapes of a
     pair. Only the network's input turns: operators, distances, regions and maps stay on
     the meshes as given. ``None`` or ``"z"``: as given (docs/status.md, "New in stop 40").
+    ``front_axis``: the axis the shapes face, where it matters (the training turned its
+    shapes only ±45° about z): the network then sees them standing along z and facing
+    −y, as SHREC'16's shapes do (:data:`MODEL_FRONT_AXIS`; ``up_axis`` defaults to z).
     """
 
     checkpoint: str | Path | list | tuple | None = None
     device: str = "cpu"
     name: str = "diffusionnet"
     up_axis: str | int | None = None
+    front_axis: str | int | None = None
     #: the call takes ``gradients=`` (:func:`~partialmatch.training.extract_features`):
     #: the orientation search passes the part's own to each of its rotations
     takes_gradients: ClassVar[bool] = True
@@ -174,8 +191,9 @@ class NetworkFeatures:
 
         self.models = [load_feature_extractor(c) for c in checkpoint_list(self.checkpoint)]
         self.model = self.models[0]
-        self.input_rotation = (None if self.up_axis is None
-                               else up_rotation(self.up_axis))   # (3, 3) or None (the identity)
+        up = self.up_axis if self.up_axis is not None or self.front_axis is None else MODEL_UP_AXIS
+        self.input_rotation = (None if up is None
+                               else up_rotation(up, self.front_axis))   # (3, 3) or None (the identity)
 
     @property
     def k_operators(self) -> int:
@@ -899,12 +917,15 @@ class PartialMatcher:
 
     @classmethod
     def from_pretrained(cls, checkpoint: str | Path | None = None, device: str = "cpu",
-                        up_axis: str | int | None = None, **kw) -> "PartialMatcher":
+                        up_axis: str | int | None = None, front_axis: str | int | None = None,
+                        **kw) -> "PartialMatcher":
         """A matcher with a DiffusionNet checkpoint: a path or a shipped name
         (:data:`partialmatch.training.SHIPPED_CHECKPOINTS`; default ``"cuts"``, the model
         trained on all SHREC'16 CUTS shapes). ``up_axis``: the axis the shapes to match
-        stand along (``"y"`` for most human scans; :class:`NetworkFeatures`)."""
-        return cls(NetworkFeatures(checkpoint, device=device, up_axis=up_axis), device=device, **kw)
+        stand along (``"y"`` for most human scans), ``front_axis`` the one they face
+        (:class:`NetworkFeatures`)."""
+        return cls(NetworkFeatures(checkpoint, device=device, up_axis=up_axis, front_axis=front_axis),
+                   device=device, **kw)
 
     def operators(self, mesh: Mesh) -> Operators:
         return get_operators(mesh, k=self.k_operators, cache=self.cache)
