@@ -1181,3 +1181,29 @@ def test_match_result_png_shows_the_shapes_turned_the_files_keep_their_frame(tmp
     np.testing.assert_allclose(shown[0][0].vertices, part.vertices @ R.T, atol=1e-12)
     np.testing.assert_allclose(shown[1][0].vertices, full.vertices @ R.T, atol=1e-12)
     np.testing.assert_allclose(read_mesh(files["ply"], warn=False).vertices, full.vertices, atol=1e-6)
+
+
+def test_up_rotation_with_a_front_axis_stands_shapes_along_z_facing_minus_y():
+    """With a front axis the turn is the one that takes up onto z and front onto -y
+    (SHREC'16's frame); without, the shortest; a front along the up axis is refused."""
+    from partialmatch.matching import NetworkFeatures, up_rotation
+
+    for up, front in [("y", "z"), ("z", "x"), ("x", "-y"), ("-z", "y")]:
+        R = up_rotation(up, front)
+        up_v, front_v = (np.eye(3)[" xyz".index(a[-1]) - 1] * (-1 if a.startswith("-") else 1) for a in (up, front))
+        np.testing.assert_allclose(R @ up_v, [0, 0, 1], atol=1e-12)
+        np.testing.assert_allclose(R @ front_v, [0, -1, 0], atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+    np.testing.assert_allclose(up_rotation("y", "z"), up_rotation("y"), atol=1e-12)   # FAUST/SMPL face +z
+    assert up_rotation("z", "-y") is None
+    with pytest.raises(ValueError, match="perpendicular"):
+        up_rotation("y", "-y")
+    np.testing.assert_allclose(NetworkFeatures("synthetic", front_axis="x").input_rotation @ [1, 0, 0], [0, -1, 0],
+                               atol=1e-12)
+
+
+def test_match_front_axis_parses():
+    from partialmatch.cli import _features_from_args, build_parser
+
+    args = build_parser().parse_args(["match", "a.off", "b.off", "--checkpoint", "synthetic", "--front-axis", "x"])
+    np.testing.assert_allclose(_features_from_args(args).input_rotation @ [0, 0, 1], [0, 0, 1], atol=1e-12)
