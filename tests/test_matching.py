@@ -1207,3 +1207,12 @@ def test_match_front_axis_parses():
 
     args = build_parser().parse_args(["match", "a.off", "b.off", "--checkpoint", "synthetic", "--front-axis", "x"])
     np.testing.assert_allclose(_features_from_args(args).input_rotation @ [0, 0, 1], [0, 0, 1], atol=1e-12)
+
+
+def test_match_refuses_a_front_axis_along_the_up_axis_in_one_line(capsys, tmp_path):
+    from partialmatch.cli import main
+    from partialmatch.io import write_mesh
+
+    mesh = write_mesh(tmp_path / "s.off", icosphere(1))
+    _assert_one_line_error(capsys, main(["match", str(mesh), str(mesh), "--checkpoint", "synthetic",
+                                         "--up-axis", "y", "--front-axis", "y"]), "perpendicular")

@@ -92,8 +92,11 @@ def _features_from_args(args: argparse.Namespace):
 
     if args.features == "wks":
         return WKSFeatures()
-    return NetworkFeatures(args.checkpoint, device=args.device, up_axis=getattr(args, "up_axis", None),
-                           front_axis=getattr(args, "front_axis", None))
+    try:
+        return NetworkFeatures(args.checkpoint, device=args.device, up_axis=getattr(args, "up_axis", None),
+                               front_axis=getattr(args, "front_axis", None))
+    except ValueError as exc:          # axes that make no frame (a front along the up axis)
+        raise PartialMatchError(f"--up-axis/--front-axis: {exc}") from exc
 
 
 def _region_scale_from_args(args: argparse.Namespace) -> tuple[float, float]:
@@ -402,8 +405,13 @@ def _methods_from_args(args: argparse.Namespace, known: tuple[str, ...], what: s
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.dataset.lower() == "cp2p":  # partial-to-partial benchmark
         return _cmd_bench_cp2p(args)
-    from partialmatch.bench import METHODS, BenchConfig, run_benchmark
+    from partialmatch.bench import METHODS, BenchConfig, bench_up_axis, run_benchmark
+    from partialmatch.matching import up_rotation
 
+    try:          # axes that make a frame (the data set's up axis where none is given), or one line
+        up_rotation(bench_up_axis(args.dataset, args.up_axis), args.front_axis)
+    except ValueError as exc:
+        raise PartialMatchError(f"--up-axis/--front-axis: {exc}") from exc
     methods = _methods_from_args(args, METHODS)
     names = None
     if args.fold is not None:
