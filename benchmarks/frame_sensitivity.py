@@ -50,8 +50,9 @@ def turn(kind) -> np.ndarray:
 
 
 class FrameRows:
-    """One matcher per frame told (sharing the base matcher's distance worker); each
-    variant matches the pair turned by its rotation."""
+    """One matcher per frame told, ``(up_axis, front_axis)`` or ``None`` (sharing the base
+    matcher's distance worker; also ``tune_up_axis.py``'s); each variant matches the pair
+    turned by its rotation."""
 
     def __init__(self):
         self.matchers: dict = {}

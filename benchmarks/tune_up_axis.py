@@ -21,8 +21,9 @@ otherwise):
 
 * ``given``: the coordinates as stored (the bench until stop 40);
 * ``up``: turned so that y is up (``up_axis="y"``);
-* ``up-turned``: the same, then a half turn about z (facing +y instead of -y): whether
-  the facing matters as much as the up axis (the training's yaw augmentation is ±45°).
+* ``up-turned``: the same, then a half turn about z (facing +y instead of -y: the front
+  axis -z, ``front_axis="-z"``): whether the facing matters as much as the up axis (the
+  training's yaw augmentation is ±45°).
 
 Sets: the 40 FAUST validation pairs with `cuts-fold0` and with `cuts-fold2`, and the
 next 40 FAUST pairs (``--second-set``) with `cuts-fold1`:
@@ -47,34 +48,20 @@ along z and is not touched by any variant.
 
 from __future__ import annotations
 
-import numpy as np
+from frame_sensitivity import FrameRows
 from rules import variants_main
 
-#: label -> the network's input rotation: None (as stored), "up" (y onto z), "up-turned"
-VARIANTS = {"given": None, "up": "up", "up-turned": "up-turned"}
+#: label -> the frame told to the network, (up_axis, front_axis): None (as stored); y up
+#: (the shortest turn: FAUST's +z front to -y); y up and -z in front (+z to +y)
+VARIANTS = {"given": None, "up": ("y", None), "up-turned": ("y", "-z")}
 DEFAULT = "given"
 MARGIN, SET_LOSS = 0.005, 0.01
-#: a half turn about z
-HALF_TURN_Z = np.diag([-1.0, -1.0, 1.0])
 
 
-class VariantRows:
-    """``pair_row(matcher, pair, variants)`` for :func:`rules.variants_main`: one matcher
-    per variant, made on first use with the given matcher's checkpoint and distance
-    worker, so the full shape's features are kept per variant."""
-
-    def __init__(self):
-        self.matchers: dict[str, object] = {}
-
-    def matcher(self, base, label: str):
-        from partialmatch.matching import NetworkFeatures, PartialMatcher
-
-        if label not in self.matchers:
-            features = NetworkFeatures(base.features.checkpoint, up_axis=None if VARIANTS[label] is None else "y")
-            if VARIANTS[label] == "up-turned":
-                features.input_rotation = HALF_TURN_Z @ features.input_rotation
-            self.matchers[label] = PartialMatcher(features, distance_worker=base._distance_worker)
-        return self.matchers[label]
+class VariantRows(FrameRows):
+    """``pair_row(matcher, pair, variants)`` for :func:`rules.variants_main`: each variant
+    matches the pair as stored, with its frame told (one matcher per frame,
+    :class:`frame_sensitivity.FrameRows`)."""
 
     def __call__(self, base, pair, variants: dict) -> dict:
         """``{"name", "iou": {label: IoU}, "seconds": {label: seconds}}`` of one pair."""
@@ -83,7 +70,7 @@ class VariantRows:
         gt, areas = pair.gt_region(), pair.full_areas
         row = {"name": pair.name, "iou": {}, "seconds": {}}
         for label in variants:
-            res = self.matcher(base, label).match(pair.full, pair.part, normalize=pair.norm is None)
+            res = self.matcher(base, VARIANTS[label]).match(pair.full, pair.part, normalize=pair.norm is None)
             row["iou"][label] = region_scores(res.region, gt, areas)["iou"]
             row["seconds"][label] = res.seconds["total"]
         return row

@@ -85,6 +85,16 @@ def _cmd_represent(args: argparse.Namespace) -> int:
                          boundary=args.boundary, device=args.device, json_out=args.json, progress=not args.quiet)
 
 
+def _check_frame(up_axis: str, front_axis: str | None) -> None:
+    """A one-line error for --up-axis/--front-axis that make no frame (a front along the up axis)."""
+    from partialmatch.matching import up_rotation
+
+    try:
+        up_rotation(up_axis, front_axis)
+    except ValueError as exc:
+        raise PartialMatchError(f"--up-axis/--front-axis: {exc}") from exc
+
+
 def _features_from_args(args: argparse.Namespace):
     """The feature extractor a command's --features/--checkpoint/--device ask for
     (without --checkpoint: the package default, ``cuts``)."""
@@ -92,11 +102,9 @@ def _features_from_args(args: argparse.Namespace):
 
     if args.features == "wks":
         return WKSFeatures()
-    try:
-        return NetworkFeatures(args.checkpoint, device=args.device, up_axis=getattr(args, "up_axis", None),
-                               front_axis=getattr(args, "front_axis", None))
-    except ValueError as exc:          # axes that make no frame (a front along the up axis)
-        raise PartialMatchError(f"--up-axis/--front-axis: {exc}") from exc
+    up, front = getattr(args, "up_axis", None), getattr(args, "front_axis", None)
+    _check_frame(up or "z", front)
+    return NetworkFeatures(args.checkpoint, device=args.device, up_axis=up, front_axis=front)
 
 
 def _region_scale_from_args(args: argparse.Namespace) -> tuple[float, float]:
@@ -406,12 +414,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.dataset.lower() == "cp2p":  # partial-to-partial benchmark
         return _cmd_bench_cp2p(args)
     from partialmatch.bench import METHODS, BenchConfig, bench_up_axis, run_benchmark
-    from partialmatch.matching import up_rotation
 
-    try:          # axes that make a frame (the data set's up axis where none is given), or one line
-        up_rotation(bench_up_axis(args.dataset, args.up_axis), args.front_axis)
-    except ValueError as exc:
-        raise PartialMatchError(f"--up-axis/--front-axis: {exc}") from exc
+    _check_frame(bench_up_axis(args.dataset, args.up_axis), args.front_axis)   # the data set's up axis if none
     methods = _methods_from_args(args, METHODS)
     names = None
     if args.fold is not None:
