@@ -322,6 +322,34 @@ def test_faust_training_pairs_share_no_shape_with_validation_or_pfarm(faust_data
     assert up_axis("faust-cuts") == 1 and up_axis("shrec16-cuts") is None
 
 
+def test_extra_pairs_are_turned_upright_unless_kept_as_stored(faust_data):
+    """``extra_frame="upright"`` turns FAUST (standing along y) so that it stands along
+    the training shapes' z, by the quarter turn about x that ``match --up-axis y`` gives
+    the network (y → z, z → −y), and yaws it about z; ``"stored"`` keeps the coordinates
+    and yaws about y. The ground-truth functional map does not change."""
+    from partialmatch.matching import up_rotation
+    from partialmatch.training import _extra_frame, prepare_pairs
+
+    cfg = TrainConfig(full_verts=600)
+    net_cfg = DiffusionNetConfig(k_eig=16, width=8, n_blocks=1, out_channels=8)
+    fmap_cfg = FMapConfig(k_full=8, k_partial=8)
+    up, turn = _extra_frame(1, cfg.up_axis, "upright")
+    assert up is None and np.allclose(turn, up_rotation("y"))
+    assert _extra_frame(1, cfg.up_axis, "stored") == (1, None)
+    assert _extra_frame(None, cfg.up_axis, "upright") == (None, None)
+    upright, = prepare_pairs("faust-cuts", ["faust_060_073"], faust_data, net_cfg, fmap_cfg, cfg, False, up, turn)
+    stored, = prepare_pairs("faust-cuts", ["faust_060_073"], faust_data, net_cfg, fmap_cfg, cfg, False, 1)
+    assert upright.up_axis is None and stored.up_axis == 1
+    for a, b in ((upright.full, stored.full), (upright.part, stored.part)):
+        torch.testing.assert_close(a.vertices, b.vertices @ torch.from_numpy(turn.T).to(b.vertices.dtype))
+    height = upright.full.vertices.max(0).values - upright.full.vertices.min(0).values
+    assert int(height.argmax()) == 2                     # the person now stands along z
+    torch.testing.assert_close(upright.C_gt.abs(), stored.C_gt.abs(), atol=1e-4, rtol=1e-4)
+    with pytest.raises(ValueError, match="extra_frame"):
+        from partialmatch.training import train
+        train(extra_frame="sideways", out="unused.pt")
+
+
 def test_train_with_extra_pairs_records_and_resumes_them(faust_data, tmp_path):
     """``--extra faust-cuts`` trains on CUTS and FAUST pairs together; the checkpoint names
     the extra pairs, a resume keeps them, and the data set itself is refused as extra."""
@@ -333,9 +361,11 @@ def test_train_with_extra_pairs_records_and_resumes_them(faust_data, tmp_path):
     a = tmp_path / "a.pt"
     assert main(base + ["--out", str(a), "--max-epochs", "1"]) == 0
     assert load_checkpoint(a)["extra"] == {"faust-cuts": ["faust_060_073"]}
-    assert main(base + ["--out", str(a), "--max-epochs", "2", "--resume"]) == 0
+    assert load_checkpoint(a)["extra_frame"] == "upright"
+    assert main(base + ["--out", str(a), "--max-epochs", "2", "--resume", "--extra-frame", "stored"]) == 0
     state = load_checkpoint(a)
     assert state["epoch"] == 2 and state["extra"] == {"faust-cuts": ["faust_060_073"]}
+    assert state["extra_frame"] == "upright"              # a resume keeps the checkpoint's frame
     assert main(base[:-3] + ["--extra", "cuts", "--out", str(tmp_path / "b.pt"), "--max-epochs", "1"]) == 2
 
 

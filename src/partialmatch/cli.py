@@ -68,7 +68,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                   train_cfg=TrainConfig(full_verts=args.full_verts, match_weight=args.match_weight,
                                         rotation=args.rotation, yaw_deg=args.yaw_deg, up_axis=args.up_axis,
                                         lr=args.lr, pose_blend=args.pose_blend),
-                  max_minutes=args.max_minutes, init=args.init, extra=args.extra,
+                  max_minutes=args.max_minutes, init=args.init, extra=args.extra, extra_frame=args.extra_frame,
                   progress=not args.quiet)
     last = state["losses"][-1] if state.get("losses") else {}
     print(json.dumps({"checkpoint": str(args.out), "epoch": state["epoch"], "train_loss": last.get("train_loss"),
@@ -515,9 +515,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--up-axis", type=int, default=2, choices=[0, 1, 2],
                    help="up axis of the training shapes (SHREC'16: 2 = z, default; FAUST: 1 = y)")
     s.add_argument("--extra", action="append", default=[], metavar="DATASET",
-                   help="add this data set's training pairs to the training pairs, each pair yawed about its "
-                        "own up axis (repeatable; faust-cuts: the 26 pairs of persons 6-9 that share no shape "
+                   help="add this data set's training pairs to the training pairs, turned as --extra-frame "
+                        "says (repeatable; faust-cuts: the 26 pairs of persons 6-9 that share no shape "
                         "with its 40 validation pairs or PFARM)")
+    s.add_argument("--extra-frame", default="upright", choices=["upright", "stored"],
+                   help="upright (default): turn --extra pairs so that their data set's up axis (FAUST: y) lies "
+                        "along --up-axis, the frame match --up-axis gives the network; stored: leave them as "
+                        "stored, yawed about their own up axis (the only way before stop 41)")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_cmd_train)
     s = sub.add_parser("represent", help="fit neural fields (lbo/rff/xyz) to GT regions of a benchmark (paper Table 3, Fig. 10)")

@@ -31,7 +31,7 @@ import os
 import sys
 import time
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Sequence
 
@@ -42,7 +42,7 @@ from scipy.spatial import cKDTree
 from partialmatch.errors import CheckpointError, DatasetError, PartialMatchError
 from partialmatch.fmaps import FMapConfig, FMapLayer, gt_fmap, spectral_loss
 from partialmatch.layers import DiffusionNet, DiffusionNetConfig, MeshTensors, input_features
-from partialmatch.mesh import Mesh, decimate, mean_edge_length
+from partialmatch.mesh import Mesh, axis_vector, decimate, mean_edge_length, rotated, rotation_onto
 
 CHECKPOINT_FORMAT = "partialmatch-diffusionnet"
 CHECKPOINT_VERSION = 1
@@ -258,9 +258,11 @@ def prepare_pair(pair, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig, train_
 
 
 def prepare_pairs(dataset: str, names: Sequence[str], data_dir, net_cfg: DiffusionNetConfig, fmap_cfg: FMapConfig,
-                  train_cfg: TrainConfig, progress: bool = True, up_axis: int | None = None) -> list[PreparedPair]:
+                  train_cfg: TrainConfig, progress: bool = True, up_axis: int | None = None,
+                  turn: np.ndarray | None = None) -> list[PreparedPair]:
     """:func:`prepare_pair` of each named pair; ``up_axis``: the axis they stand along
-    where it is not ``train_cfg.up_axis`` (the yaw augmentation turns about it)."""
+    where it is not ``train_cfg.up_axis`` (the yaw augmentation turns about it);
+    ``turn`` ``(3, 3)``: a rotation applied to both shapes of each pair first."""
     from tqdm import tqdm
 
     from partialmatch.datasets import load_pairs
@@ -269,6 +271,8 @@ def prepare_pairs(dataset: str, names: Sequence[str], data_dir, net_cfg: Diffusi
     out = []
     it = load_pairs(dataset, data_dir, names=list(names))
     for pair in tqdm(it, total=len(names), desc="preparing", file=sys.stderr, disable=not progress, leave=False):
+        if turn is not None:
+            pair = replace(pair, full=rotated(pair.full, turn), part=rotated(pair.part, turn))
         p = prepare_pair(pair, net_cfg, fmap_cfg, train_cfg, full_cache)
         p.up_axis = up_axis
         out.append(p)
@@ -533,6 +537,21 @@ def _flushing_denormals(fn):
     return wrapped
 
 
+#: how ``train(extra=…)`` gives the network an extra data set standing along another axis
+EXTRA_FRAMES = ("upright", "stored")
+
+
+def _extra_frame(axis: int | None, train_up: int, frame: str) -> tuple[int | None, np.ndarray | None]:
+    """``(up_axis, turn)`` for :func:`prepare_pairs` of an extra data set standing along
+    ``axis`` (``None``: the training shapes' own, ``train_up``): ``"upright"`` turns it
+    onto ``train_up`` (the shortest rotation), ``"stored"`` yaws it about its own axis."""
+    if axis is None or axis == train_up:
+        return None, None
+    if frame == "stored":
+        return axis, None
+    return None, rotation_onto(axis_vector(axis), axis_vector(train_up))
+
+
 @_flushing_denormals
 def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, seed: int = 0,
           out: str | os.PathLike = "model.pt", max_epochs: int = 100, resume: bool = False,
@@ -540,7 +559,7 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
           split_path: str | os.PathLike | None = None, split_seed: int = DEFAULT_SPLIT_SEED,
           net_cfg: DiffusionNetConfig | None = None, fmap_cfg: FMapConfig | None = None,
           train_cfg: TrainConfig | None = None, max_minutes: float | None = None, progress: bool = True,
-          init: str | os.PathLike | None = None, extra: Sequence[str] = ()) -> dict:
+          init: str | os.PathLike | None = None, extra: Sequence[str] = (), extra_frame: str = "upright") -> dict:
     """Train a feature extractor; returns the final checkpoint state.
 
     Writes ``out`` (checkpoint, every epoch, atomically), ``out.log.jsonl`` (one JSON
@@ -553,8 +572,14 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     network configuration replaces ``net_cfg``. ``extra``: data sets whose pairs are
     added to the training pairs (not to the held-out ones), each with
     :func:`partialmatch.datasets.training_names` (``faust-cuts``: the 26 pairs sharing
-    no shape with its validation pairs or PFARM) and standing along its own up axis.
+    no shape with its validation pairs or PFARM). ``extra_frame``: ``"upright"`` turns
+    each extra pair so that its data set's up axis (FAUST: y) lies along
+    ``train_cfg.up_axis``, by the shortest rotation (the frame that ``match --up-axis``
+    gives the network); ``"stored"`` leaves it as stored and yaws it about its own up
+    axis (before stop 41 the only way: FAUST's humans then lay on their backs).
     """
+    if extra_frame not in EXTRA_FRAMES:
+        raise ValueError(f"extra_frame must be one of {', '.join(EXTRA_FRAMES)}, not {extra_frame!r}")
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise PartialMatchError("--device cuda was asked for, but torch finds no CUDA device (use --device cpu)")
     torch.set_num_threads(max(int(threads), 1))
@@ -573,6 +598,7 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
         split = {k: int(v) for k, v in state["split"].items()}
         fold, seed = state["fold"], state["seed"]
         extra_names = dict(state.get("extra") or {})
+        extra_frame = state.get("extra_frame", "stored")
     else:
         init_state = load_checkpoint(checkpoint_path(init)) if init is not None else None
         net_cfg = DiffusionNetConfig.from_dict(init_state["net_config"]) if init_state else net_cfg or DiffusionNetConfig()
@@ -606,7 +632,8 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
     t_prep = time.time()
     train_data = prepare_pairs(dataset, train_names, data_dir, net_cfg, fmap_cfg, train_cfg, progress)
     for d, ns in extra_names.items():
-        train_data += prepare_pairs(d, ns, data_dir, net_cfg, fmap_cfg, train_cfg, progress, up_axis(d))
+        train_data += prepare_pairs(d, ns, data_dir, net_cfg, fmap_cfg, train_cfg, progress,
+                                    *_extra_frame(up_axis(d), train_cfg.up_axis, extra_frame))
     val_data = prepare_pairs(dataset, val_names, data_dir, net_cfg, fmap_cfg, train_cfg, progress) if val_names else []
     t_prep = time.time() - t_prep
     dev = torch.device(device)
@@ -684,7 +711,8 @@ def train(dataset: str = "shrec16-cuts", data_dir=None, fold: int | str = 0, see
             "net_config": net_cfg.to_dict(), "fmap_config": fmap_cfg.to_dict(), "train_config": train_cfg.to_dict(),
             "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
             "optimizer": opt.state_dict(), "epoch": epoch + 1, "split": split, "fold": fold, "seed": seed,
-            "dataset": dataset, "train_names": train_names, "extra": extra_names, "losses": losses, "wall_s": wall,
+            "dataset": dataset, "train_names": train_names, "extra": extra_names,
+            "extra_frame": extra_frame if extra_names else None, "losses": losses, "wall_s": wall,
             "prep_s": t_prep,
             "threads": threads, "limit_shapes": limit_shapes, "init": None if init is None else str(init),
         }
@@ -709,7 +737,7 @@ def export_checkpoint(src: str | os.PathLike, dst: str | os.PathLike, notes: dic
         "file": dst.name, "format": CHECKPOINT_FORMAT, "version": state.get("version"),
         "dataset": state.get("dataset"), "fold_held_out": state.get("fold"), "seed": state.get("seed"),
         "epochs": state.get("epoch"), "train_wall_s": state.get("wall_s"), "threads": state.get("threads"),
-        "init": state.get("init"), "extra": state.get("extra") or {},
+        "init": state.get("init"), "extra": state.get("extra") or {}, "extra_frame": state.get("extra_frame"),
         "final_train_loss": last.get("train_loss"), "final_val_loss": last.get("val_loss"),
         "net_config": state.get("net_config"), "fmap_config": state.get("fmap_config"),
         "train_config": state.get("train_config"),
