@@ -18,7 +18,8 @@ these rows, as the model that serves humans was chosen with them lying down):
     done
     .venv/bin/python benchmarks/humans_model_rule.py docs/results/faust_val_humans_upright_*.json
 
-Its pick is ``partialmatch.bench.HUMANS_CHECKPOINT``.
+Its pick, ``cuts-fold2``, was ``partialmatch.bench.HUMANS_CHECKPOINT`` until stop 41, when
+``benchmarks/humans_upright_rule.py`` replaced it with ``cuts-faust-fold2``.
 
 PFARM (scans of people against the SMPL shape) has no training pairs of its own, and
 its five pairs here are test pairs, so they cannot choose the model that serves humans.

@@ -94,8 +94,8 @@ def test_shipped_checkpoints_by_name(tmp_path, monkeypatch):
     assert checkpoint_for_pair("shrec16-cuts", "cuts_cat_shape_1", None, split, "cuts-poses") == \
         str(default_checkpoint_path(2, "cuts-poses"))
     # humans (PFARM, FAUST) go to the model the humans rule chose; the rest to the default
-    assert checkpoint_for_pair("pfarm", "x", None, split) == str(checkpoint_path("cuts-fold2"))
-    assert checkpoint_for_pair("faust-cuts", "x", None, split) == str(checkpoint_path("cuts-fold2"))
+    assert checkpoint_for_pair("pfarm", "x", None, split) == str(checkpoint_path("cuts-faust-fold2"))
+    assert checkpoint_for_pair("faust-cuts", "x", None, split) == str(checkpoint_path("cuts-faust-fold2"))
     assert checkpoint_for_pair("shrec16-holes", "x", None, split) == str(checkpoint_path(None))
     assert checkpoint_for_pair("pfarm", "x", "cuts,cuts-fold1", split) == \
         f"{checkpoint_path('cuts')},{checkpoint_path('cuts-fold1')}"
@@ -420,3 +420,44 @@ def test_tuning_names_never_include_a_fold_models_test_shapes(data_root):
     assert tuning_names("faust-cuts", data_root, limit=5, second=True) == list_pairs("faust-cuts", data_root)[5:10]
     with pytest.raises(ValueError, match="limit"):
         tuning_names("faust-cuts", data_root, second=True)
+
+
+def test_trained_pairs_names_a_models_training_and_extra_pairs(tmp_path):
+    """A fold model trained on the other folds' shapes and on its ``--extra`` pairs, on
+    nothing else; ``bench.warn_trained`` says so per checkpoint (none for a held-out run)."""
+    from partialmatch.bench import warn_trained
+    from partialmatch.training import held_out, load_checkpoint, save_checkpoint, trained_on, trained_pairs
+
+    state = load_checkpoint(default_checkpoint_path(0))
+    test, train_ = held_out(state), trained_on(state)
+    names = test[:3] + train_[:2]
+    assert trained_pairs(state, "shrec16-cuts", names) == train_[:2]
+    assert trained_pairs(state, "cuts", test) == []                  # an alias of the data set
+    assert trained_pairs(state, "faust-cuts", ["faust_060_073"]) == []
+    fx = dict(state, extra={"faust-cuts": ["faust_060_073"]})
+    assert trained_pairs(fx, "faust-cuts", ["faust_000_013", "faust_060_073"]) == ["faust_060_073"]
+    save_checkpoint(tmp_path / "fx.pt", fx)
+    lines = []
+    assert warn_trained("faust-cuts", ["faust_000_013", "faust_060_073"], lambda n: str(tmp_path / "fx.pt"),
+                        lines.append) == 1
+    assert lines and "fx.pt trained on 1 of these 2 pairs (faust_060_073)" in lines[0]
+    lines.clear()
+    assert warn_trained("shrec16-cuts", test[:2], lambda n: str(default_checkpoint_path(0)), lines.append) == 0
+    assert lines == []
+
+
+def test_the_model_for_humans_has_not_seen_its_validation_pairs():
+    """``cuts-faust-fold2`` trained on CUTS folds 0 and 1 and on upright FAUST pairs of
+    persons 6-9: none of the 40 FAUST validation pairs, no CUTS fold-2 shape (the rule's
+    second set) and no FAUST shape that a PFARM scan was cut from."""
+    from partialmatch.datasets.faust import N_SHAPES, OFFSET, PFARM_SHAPES, VALIDATION_PAIRS, shape_ids
+    from partialmatch.training import checkpoint_path, held_out, load_checkpoint, trained_pairs
+
+    state = load_checkpoint(checkpoint_path("cuts-faust-fold2"))
+    assert state["extra_frame"] == "upright" and state["fold"] == 2
+    faust = [f"faust_{i:03d}_{(i + OFFSET) % N_SHAPES:03d}" for i in range(N_SHAPES)]
+    assert trained_pairs(state, "faust-cuts", faust[:VALIDATION_PAIRS]) == []
+    extra = state["extra"]["faust-cuts"]
+    assert len(extra) == 26 and not {s for n in extra for s in shape_ids(n)} & PFARM_SHAPES
+    fold2 = held_out(state)
+    assert len(fold2) == 40 and trained_pairs(state, "shrec16-cuts", fold2) == []

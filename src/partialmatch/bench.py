@@ -59,11 +59,11 @@ def fold_checkpoint(fold: int, what: str, family: str = "cuts") -> str:
 
 
 #: the data sets of humans, and the shipped model that serves them by default:
-#: ``benchmarks/humans_model_rule.py`` on the 40 FAUST validation pairs, rerun in stop 40
-#: with the humans turned upright for the network (``"cuts"`` before; docs/status.md,
-#: "New in stop 40")
+#: ``benchmarks/humans_upright_rule.py`` (stop 41: ``cuts-fold2`` trained on with upright
+#: FAUST pairs, against ``cuts-fold2``, the pick of ``benchmarks/humans_model_rule.py``
+#: in stop 40, and ``cuts`` before that; docs/status.md, "New in stop 41")
 HUMAN_DATASETS = ("pfarm", "faust-cuts")
-HUMANS_CHECKPOINT = "cuts-fold2"
+HUMANS_CHECKPOINT = "cuts-faust-fold2"
 
 
 def checkpoint_for_pair(dataset: str, name: str, checkpoint: str | None,
@@ -79,6 +79,27 @@ def checkpoint_for_pair(dataset: str, name: str, checkpoint: str | None,
     if dataset == "shrec16-cuts" and split is not None and name in split:
         return fold_checkpoint(split[name], name, fold_models)
     return str(checkpoint_path(HUMANS_CHECKPOINT if dataset in HUMAN_DATASETS else None))
+
+
+def warn_trained(dataset: str, names: list[str], checkpoint_of: Callable[[str], str], log=print) -> int:
+    """Log a warning for each checkpoint (``checkpoint_of(name)``: a path, or several
+    joined by commas) that trained on some of the pairs ``names`` of ``dataset``
+    (:func:`partialmatch.training.trained_pairs`): their IoUs are no held-out figures.
+    Returns the number of such pairs."""
+    from partialmatch.training import load_checkpoint, trained_pairs
+
+    by_ckpt: dict[str, list[str]] = {}
+    for n in names:
+        by_ckpt.setdefault(checkpoint_of(n), []).append(n)
+    seen_any: set[str] = set()
+    for ckpt, ns in by_ckpt.items():
+        for path in ckpt.split(","):
+            seen = trained_pairs(load_checkpoint(path), dataset, ns)
+            if seen:
+                seen_any.update(seen)
+                log(f"warning: {Path(path).name} trained on {len(seen)} of these {len(ns)} pairs ({seen[0]}"
+                    f"{', ...' if len(seen) > 1 else ''}): their IoUs are not held-out figures")
+    return len(seen_any)
 
 
 @dataclass
@@ -383,6 +404,8 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     ids: dict[str, str] = {}
     drop_stale(done, checkpoint_of, partial_path, log, ids)
     todo = [n for n in all_names if n not in done]
+    if network:
+        warn_trained(dataset, all_names, checkpoint_of, log)
     matchers: dict[tuple, PartialMatcher] = {}
     # the settings every method's matcher shares; the network's also search, re-pose and start
     common = dict(anchors=config.anchors, field=config.field, device=config.device, spread=config.spread,

@@ -131,6 +131,19 @@ def held_out(state: dict) -> list[str]:
     return _state_folds(state)[1]
 
 
+def trained_pairs(state: dict, dataset: str, names: Sequence[str]) -> list[str]:
+    """Of ``names`` (pairs of ``dataset``), those that a checkpoint (its loaded ``state``)
+    trained on: its own data set's training shapes (:func:`trained_on`) and the pairs it
+    added with ``train --extra``. In the order of ``names``."""
+    from partialmatch.datasets import canonical_dataset
+
+    d = canonical_dataset(dataset)
+    seen = set((state.get("extra") or {}).get(d, []))
+    if state.get("dataset") in (d, dataset) and "split" in state and "fold" in state:
+        seen |= set(trained_on(state))
+    return [n for n in names if n in seen]
+
+
 def tuning_names(dataset: str, data_dir=None, train_of_fold: int | None = None,
                  limit: int | None = None, second: bool = False) -> list[str]:
     """Pairs on which to choose a setting without touching a fold model's test pairs:
@@ -420,6 +433,8 @@ SHIPPED_CHECKPOINTS = {
     "cuts-poses-fold1": "diffusionnet_shrec16_cuts_poses_fold1.pt",  # poses (--pose-blend 0.5; `bench
     "cuts-poses-fold2": "diffusionnet_shrec16_cuts_poses_fold2.pt",  # shrec16-cuts --fold-models cuts-poses`)
     "humans": "diffusionnet_faust_cuts_so3.pt",          # FAUST cuts, xyz over all rotations (any rigid pose)
+    "cuts-faust-fold2": "diffusionnet_shrec16_cuts_faust_fold2.pt",  # cuts-fold2 trained on with 26 upright FAUST
+                                                         # pairs: the model for humans (bench.HUMANS_CHECKPOINT)
     "cp2p-fold0": "diffusionnet_cp2p_fold0.pt",          # cuts-foldF fine-tuned on partial-to-partial pairs
     "cp2p-fold1": "diffusionnet_cp2p_fold1.pt",
     "cp2p-fold2": "diffusionnet_cp2p_fold2.pt",
