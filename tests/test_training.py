@@ -394,8 +394,22 @@ def test_bench_runs_the_faust_validation_pairs(faust_data, tmp_path):
                "--methods", "anchors", "--limit", "1", "--json", str(out), "--quiet"])
     assert rc == 0
     d = json.loads(out.read_text())
-    assert d["dataset"] == "faust-cuts" and d["n_pairs"] == 1
+    assert d["dataset"] == "faust-cuts" and d["n_pairs"] == 1 and d["trained_pairs"] == 0
     assert 0.0 < d["precision"] <= 1.0 and 0.0 < d["iou"] <= d["precision"]
+
+
+def test_bench_warns_of_pairs_its_model_trained_on(faust_data, tmp_path, capsys):
+    """The model for humans trained on ``faust_060_073`` (an extra pair): its bench run
+    warns and counts it in the JSON."""
+    from partialmatch.cli import main
+
+    names = tmp_path / "pairs.txt"
+    names.write_text("faust_060_073\n")
+    out = tmp_path / "trained.json"
+    assert main(["bench", "faust-cuts", "--data-dir", str(faust_data), "--pairs", str(names),
+                 "--methods", "anchors", "--json", str(out), "--quiet"]) == 0
+    assert "trained on 1 of these 1 pairs (faust_060_073)" in capsys.readouterr().out
+    assert json.loads(out.read_text())["trained_pairs"] == 1
 
 
 @pytest.mark.data

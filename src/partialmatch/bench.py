@@ -404,8 +404,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     ids: dict[str, str] = {}
     drop_stale(done, checkpoint_of, partial_path, log, ids)
     todo = [n for n in all_names if n not in done]
-    if network:
-        warn_trained(dataset, all_names, checkpoint_of, log)
+    n_trained = warn_trained(dataset, all_names, checkpoint_of, log) if network else 0
     matchers: dict[tuple, PartialMatcher] = {}
     # the settings every method's matcher shares; the network's also search, re-pose and start
     common = dict(anchors=config.anchors, field=config.field, device=config.device, spread=config.spread,
@@ -432,7 +431,7 @@ def run_benchmark(dataset: str, data_dir=None, checkpoint: str | None = None, li
     order = {n: i for i, n in enumerate(all_names)}
     rows.sort(key=lambda r: order.get(r["name"], 0))
     result = {"dataset": dataset, **summarise(rows, config.methods, MAIN_METHOD), "settings": settings,
-              "pairs": rows}
+              "trained_pairs": n_trained, "pairs": rows}
     log(format_table(result))
     write_result(json_out, result, log)
     if plot:
