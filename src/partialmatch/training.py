@@ -139,7 +139,8 @@ def trained_pairs(state: dict, dataset: str, names: Sequence[str]) -> list[str]:
 
     d = canonical_dataset(dataset)
     seen = set((state.get("extra") or {}).get(d, []))
-    if state.get("dataset") in (d, dataset) and "split" in state and "fold" in state:
+    own = state.get("dataset")
+    if own and canonical_dataset(own) == d and "split" in state and "fold" in state:
         seen |= set(trained_on(state))
     return [n for n in names if n in seen]
 
