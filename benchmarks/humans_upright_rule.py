@@ -69,10 +69,9 @@ def main() -> None:
     a = ap.parse_args()
     runs = {"default": [read_set(p, s) for p, s in zip(a.default, SETS)],
             "candidate": [read_set(p, s) for p, s in zip(a.candidate, SETS)]}
-    for label in runs:
-        names = [[r["name"] for r in d["pairs"]] for d in runs[label]]
-        if names != [[r["name"] for r in d["pairs"]] for d in runs["default"]]:
-            raise SystemExit(f"the {label} runs are not on the default's pairs")
+    names = {k: [[r["name"] for r in d["pairs"]] for d in ds] for k, ds in runs.items()}
+    if names["candidate"] != names["default"]:
+        raise SystemExit("the candidate's runs are not on the default's pairs")
     print(f"{'model':<10} {'set':<14} {'precision':>9} {'recall':>7} {'IoU':>7}")
     for label, ds in runs.items():
         for d in ds:

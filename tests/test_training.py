@@ -328,7 +328,7 @@ def test_extra_pairs_are_turned_upright_unless_kept_as_stored(faust_data):
     the network (y → z, z → −y), and yaws it about z; ``"stored"`` keeps the coordinates
     and yaws about y. The ground-truth functional map does not change."""
     from partialmatch.matching import up_rotation
-    from partialmatch.training import _extra_frame, prepare_pairs
+    from partialmatch.training import _extra_frame, prepare_pairs, train
 
     cfg = TrainConfig(full_verts=600)
     net_cfg = DiffusionNetConfig(k_eig=16, width=8, n_blocks=1, out_channels=8)
@@ -346,7 +346,6 @@ def test_extra_pairs_are_turned_upright_unless_kept_as_stored(faust_data):
     assert int(height.argmax()) == 2                     # the person now stands along z
     torch.testing.assert_close(upright.C_gt.abs(), stored.C_gt.abs(), atol=1e-4, rtol=1e-4)
     with pytest.raises(ValueError, match="extra_frame"):
-        from partialmatch.training import train
         train(extra_frame="sideways", out="unused.pt")
 
 

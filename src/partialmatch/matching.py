@@ -189,11 +189,10 @@ class NetworkFeatures:
     def __post_init__(self):
         from partialmatch.training import checkpoint_list, load_feature_extractor
 
+        # (3, 3), or None (the identity); before the models load, so a bad frame fails at once
+        self.input_rotation = up_rotation(MODEL_UP_AXIS if self.up_axis is None else self.up_axis, self.front_axis)
         self.models = [load_feature_extractor(c) for c in checkpoint_list(self.checkpoint)]
         self.model = self.models[0]
-        up = self.up_axis if self.up_axis is not None or self.front_axis is None else MODEL_UP_AXIS
-        self.input_rotation = (None if up is None
-                               else up_rotation(up, self.front_axis))   # (3, 3) or None (the identity)
 
     @property
     def k_operators(self) -> int:
